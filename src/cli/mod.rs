@@ -1,0 +1,58 @@
+//! The `pamsnake` command line.
+
+mod simulate;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use crate::scenario::ConfigError;
+
+/// Design optimisation for snake robots driven by pneumatic artificial muscles.
+#[derive(Parser, Debug)]
+#[command(name = "pamsnake", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Simulate one scenario on the f64 CPU reference and print its metrics.
+    Simulate(simulate::Args),
+}
+
+/// Bad input from the user (exit code 2), as opposed to a runtime failure
+/// (exit code 1).
+#[derive(Debug)]
+pub struct BadInput(pub String);
+
+impl std::fmt::Display for BadInput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BadInput {}
+
+/// Runs a parsed command line; returns the process exit code.
+pub fn run(cli: Cli) -> ExitCode {
+    let result = match cli.command {
+        Command::Simulate(args) => simulate::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let bad_input =
+                e.downcast_ref::<ConfigError>().is_some() || e.downcast_ref::<BadInput>().is_some();
+            eprintln!("error: {e:#}");
+            ExitCode::from(if bad_input { 2 } else { 1 })
+        }
+    }
+}
+
+/// Creates a file for writing, as bad input (exit 2) when it cannot be.
+pub fn create_file(path: &std::path::Path) -> anyhow::Result<std::fs::File> {
+    std::fs::File::create(path)
+        .map_err(|e| BadInput(format!("cannot write {}: {e}", path.display())).into())
+}

@@ -1,0 +1,16 @@
+//! The planar N-link snake of `MODEL.md` §1–§4: parameters, kinematics,
+//! muscle–spring chains, control, friction and the equations of motion.
+//!
+//! Everything here is SI and f64; this is the reference every other backend
+//! is checked against.
+
+pub mod chain;
+pub mod control;
+pub mod dynamics;
+pub mod friction;
+pub mod kinematics;
+pub mod params;
+
+pub use chain::{ChainSide, ChainState};
+pub use dynamics::{Dynamics, Probe};
+pub use params::{Control, Gait, Ground, Model, Robot};

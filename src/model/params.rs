@@ -1,0 +1,145 @@
+//! Physical parameters of one robot on one ground under one controller (SI).
+
+use std::f64::consts::PI;
+
+/// The robot's morphology: N identical links and the chain pair at each joint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Robot {
+    /// Number of links N ≥ 2 (default 2, the paper's module).
+    pub links: usize,
+    /// Link length h1 (m, default 0.1114).
+    pub h1: f64,
+    /// Distance from a joint to each chain anchor along the link, h2 (m, default 0.0407).
+    pub h2: f64,
+    /// Half width of a link, w (m, default 0.02597).
+    pub w: f64,
+    /// Muscle rest length lm0 (m, default 0.0664).
+    pub lm0: f64,
+    /// Spring rest length ls0 (m, default 0.015).
+    pub ls0: f64,
+    /// Spring stiffness k (N/m, default 464).
+    pub k: f64,
+    /// Mass of one link m (kg, default 0.082).
+    pub m: f64,
+    /// The muscle's contraction limit κ as a fraction of lm0 (default 0.25).
+    pub contraction_limit: f64,
+}
+
+impl Default for Robot {
+    /// The paper's current design (Table I), mm divided by 1000 exactly.
+    fn default() -> Self {
+        Self {
+            links: 2,
+            h1: 111.4 / 1000.0,
+            h2: 40.7 / 1000.0,
+            w: 25.97 / 1000.0,
+            lm0: 66.4 / 1000.0,
+            ls0: 15.0 / 1000.0,
+            k: 0.464 * 1000.0,
+            m: 0.082,
+            contraction_limit: 0.25,
+        }
+    }
+}
+
+impl Robot {
+    /// Moment of inertia of one link about its centre: a plate h1 long, 2w wide.
+    pub fn inertia(&self) -> f64 {
+        self.m * (self.h1 * self.h1 + 4.0 * self.w * self.w) / 12.0
+    }
+
+    /// Number of generalised coordinates, N + 2.
+    pub fn dofs(&self) -> usize {
+        self.links + 2
+    }
+
+    /// Residual of the design's equality constraint `2 h2 − lm0 − ls0` (m).
+    pub fn equality_residual(&self) -> f64 {
+        2.0 * self.h2 - self.lm0 - self.ls0
+    }
+}
+
+/// Anisotropic, regularised Coulomb friction (MODEL.md §4).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ground {
+    /// Sideways (normal) coefficient μn (default 0.5).
+    pub mu_n: f64,
+    /// Forward tangential coefficient μf (default 0.05).
+    pub mu_f: f64,
+    /// Backward tangential coefficient μb (default 0.15).
+    pub mu_b: f64,
+    /// Regularisation speed ε of `tanh(v/ε)` (m/s, default 1e-3).
+    pub eps: f64,
+    /// Gravitational acceleration g (m/s², default 9.81).
+    pub g: f64,
+}
+
+impl Default for Ground {
+    fn default() -> Self {
+        Self {
+            mu_n: 0.5,
+            mu_f: 0.05,
+            mu_b: 0.15,
+            eps: 1e-3,
+            g: 9.81,
+        }
+    }
+}
+
+/// The travelling-wave joint target `φj,d = α sin(ω t + (j−1) β)` (MODEL.md §3).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Gait {
+    /// Amplitude α (rad, default π/12).
+    pub amplitude: f64,
+    /// Angular frequency ω (rad/s, default π).
+    pub omega: f64,
+    /// Phase lag β between neighbouring joints (rad, default 2π/(N−1)).
+    pub phase: f64,
+}
+
+impl Gait {
+    /// The defaults for a robot of `links` links.
+    pub fn for_links(links: usize) -> Self {
+        Self {
+            amplitude: PI / 12.0,
+            omega: PI,
+            phase: 2.0 * PI / (links.max(2) - 1) as f64,
+        }
+    }
+}
+
+/// PD joint-torque gains (MODEL.md §3).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Control {
+    /// Proportional gain kp (N·m/rad, default 29).
+    pub kp: f64,
+    /// Derivative gain kd (N·m·s/rad, default 1.2).
+    pub kd: f64,
+}
+
+impl Default for Control {
+    fn default() -> Self {
+        Self { kp: 29.0, kd: 1.2 }
+    }
+}
+
+/// Everything the equations of motion depend on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Model {
+    pub robot: Robot,
+    pub ground: Ground,
+    pub gait: Gait,
+    pub control: Control,
+}
+
+impl Default for Model {
+    fn default() -> Self {
+        let robot = Robot::default();
+        Self {
+            gait: Gait::for_links(robot.links),
+            robot,
+            ground: Ground::default(),
+            control: Control::default(),
+        }
+    }
+}

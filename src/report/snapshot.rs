@@ -1,0 +1,79 @@
+//! Everything about one instant of a simulation that outputs report.
+
+use crate::model::chain::{self, SIDES};
+use crate::model::kinematics::{joints, link_angles};
+use crate::model::{ChainState, Dynamics};
+
+/// One chain at one instant, with its lengths and junction point.
+#[derive(Clone, Copy, Debug)]
+pub struct ChainSnapshot {
+    pub d: f64,
+    pub lm: f64,
+    pub ls: f64,
+    pub tension: f64,
+    pub state: ChainState,
+    /// The muscle–spring junction p3 (world, m).
+    pub p3: [f64; 2],
+}
+
+/// The state at `t_n` with the observations of the evaluation there (SI).
+#[derive(Clone, Debug)]
+pub struct Snapshot {
+    pub t: f64,
+    /// `[q, q̇]`.
+    pub y: Vec<f64>,
+    /// Per joint: target angle φj,d.
+    pub phi_des: Vec<f64>,
+    /// Per joint: PD torque τj.
+    pub tau: Vec<f64>,
+    /// Per joint: right and left chains.
+    pub chains: Vec<[ChainSnapshot; 2]>,
+    pub com: [f64; 2],
+    pub heading: f64,
+    pub vt: f64,
+}
+
+impl Snapshot {
+    /// Captures the instant whose evaluation `dynamics.probe` holds.
+    pub fn capture(t: f64, y: &[f64], dynamics: &Dynamics) -> Self {
+        let robot = &dynamics.model().robot;
+        let n = robot.dofs();
+        let q = &y[..n];
+        let theta = link_angles(q, robot.links);
+        let joint = joints(q, robot.links, robot.h1);
+        let probe = &dynamics.probe;
+        let chains = probe
+            .chains
+            .iter()
+            .enumerate()
+            .map(|(j, sides)| {
+                let mut out = [None; 2];
+                for (idx, side) in sides.iter().enumerate() {
+                    let (lm, ls) = side.lengths(robot);
+                    // Joint j + 1 (1-based) is the tip of link j + 1: joints[j + 1], between links j and j + 1 (0-based).
+                    let (a, b) =
+                        chain::anchors(robot, SIDES[idx], joint[j + 1], theta[j], theta[j + 1]);
+                    out[idx] = Some(ChainSnapshot {
+                        d: side.d,
+                        lm,
+                        ls,
+                        tension: side.tension,
+                        state: side.state,
+                        p3: chain::junction(a, b, lm),
+                    });
+                }
+                out.map(Option::unwrap)
+            })
+            .collect();
+        Self {
+            t,
+            y: y.to_vec(),
+            phi_des: probe.target.iter().map(|t| t.0).collect(),
+            tau: probe.tau.clone(),
+            chains,
+            com: dynamics.com(q),
+            heading: probe.heading,
+            vt: probe.vt,
+        }
+    }
+}

@@ -1,0 +1,84 @@
+//! The trajectory CSV of `pamsnake simulate --trajectory`.
+
+use std::io::Write;
+
+use super::Snapshot;
+
+/// Column names for a robot of `links` links.
+pub fn header(links: usize) -> Vec<String> {
+    let joints = 1..links;
+    let mut h: Vec<String> = ["t_s", "x_mm", "y_mm", "theta1_deg"]
+        .map(String::from)
+        .to_vec();
+    h.extend(joints.clone().map(|j| format!("phi{j}_deg")));
+    h.extend(["x_dot_mm_s", "y_dot_mm_s", "theta1_dot_deg_s"].map(String::from));
+    h.extend(joints.clone().map(|j| format!("phi{j}_dot_deg_s")));
+    h.extend(joints.clone().map(|j| format!("phi{j}_des_deg")));
+    h.extend(joints.clone().map(|j| format!("tau{j}_nm")));
+    for j in joints {
+        for s in ["R", "L"] {
+            for col in ["d", "lm", "ls"] {
+                h.push(format!("{col}{j}{s}_mm"));
+            }
+            h.push(format!("tension{j}{s}_n"));
+            h.push(format!("state{j}{s}"));
+            h.push(format!("p3x{j}{s}_mm"));
+            h.push(format!("p3y{j}{s}_mm"));
+        }
+    }
+    h.extend(["cm_x_mm", "cm_y_mm", "heading_deg", "vt_mm_s"].map(String::from));
+    h
+}
+
+/// Shortest text that reads back as the same f64.
+pub fn num(x: f64) -> String {
+    format!("{x:?}")
+}
+
+/// One row, in the header's order and units.
+pub fn row(s: &Snapshot) -> Vec<String> {
+    let n = s.y.len() / 2;
+    let mm = |x: f64| num(x * 1000.0);
+    let deg = |x: f64| num(x.to_degrees());
+    let mut r = vec![num(s.t), mm(s.y[0]), mm(s.y[1])];
+    r.extend(s.y[2..n].iter().map(|&x| deg(x)));
+    r.extend([mm(s.y[n]), mm(s.y[n + 1])]);
+    r.extend(s.y[n + 2..].iter().map(|&x| deg(x)));
+    r.extend(s.phi_des.iter().map(|&x| deg(x)));
+    r.extend(s.tau.iter().map(|&x| num(x)));
+    for sides in &s.chains {
+        for c in sides {
+            r.extend([
+                mm(c.d),
+                mm(c.lm),
+                mm(c.ls),
+                num(c.tension),
+                c.state.name().to_string(),
+            ]);
+            r.extend([mm(c.p3[0]), mm(c.p3[1])]);
+        }
+    }
+    r.extend([mm(s.com[0]), mm(s.com[1]), deg(s.heading), mm(s.vt)]);
+    r
+}
+
+/// Streams trajectory rows to a CSV file.
+pub struct TrajectoryWriter<W: Write> {
+    csv: csv::Writer<W>,
+}
+
+impl<W: Write> TrajectoryWriter<W> {
+    pub fn new(out: W, links: usize) -> csv::Result<Self> {
+        let mut csv = csv::Writer::from_writer(out);
+        csv.write_record(header(links))?;
+        Ok(Self { csv })
+    }
+
+    pub fn write(&mut self, s: &Snapshot) -> csv::Result<()> {
+        self.csv.write_record(row(s))
+    }
+
+    pub fn finish(mut self) -> std::io::Result<()> {
+        self.csv.flush()
+    }
+}

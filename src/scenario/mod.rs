@@ -1,0 +1,385 @@
+//! Scenario files: every parameter of MODEL.md as TOML in the paper's units,
+//! with `--set section.key=value` overrides and errors that name file, line
+//! and the nearest valid key.
+
+mod error;
+pub mod schema;
+mod source;
+
+use std::path::Path;
+
+pub use error::{nearest, ConfigError};
+pub use schema::{KeySpec, Kind, Value, KEYS, SECTIONS};
+pub use source::Source;
+
+use crate::integration::{SimSettings, StepRule};
+use crate::model::{Gait, Model};
+
+/// A model with its simulation settings: one complete design to simulate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    pub model: Model,
+    pub sim: SimSettings,
+    /// β when given explicitly (rad); otherwise it follows the link count.
+    wave_phase: Option<f64>,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self {
+            model: Model::default(),
+            sim: SimSettings::default(),
+            wave_phase: None,
+        }
+    }
+}
+
+/// One assignment `section.key = value`, remembered with where it came from.
+#[derive(Clone, Debug)]
+pub struct Setting {
+    pub key: &'static KeySpec,
+    pub value: Value,
+    /// File path or `--set`, for messages.
+    pub origin: String,
+    pub line: Option<usize>,
+}
+
+impl Setting {
+    /// Parses a command-line override `section.key=value`.
+    pub fn parse_override(text: &str) -> Result<Self, ConfigError> {
+        let origin = format!("--set {text}");
+        let (path, raw) = text
+            .split_once('=')
+            .ok_or_else(|| ConfigError::at(&origin, None, "expected section.key=value"))?;
+        let (section, name) = path.trim().split_once('.').ok_or_else(|| {
+            ConfigError::at(
+                &origin,
+                None,
+                "expected section.key=value, e.g. robot.links=4",
+            )
+        })?;
+        let key = lookup(section, name).map_err(|m| ConfigError::at(&origin, None, m))?;
+        let raw = raw.trim();
+        let item = raw
+            .parse::<toml_edit::Value>()
+            .unwrap_or_else(|_| toml_edit::Value::from(raw));
+        let value = convert(key, &item).map_err(|m| ConfigError::at(&origin, None, m))?;
+        Ok(Self {
+            key,
+            value,
+            origin,
+            line: None,
+        })
+    }
+
+    /// An assignment made by the program itself (a sweep, a search).
+    pub fn new(key: &'static KeySpec, value: f64, origin: &str) -> Self {
+        Self {
+            key,
+            value: Value::Number(value),
+            origin: origin.to_string(),
+            line: None,
+        }
+    }
+}
+
+/// Finds `section.name`, or explains what exists.
+pub fn lookup(section: &str, name: &str) -> Result<&'static KeySpec, String> {
+    if !SECTIONS.contains(&section) {
+        let hint = nearest(section, SECTIONS)
+            .map(|s| format!(" (did you mean [{s}]?)"))
+            .unwrap_or_default();
+        return Err(format!(
+            "unknown section [{section}]{hint}; sections are {}",
+            SECTIONS.map(|s| format!("[{s}]")).join(", ")
+        ));
+    }
+    schema::find(section, name).ok_or_else(|| {
+        let names: Vec<&str> = KEYS
+            .iter()
+            .filter(|k| k.section == section)
+            .map(|k| k.name)
+            .collect();
+        let hint = nearest(name, names.iter().copied())
+            .map(|s| format!(" (did you mean `{s}`?)"))
+            .unwrap_or_default();
+        format!(
+            "unknown key `{name}` in [{section}]{hint}; valid keys: {}",
+            names.join(", ")
+        )
+    })
+}
+
+/// Converts a TOML value to what `key` accepts.
+fn convert(key: &KeySpec, value: &toml_edit::Value) -> Result<Value, String> {
+    let path = key.path();
+    let x = match value {
+        toml_edit::Value::Integer(i) => *i.value() as f64,
+        toml_edit::Value::Float(f) => *f.value(),
+        toml_edit::Value::String(s) if key.kind == Kind::RealOrAuto && s.value() == "auto" => {
+            return Ok(Value::Auto)
+        }
+        other => {
+            let expected = match key.kind {
+                Kind::Real => "a number",
+                Kind::Count => "a whole number",
+                Kind::RealOrAuto => "a number or \"auto\"",
+            };
+            return Err(format!(
+                "`{path}` must be {expected}, not {}",
+                other.type_name()
+            ));
+        }
+    };
+    if !x.is_finite() {
+        return Err(format!("`{path}` must be finite, not {x}"));
+    }
+    if key.kind == Kind::Count && (x.fract() != 0.0 || x < 0.0) {
+        return Err(format!("`{path}` must be a whole number, not {x}"));
+    }
+    Ok(Value::Number(x))
+}
+
+/// A scenario with the non-fatal findings about it.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub scenario: Scenario,
+    pub warnings: Vec<String>,
+}
+
+impl Scenario {
+    /// The settings a TOML source makes. Sections in `extra` belong to
+    /// someone else (a study's `[search]`, say) and are left alone.
+    pub fn settings(source: &Source, extra: &[&str]) -> Result<Vec<Setting>, ConfigError> {
+        let mut out = Vec::new();
+        for (section, item) in source.root().iter() {
+            if extra.contains(&section) {
+                continue;
+            }
+            if !SECTIONS.contains(&section) {
+                let all: Vec<&str> = SECTIONS.iter().chain(extra).copied().collect();
+                let hint = nearest(section, all.iter().copied())
+                    .map(|s| format!(" (did you mean [{s}]?)"))
+                    .unwrap_or_default();
+                let listed: Vec<String> = all.iter().map(|s| format!("[{s}]")).collect();
+                return Err(source.error(
+                    source.root(),
+                    section,
+                    format!(
+                        "unknown section [{section}]{hint}; sections are {}",
+                        listed.join(", ")
+                    ),
+                ));
+            }
+            let table = item.as_table().ok_or_else(|| {
+                source.error(
+                    source.root(),
+                    section,
+                    format!("[{section}] must be a table"),
+                )
+            })?;
+            for (name, value) in table.iter() {
+                let key = lookup(section, name).map_err(|m| source.error(table, name, m))?;
+                let v = value.as_value().ok_or_else(|| {
+                    source.error(
+                        table,
+                        name,
+                        format!("`{}` must be a value, not a table", key.path()),
+                    )
+                })?;
+                let value = convert(key, v).map_err(|m| source.error(table, name, m))?;
+                out.push(Setting {
+                    key,
+                    value,
+                    origin: source.origin.clone(),
+                    line: source.key_line(table, name),
+                });
+            }
+        }
+        Ok(out)
+    }
+
+    /// Builds and validates a scenario from the defaults and `settings`, in order.
+    pub fn build(settings: &[Setting]) -> Result<Loaded, ConfigError> {
+        let mut s = Scenario::default();
+        for setting in settings {
+            (setting.key.apply)(&mut s, setting.value);
+        }
+        s.model.gait.phase = s
+            .wave_phase
+            .unwrap_or_else(|| Gait::for_links(s.model.robot.links).phase);
+        let origin_of = |path: &str| {
+            settings
+                .iter()
+                .rev()
+                .find(|st| st.key.path() == path)
+                .map(|st| (st.origin.clone(), st.line))
+        };
+        let warnings = s
+            .validate()
+            .map_err(|(path, message)| match origin_of(path) {
+                Some((origin, line)) => ConfigError::at(origin, line, message),
+                None => ConfigError::new(message),
+            })?;
+        Ok(Loaded {
+            scenario: s,
+            warnings,
+        })
+    }
+
+    /// Loads a scenario file (or the defaults, with no file) and applies
+    /// command-line overrides `section.key=value`.
+    pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<Loaded, ConfigError> {
+        let mut settings = match path {
+            Some(p) => Scenario::settings(&Source::read(p)?, &[])?,
+            None => Vec::new(),
+        };
+        for o in overrides {
+            settings.push(Setting::parse_override(o)?);
+        }
+        Scenario::build(&settings)
+    }
+
+    /// Checks the hard rules; returns warnings for the soft ones, or the
+    /// offending key and message.
+    fn validate(&self) -> Result<Vec<String>, (&'static str, String)> {
+        let r = &self.model.robot;
+        let g = &self.model.ground;
+        let c = &self.model.control;
+        let sim = &self.sim;
+        let positive = [
+            ("robot.h1_mm", r.h1),
+            ("robot.h2_mm", r.h2),
+            ("robot.w_mm", r.w),
+            ("robot.lm0_mm", r.lm0),
+            ("robot.ls0_mm", r.ls0),
+            ("robot.k_n_per_mm", r.k),
+            ("robot.m_kg", r.m),
+            ("ground.eps_mm_s", g.eps),
+            ("ground.g_m_s2", g.g),
+            ("sim.max_dt_s", sim.max_dt),
+            ("sim.duration_s", sim.duration),
+        ];
+        for (path, x) in positive {
+            if !(x > 0.0) {
+                return Err((
+                    path,
+                    format!("`{path}` must be positive, not {}", display(path, self)),
+                ));
+            }
+        }
+        let non_negative = [
+            ("ground.mu_n", g.mu_n),
+            ("ground.mu_f", g.mu_f),
+            ("ground.mu_b", g.mu_b),
+            ("control.kp_nm_per_rad", c.kp),
+            ("control.kd_nms_per_rad", c.kd),
+            ("sim.settle_s", sim.settle),
+        ];
+        for (path, x) in non_negative {
+            if !(x >= 0.0) {
+                return Err((
+                    path,
+                    format!("`{path}` must not be negative, not {}", display(path, self)),
+                ));
+            }
+        }
+        if r.links < 2 {
+            return Err((
+                "robot.links",
+                format!("`robot.links` must be at least 2, not {}", r.links),
+            ));
+        }
+        if !(r.contraction_limit > 0.0 && r.contraction_limit < 1.0) {
+            return Err((
+                "robot.contraction_limit",
+                format!(
+                    "`robot.contraction_limit` must lie in (0, 1), not {}",
+                    r.contraction_limit
+                ),
+            ));
+        }
+        if r.h2 > r.h1 / 2.0 {
+            return Err((
+                "robot.h2_mm",
+                format!(
+                    "h2 = {} mm exceeds h1/2 = {} mm: the anchors must fit on the link (h2 ≤ h1/2)",
+                    r.h2 * 1000.0,
+                    r.h1 * 500.0
+                ),
+            ));
+        }
+        if let StepRule::Fixed(dt) = sim.dt {
+            if !(dt > 0.0) {
+                return Err((
+                    "sim.dt_s",
+                    format!("`sim.dt_s` must be positive or \"auto\", not {dt}"),
+                ));
+            }
+            if dt > sim.duration {
+                return Err((
+                    "sim.dt_s",
+                    format!(
+                        "`sim.dt_s` = {dt} s exceeds the duration {} s",
+                        sim.duration
+                    ),
+                ));
+            }
+        }
+        if sim.settle >= sim.duration {
+            return Err((
+                "sim.settle_s",
+                format!(
+                    "`sim.settle_s` = {} s must be shorter than `sim.duration_s` = {} s",
+                    sim.settle, sim.duration
+                ),
+            ));
+        }
+        let mut warnings = Vec::new();
+        let residual = r.equality_residual();
+        if residual != 0.0 {
+            warnings.push(format!(
+                "2·h2 − lm0 − ls0 = {:.6} mm ≠ 0: the chains are {} at rest (the design constraint 2·h2 = lm0 + ls0 does not hold)",
+                residual * 1000.0,
+                if residual > 0.0 { "pre-tensioned" } else { "slack" }
+            ));
+        }
+        Ok(warnings)
+    }
+
+    /// Every key's value, in file units, in schema order.
+    pub fn values(&self) -> Vec<(&'static KeySpec, Value)> {
+        KEYS.iter().map(|k| (k, (k.read)(self))).collect()
+    }
+
+    /// The scenario as a complete TOML file in the paper's units.
+    pub fn to_toml(&self) -> String {
+        let mut out = String::new();
+        for section in SECTIONS {
+            out.push_str(&format!("[{section}]\n"));
+            for (key, value) in self
+                .values()
+                .into_iter()
+                .filter(|(k, _)| k.section == section)
+            {
+                let v = match value {
+                    Value::Auto => "\"auto\"".to_string(),
+                    Value::Number(x) if key.kind == Kind::Count => format!("{}", x as i64),
+                    Value::Number(x) => format!("{x:?}"),
+                };
+                out.push_str(&format!("{} = {v}\n", key.name));
+            }
+            out.push('\n');
+        }
+        out
+    }
+}
+
+fn display(path: &str, s: &Scenario) -> String {
+    let (section, name) = path.split_once('.').unwrap_or((path, ""));
+    match schema::find(section, name).map(|k| (k.read)(s)) {
+        Some(Value::Number(x)) => format!("{x}"),
+        Some(Value::Auto) => "auto".into(),
+        None => String::new(),
+    }
+}

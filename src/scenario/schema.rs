@@ -1,0 +1,279 @@
+//! Every key a scenario file may set: section, name, unit and how it maps
+//! onto the SI model. These names are the project's file interface.
+
+use std::f64::consts::PI;
+
+use super::Scenario;
+use crate::integration::StepRule;
+
+/// What a key accepts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// A finite real number.
+    Real,
+    /// A whole number.
+    Count,
+    /// A finite real number, or the string "auto".
+    RealOrAuto,
+}
+
+/// A value as written in a file, in the file's units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Value {
+    Number(f64),
+    Auto,
+}
+
+/// One settable key.
+pub struct KeySpec {
+    pub section: &'static str,
+    pub name: &'static str,
+    pub kind: Kind,
+    /// What it is, with its unit and default.
+    pub help: &'static str,
+    /// Writes the value (file units) into the scenario (SI).
+    pub apply: fn(&mut Scenario, Value),
+    /// Reads the scenario's value back in file units.
+    pub read: fn(&Scenario) -> Value,
+}
+
+impl std::fmt::Debug for KeySpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}.{}", self.section, self.name)
+    }
+}
+
+impl KeySpec {
+    /// `section.name`.
+    pub fn path(&self) -> String {
+        format!("{}.{}", self.section, self.name)
+    }
+}
+
+fn num(v: Value) -> f64 {
+    match v {
+        Value::Number(x) => x,
+        Value::Auto => f64::NAN,
+    }
+}
+
+macro_rules! key {
+    ($section:literal, $name:literal, $kind:ident, $help:literal, |$s:ident, $x:ident| $apply:expr, |$r:ident| $read:expr) => {
+        KeySpec {
+            section: $section,
+            name: $name,
+            kind: Kind::$kind,
+            help: $help,
+            apply: |$s: &mut Scenario, v: Value| {
+                let $x = num(v);
+                $apply;
+            },
+            read: |$r: &Scenario| Value::Number($read),
+        }
+    };
+}
+
+/// Sections a scenario has, in file order.
+pub const SECTIONS: [&str; 5] = ["robot", "ground", "gait", "control", "sim"];
+
+/// All keys. Millimetres are converted by dividing by 1000 (not multiplying by
+/// 1e-3, which is 1 ulp off and breaks the exact equality 2·h2 = lm0 + ls0).
+pub static KEYS: &[KeySpec] = &[
+    key!(
+        "robot",
+        "links",
+        Count,
+        "number of links N ≥ 2 (default 2)",
+        |s, x| s.model.robot.links = x as usize,
+        |s| s.model.robot.links as f64
+    ),
+    key!(
+        "robot",
+        "h1_mm",
+        Real,
+        "link length h1 (mm, default 111.4)",
+        |s, x| s.model.robot.h1 = x / 1000.0,
+        |s| s.model.robot.h1 * 1000.0
+    ),
+    key!(
+        "robot",
+        "h2_mm",
+        Real,
+        "joint-to-anchor distance h2 (mm, default 40.7)",
+        |s, x| s.model.robot.h2 = x / 1000.0,
+        |s| s.model.robot.h2 * 1000.0
+    ),
+    key!(
+        "robot",
+        "w_mm",
+        Real,
+        "half width of a link w (mm, default 25.97)",
+        |s, x| s.model.robot.w = x / 1000.0,
+        |s| s.model.robot.w * 1000.0
+    ),
+    key!(
+        "robot",
+        "lm0_mm",
+        Real,
+        "muscle rest length lm0 (mm, default 66.4)",
+        |s, x| s.model.robot.lm0 = x / 1000.0,
+        |s| s.model.robot.lm0 * 1000.0
+    ),
+    key!(
+        "robot",
+        "ls0_mm",
+        Real,
+        "spring rest length ls0 (mm, default 15.0)",
+        |s, x| s.model.robot.ls0 = x / 1000.0,
+        |s| s.model.robot.ls0 * 1000.0
+    ),
+    key!(
+        "robot",
+        "k_n_per_mm",
+        Real,
+        "spring stiffness k (N/mm, default 0.464)",
+        |s, x| s.model.robot.k = x * 1000.0,
+        |s| s.model.robot.k / 1000.0
+    ),
+    key!(
+        "robot",
+        "m_kg",
+        Real,
+        "mass of one link m (kg, default 0.082)",
+        |s, x| s.model.robot.m = x,
+        |s| s.model.robot.m
+    ),
+    key!(
+        "robot",
+        "contraction_limit",
+        Real,
+        "PAM contraction limit κ, fraction of lm0 (default 0.25)",
+        |s, x| s.model.robot.contraction_limit = x,
+        |s| s.model.robot.contraction_limit
+    ),
+    key!(
+        "ground",
+        "mu_n",
+        Real,
+        "sideways friction coefficient μn (default 0.5)",
+        |s, x| s.model.ground.mu_n = x,
+        |s| s.model.ground.mu_n
+    ),
+    key!(
+        "ground",
+        "mu_f",
+        Real,
+        "forward friction coefficient μf (default 0.05)",
+        |s, x| s.model.ground.mu_f = x,
+        |s| s.model.ground.mu_f
+    ),
+    key!(
+        "ground",
+        "mu_b",
+        Real,
+        "backward friction coefficient μb (default 0.15)",
+        |s, x| s.model.ground.mu_b = x,
+        |s| s.model.ground.mu_b
+    ),
+    key!(
+        "ground",
+        "eps_mm_s",
+        Real,
+        "friction regularisation speed ε (mm/s, default 1.0)",
+        |s, x| s.model.ground.eps = x / 1000.0,
+        |s| s.model.ground.eps * 1000.0
+    ),
+    key!(
+        "ground",
+        "g_m_s2",
+        Real,
+        "gravitational acceleration g (m/s², default 9.81)",
+        |s, x| s.model.ground.g = x,
+        |s| s.model.ground.g
+    ),
+    key!(
+        "gait",
+        "amplitude_deg",
+        Real,
+        "joint wave amplitude α (deg, default 15)",
+        |s, x| s.model.gait.amplitude = x * PI / 180.0,
+        |s| s.model.gait.amplitude * 180.0 / PI
+    ),
+    key!(
+        "gait",
+        "frequency_hz",
+        Real,
+        "joint wave frequency ω/2π (Hz, default 0.5)",
+        |s, x| s.model.gait.omega = 2.0 * PI * x,
+        |s| s.model.gait.omega / (2.0 * PI)
+    ),
+    key!(
+        "gait",
+        "wave_phase_deg",
+        Real,
+        "phase lag β between neighbouring joints (deg, default 360/(links − 1))",
+        |s, x| s.wave_phase = Some(x * PI / 180.0),
+        |s| s.model.gait.phase * 180.0 / PI
+    ),
+    key!(
+        "control",
+        "kp_nm_per_rad",
+        Real,
+        "proportional gain kp (N·m/rad, default 29)",
+        |s, x| s.model.control.kp = x,
+        |s| s.model.control.kp
+    ),
+    key!(
+        "control",
+        "kd_nms_per_rad",
+        Real,
+        "derivative gain kd (N·m·s/rad, default 1.2)",
+        |s, x| s.model.control.kd = x,
+        |s| s.model.control.kd
+    ),
+    KeySpec {
+        section: "sim",
+        name: "dt_s",
+        kind: Kind::RealOrAuto,
+        help: "RK4 step (s), or \"auto\" to choose it from the fast mode (default \"auto\")",
+        apply: |s, v| {
+            s.sim.dt = match v {
+                Value::Auto => StepRule::Auto,
+                Value::Number(x) => StepRule::Fixed(x),
+            }
+        },
+        read: |s| match s.sim.dt {
+            StepRule::Auto => Value::Auto,
+            StepRule::Fixed(x) => Value::Number(x),
+        },
+    },
+    key!(
+        "sim",
+        "max_dt_s",
+        Real,
+        "largest automatic step (s, default 1e-4)",
+        |s, x| s.sim.max_dt = x,
+        |s| s.sim.max_dt
+    ),
+    key!(
+        "sim",
+        "duration_s",
+        Real,
+        "simulated duration T (s, default 10)",
+        |s, x| s.sim.duration = x,
+        |s| s.sim.duration
+    ),
+    key!(
+        "sim",
+        "settle_s",
+        Real,
+        "time before sampling starts (s, default 2)",
+        |s, x| s.sim.settle = x,
+        |s| s.sim.settle
+    ),
+];
+
+/// The key `section.name`, if it exists.
+pub fn find(section: &str, name: &str) -> Option<&'static KeySpec> {
+    KEYS.iter().find(|k| k.section == section && k.name == name)
+}
