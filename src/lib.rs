@@ -11,4 +11,5 @@ pub mod linalg;
 pub mod metrics;
 pub mod model;
 pub mod report;
+pub mod rng;
 pub mod scenario;

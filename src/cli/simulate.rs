@@ -48,6 +48,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )?),
         None => None,
     };
+    if let Some(p) = &args.plot {
+        // Fail before a long simulation, not after it.
+        create_file(p)?;
+    }
     let mut snaps = Vec::new();
     let mut write_error = None;
     let initial = vec![0.0; 2 * scenario.model.robot.dofs()];

@@ -1,0 +1,104 @@
+//! The muscle–spring chain of MODEL.md §2: span and slope against anchors
+//! built from link frames, the tension clamp, and all four states in one run.
+
+use std::collections::HashSet;
+
+use pamsnake::integration::{simulate_from, Schedule, SimSettings};
+use pamsnake::model::chain::{self, anchors, limit_tension, passive_tension, resolve, SIDES};
+use pamsnake::model::{ChainState, Model, Robot};
+
+#[test]
+fn span_and_slope_match_the_anchor_points() {
+    let robot = Robot::default();
+    for &s in &SIDES {
+        for i in -40..=40 {
+            let phi = i as f64 * 0.025; // ±1 rad
+            let theta1 = 0.3;
+            let (a, b) = anchors(&robot, s, [0.01, -0.02], theta1, theta1 + phi);
+            let from_points = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            let (d, dd) = chain::span(s, phi.sin(), phi.cos(), robot.w, robot.h2);
+            assert!(
+                (d - from_points).abs() < 1e-15,
+                "d({phi}) = {d} vs {from_points}"
+            );
+            let h = 1e-6;
+            let dp = chain::span(s, (phi + h).sin(), (phi + h).cos(), robot.w, robot.h2).0;
+            let dm = chain::span(s, (phi - h).sin(), (phi - h).cos(), robot.w, robot.h2).0;
+            assert!((dd - (dp - dm) / (2.0 * h)).abs() < 1e-8, "d'({phi})");
+        }
+    }
+    // At φ = 0 both chains span 2 h2, and the slope is s·w.
+    let (d, dd) = chain::span(1.0, 0.0, 1.0, robot.w, robot.h2);
+    assert!((d - 2.0 * robot.h2).abs() < 1e-16 && (dd - robot.w).abs() < 1e-16);
+}
+
+#[test]
+fn tension_is_clamped_between_passive_and_limit() {
+    let r = Robot::default();
+    let rest = r.lm0 + r.ls0;
+    // Slack below rest length, passive above it.
+    assert_eq!(
+        resolve(&r, rest - 1e-3, 0.02, None).state,
+        ChainState::Slack
+    );
+    let taut = resolve(&r, rest + 2e-3, 0.02, None);
+    assert_eq!(taut.state, ChainState::Passive);
+    assert!((taut.tension - r.k * 2e-3).abs() < 1e-12);
+    let d = rest + 1e-3;
+    let (lo, hi) = (passive_tension(&r, d), limit_tension(&r, d));
+    assert!(lo < hi);
+    let small = resolve(&r, d, 0.02, Some(0.5 * lo));
+    assert_eq!((small.state, small.tension), (ChainState::Passive, lo));
+    let mid = resolve(&r, d, 0.02, Some(0.5 * (lo + hi)));
+    assert_eq!(
+        (mid.state, mid.tension),
+        (ChainState::Active, 0.5 * (lo + hi))
+    );
+    let big = resolve(&r, d, 0.02, Some(10.0 * hi));
+    assert_eq!((big.state, big.tension), (ChainState::Limit, hi));
+    // At the limit the muscle is exactly (1 − κ) lm0 long.
+    let (lm, ls) = big.lengths(&r);
+    assert!(
+        (lm - (1.0 - r.contraction_limit) * r.lm0).abs() < 1e-15 && (lm + ls - d).abs() < 1e-15
+    );
+    assert!((big.contraction(&r).unwrap() - r.contraction_limit).abs() < 1e-12);
+    // An active chain too short to pull even at the limit is slack.
+    let short = resolve(
+        &r,
+        (1.0 - r.contraction_limit) * r.lm0 + r.ls0 - 1e-4,
+        0.02,
+        Some(5.0),
+    );
+    assert_eq!((short.state, short.tension), (ChainState::Slack, 0.0));
+}
+
+#[test]
+fn one_run_reaches_all_four_states() {
+    let model = Model::default();
+    let sim = SimSettings {
+        duration: 4.0,
+        settle: 1.0,
+        ..SimSettings::default()
+    };
+    let schedule = Schedule::new(&model, &sim);
+    let mut seen = HashSet::new();
+    let y0 = vec![0.0; 2 * model.robot.dofs()];
+    simulate_from(&model, &schedule, &y0, |_, _, _, d| {
+        for sides in &d.probe.chains {
+            for side in sides {
+                seen.insert(side.state);
+            }
+        }
+    });
+    for state in [
+        ChainState::Slack,
+        ChainState::Passive,
+        ChainState::Active,
+        ChainState::Limit,
+    ] {
+        assert!(
+            seen.contains(&state),
+            "state {state:?} never reached; saw {seen:?}"
+        );
+    }
+}

@@ -1,0 +1,244 @@
+//! `pamsnake simulate` end to end: outputs, and every kind of bad input
+//! answered with a clear message and exit code 2.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn pamsnake(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pamsnake"))
+        .args(args)
+        .output()
+        .expect("run pamsnake")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+const SHORT: [&str; 4] = ["--set", "sim.duration_s=0.5", "--set", "sim.settle_s=0.1"];
+
+fn with_short<'a>(args: &[&'a str]) -> Vec<&'a str> {
+    let mut v = args.to_vec();
+    v.extend(SHORT);
+    v
+}
+
+#[test]
+fn json_has_exactly_the_documented_keys() {
+    let o = pamsnake(&with_short(&[
+        "simulate",
+        "sweeps/paper-module.toml",
+        "--json",
+    ]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
+    keys.sort();
+    let mut expected = vec![
+        "status",
+        "diverged_at_s",
+        "mean_vt_mm_s",
+        "peak_vt_mm_s",
+        "net_speed_mm_s",
+        "slip_rms_mm_s",
+        "work_j",
+        "cost_of_transport",
+        "max_tension_n",
+        "max_contraction",
+        "saturated_fraction",
+    ];
+    expected.sort();
+    assert_eq!(keys, expected);
+    assert_eq!(v["status"], "ok");
+    assert!(v["diverged_at_s"].is_null());
+    assert!(v["mean_vt_mm_s"].as_f64().unwrap().is_finite());
+}
+
+#[test]
+fn trajectory_and_plot_are_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("traj.csv");
+    let png = dir.path().join("fig.png");
+    let o = pamsnake(&with_short(&[
+        "simulate",
+        "--set",
+        "robot.links=3",
+        "--trajectory",
+        csv.to_str().unwrap(),
+        "--every",
+        "50",
+        "--plot",
+        png.to_str().unwrap(),
+    ]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut reader = csv::Reader::from_path(&csv).unwrap();
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(header.len(), pamsnake::report::trajectory::header(3).len());
+    for col in [
+        "t_s",
+        "phi2_deg",
+        "phi2_dot_deg_s",
+        "phi2_des_deg",
+        "tau2_nm",
+        "state2L",
+        "p3y1R_mm",
+        "vt_mm_s",
+    ] {
+        assert!(header.iter().any(|h| h == col), "missing column {col}");
+    }
+    let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+    let first: f64 = rows[0][0].parse().unwrap();
+    assert_eq!(first, 0.0);
+    let last: f64 = rows.last().unwrap()[0].parse().unwrap();
+    assert!((last - 0.5).abs() < 1e-12, "last row at t = {last}");
+    let states: std::collections::HashSet<&str> = rows
+        .iter()
+        .map(|r| &r[header.iter().position(|h| h == "state1L").unwrap()])
+        .collect();
+    assert!(states
+        .iter()
+        .all(|s| ["slack", "passive", "active", "limit"].contains(s)));
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+}
+
+fn expect_bad(args: &[&str], needles: &[&str]) {
+    let o = pamsnake(args);
+    assert_eq!(o.status.code(), Some(2), "args {args:?}: {}", stderr(&o));
+    let e = stderr(&o);
+    for n in needles {
+        assert!(e.contains(n), "args {args:?}: message {e:?} lacks {n:?}");
+    }
+    assert!(!e.contains("panicked"), "{e}");
+}
+
+fn file(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+#[test]
+fn config_errors_name_the_problem_and_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let f = file(d, "key.toml", "[robot]\nlinks = 2\nh1 = 100.0\n");
+    expect_bad(
+        &["simulate", &f],
+        &["key.toml:3", "unknown key `h1`", "did you mean `h1_mm`"],
+    );
+    let f = file(
+        d,
+        "section.toml",
+        "[ground]\nmu_n = 0.4\n\n[robto]\nlinks = 2\n",
+    );
+    expect_bad(
+        &["simulate", &f],
+        &[
+            "section.toml:4",
+            "unknown section [robto]",
+            "did you mean [robot]",
+        ],
+    );
+    let f = file(d, "type.toml", "[robot]\nlinks = \"two\"\n");
+    expect_bad(
+        &["simulate", &f],
+        &["type.toml:2", "robot.links", "whole number"],
+    );
+    let f = file(d, "nan.toml", "[robot]\nh1_mm = nan\n");
+    expect_bad(&["simulate", &f], &["nan.toml:2", "finite"]);
+    let f = file(d, "inf.toml", "[ground]\nmu_n = inf\n");
+    expect_bad(&["simulate", &f], &["inf.toml:2", "finite"]);
+    let f = file(d, "links.toml", "[robot]\nlinks = 1\n");
+    expect_bad(&["simulate", &f], &["links.toml:2", "at least 2"]);
+    let f = file(d, "neg.toml", "[robot]\nm_kg = -0.1\n");
+    expect_bad(&["simulate", &f], &["neg.toml:2", "m_kg", "positive"]);
+    let f = file(d, "zero.toml", "[robot]\nw_mm = 0\n");
+    expect_bad(&["simulate", &f], &["zero.toml:2", "w_mm", "positive"]);
+    let f = file(d, "h2.toml", "[robot]\nh1_mm = 80.0\nh2_mm = 45.0\n");
+    expect_bad(&["simulate", &f], &["h2.toml:3", "h2 ≤ h1/2"]);
+    let f = file(d, "syntax.toml", "[robot]\nlinks = = 2\n");
+    expect_bad(&["simulate", &f], &["syntax.toml:2", "not valid TOML"]);
+    expect_bad(
+        &["simulate", "/nonexistent/scenario.toml"],
+        &["/nonexistent/scenario.toml", "cannot read"],
+    );
+    expect_bad(
+        &["simulate", "--set", "robot.links"],
+        &["expected section.key=value"],
+    );
+    expect_bad(
+        &["simulate", "--set", "robot.lnks=3"],
+        &["unknown key `lnks`", "did you mean `links`"],
+    );
+    expect_bad(
+        &["simulate", "--set", "sim.dt_s=fast"],
+        &["sim.dt_s", "a number or \"auto\""],
+    );
+    expect_bad(
+        &["simulate", "--set", "sim.settle_s=20"],
+        &["settle_s", "shorter"],
+    );
+    expect_bad(
+        &["simulate", "--trajectory", "/nonexistent/dir/t.csv"],
+        &["cannot write /nonexistent/dir/t.csv"],
+    );
+    expect_bad(
+        &[
+            "simulate",
+            "--plot",
+            "/nonexistent/dir/p.png",
+            "--set",
+            "sim.duration_s=0.05",
+            "--set",
+            "sim.settle_s=0.01",
+        ],
+        &["/nonexistent/dir/p.png"],
+    );
+}
+
+#[test]
+fn a_broken_equality_is_simulated_with_a_warning() {
+    let o = pamsnake(&with_short(&[
+        "simulate",
+        "--set",
+        "robot.ls0_mm=10",
+        "--json",
+    ]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("2·h2 − lm0 − ls0"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_coarse_fixed_step_is_warned_about() {
+    let o = pamsnake(&with_short(&[
+        "simulate",
+        "--set",
+        "robot.links=4",
+        "--set",
+        "sim.dt_s=1e-4",
+        "--json",
+    ]));
+    assert!(o.status.success());
+    assert!(stderr(&o).contains("not to be trusted"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_diverging_design_is_a_result_not_a_failure() {
+    // A step far beyond RK4's stability limit blows up.
+    let o = pamsnake(&[
+        "simulate",
+        "--set",
+        "sim.dt_s=0.05",
+        "--set",
+        "sim.duration_s=2",
+        "--set",
+        "sim.settle_s=1",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["status"], "diverged");
+    assert!(v["diverged_at_s"].as_f64().unwrap() > 0.0);
+    assert!(v["mean_vt_mm_s"].is_null());
+}
