@@ -1,10 +1,15 @@
 //! pamsnake: design optimisation for snake robots driven by pneumatic
 //! artificial muscles.
 //!
-//! The model of `MODEL.md` lives in [`model`] (f64, the reference), time
-//! integration in [`integration`], what is measured in [`metrics`], and
-//! scenario files in [`scenario`].
+//! The layout follows the data: the model of `MODEL.md` ([`model`], f64, the
+//! reference), its time integration ([`integration`]), what is measured
+//! ([`metrics`]), scenario files ([`scenario`]), outputs people read
+//! ([`report`]) and the command line ([`cli`]).
 
+// `!(x > 0.0)` is deliberate throughout: unlike `x <= 0.0` it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod backends;
 pub mod cli;
 pub mod integration;
 pub mod linalg;

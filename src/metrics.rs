@@ -48,16 +48,18 @@ impl Metrics {
 /// Running sums over the samples `n·dt ≥ t_settle`.
 #[derive(Clone, Debug, Default)]
 pub struct Accumulator {
-    samples: u64,
-    sum_vt: f64,
-    max_vt: f64,
-    sum_vn2: f64,
-    work: f64,
-    max_tension: f64,
-    max_contraction: f64,
-    saturated: u64,
-    first_com: Option<[f64; 2]>,
-    last_com: [f64; 2],
+    pub samples: u64,
+    pub sum_vt: f64,
+    pub max_vt: f64,
+    /// Σ v_n² over (sample, link).
+    pub sum_vn2: f64,
+    pub work: f64,
+    pub max_tension: f64,
+    pub max_contraction: f64,
+    /// (sample, joint) pairs whose activated chain is at its limit.
+    pub saturated: u64,
+    pub first_com: Option<[f64; 2]>,
+    pub last_com: [f64; 2],
 }
 
 impl Accumulator {

@@ -4,5 +4,5 @@
 pub mod rk4;
 pub mod schedule;
 
-pub use rk4::{simulate, simulate_from, Outcome, Status};
+pub use rk4::{simulate, simulate_from, DivergedAt, Outcome, Rk4, Status};
 pub use schedule::{fast_mode, Schedule, SimSettings, StepRule, RK4_STABILITY_LIMIT};

@@ -30,6 +30,66 @@ pub fn simulate(model: &Model, sim: &SimSettings) -> Outcome {
     simulate_from(model, &schedule, &initial, |_, _, _, _| {})
 }
 
+/// Classical RK4 with its stage buffers, for one design.
+pub struct Rk4 {
+    pub dynamics: Dynamics,
+    k: [Vec<f64>; 4],
+    tmp: Vec<f64>,
+}
+
+/// The time at which the state or the mass matrix stopped being usable (s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DivergedAt(pub f64);
+
+impl Rk4 {
+    pub fn new(model: &Model) -> Self {
+        let dim = 2 * model.robot.dofs();
+        Self {
+            dynamics: Dynamics::new(model),
+            k: std::array::from_fn(|_| vec![0.0; dim]),
+            tmp: vec![0.0; dim],
+        }
+    }
+
+    /// First stage: `k1 = f(t_n, y_n)`. Afterwards `self.dynamics.probe`
+    /// describes `(t_n, y_n)`, which is how samples are taken for free.
+    pub fn begin(&mut self, t: f64, y: &[f64]) -> Result<(), DivergedAt> {
+        self.dynamics
+            .derivative(t, y, &mut self.k[0])
+            .map_err(|_| DivergedAt(t))
+    }
+
+    /// The remaining stages of the step begun by [`Rk4::begin`]: `y ← y_{n+1}`.
+    pub fn finish(&mut self, t: f64, dt: f64, y: &mut [f64]) -> Result<(), DivergedAt> {
+        let stages = [(0.5 * dt, 0), (0.5 * dt, 1), (dt, 2)];
+        for (i, (h, from)) in stages.into_iter().enumerate() {
+            for ((tmp, y), k) in self.tmp.iter_mut().zip(y.iter()).zip(&self.k[from]) {
+                *tmp = y + h * k;
+            }
+            self.dynamics
+                .derivative(t + h, &self.tmp, &mut self.k[i + 1])
+                .map_err(|_| DivergedAt(t + h))?;
+        }
+        let [k1, k2, k3, k4] = &self.k;
+        let mut finite = true;
+        for i in 0..y.len() {
+            y[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            finite &= y[i].is_finite();
+        }
+        if finite {
+            Ok(())
+        } else {
+            Err(DivergedAt(t + dt))
+        }
+    }
+
+    /// One whole step from `(t, y)`.
+    pub fn step(&mut self, t: f64, dt: f64, y: &mut [f64]) -> Result<(), DivergedAt> {
+        self.begin(t, y)?;
+        self.finish(t, dt, y)
+    }
+}
+
 /// Simulates `model` on `schedule` from state `initial = [q, q̇]`, calling
 /// `observe(n, t_n, y_n, dynamics)` at every step end n = 0 … n_steps with
 /// the dynamics' probe evaluated at `(t_n, y_n)`.
@@ -42,61 +102,32 @@ pub fn simulate_from(
     let robot = &model.robot;
     let n = robot.dofs();
     let dt = schedule.dt;
-    let mut dynamics = Dynamics::new(model);
+    let mut rk4 = Rk4::new(model);
     let mut y = initial.to_vec();
-    let (mut k1, mut k2, mut k3, mut k4) = (
-        vec![0.0; 2 * n],
-        vec![0.0; 2 * n],
-        vec![0.0; 2 * n],
-        vec![0.0; 2 * n],
-    );
-    let mut tmp = vec![0.0; 2 * n];
     let mut acc = Accumulator::default();
-    let diverged = |at: f64| Outcome {
-        status: Status::Diverged { at },
-        metrics: Metrics::nan(),
-        schedule: *schedule,
-    };
-    let stage = |tmp: &mut [f64], y: &[f64], k: &[f64], h: f64| {
-        for ((t, y), k) in tmp.iter_mut().zip(y).zip(k) {
-            *t = y + h * k;
-        }
-    };
     for step in 0..=schedule.n_steps {
         let t = step as f64 * dt;
-        // k1 is the evaluation at (t_n, y_n): the sample of step n.
-        if dynamics.derivative(t, &y, &mut k1).is_err() {
-            return diverged(t);
-        }
-        if step >= schedule.first_sample {
-            acc.add(robot, &dynamics.probe, &y[n + 3..2 * n], dt);
-            if step == schedule.first_sample || step == schedule.n_steps {
-                acc.add_com(dynamics.com(&y[..n]));
+        let result = rk4.begin(t, &y).and_then(|()| {
+            if step >= schedule.first_sample {
+                let probe = &rk4.dynamics.probe;
+                acc.add(robot, probe, &y[n + 3..2 * n], dt);
+                if step == schedule.first_sample || step == schedule.n_steps {
+                    acc.add_com(rk4.dynamics.com(&y[..n]));
+                }
             }
-        }
-        observe(step, t, &y, &dynamics);
-        if step == schedule.n_steps {
-            break;
-        }
-        stage(&mut tmp, &y, &k1, 0.5 * dt);
-        if dynamics.derivative(t + 0.5 * dt, &tmp, &mut k2).is_err() {
-            return diverged(t + 0.5 * dt);
-        }
-        stage(&mut tmp, &y, &k2, 0.5 * dt);
-        if dynamics.derivative(t + 0.5 * dt, &tmp, &mut k3).is_err() {
-            return diverged(t + 0.5 * dt);
-        }
-        stage(&mut tmp, &y, &k3, dt);
-        if dynamics.derivative(t + dt, &tmp, &mut k4).is_err() {
-            return diverged(t + dt);
-        }
-        let mut finite = true;
-        for i in 0..2 * n {
-            y[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            finite &= y[i].is_finite();
-        }
-        if !finite {
-            return diverged((step + 1) as f64 * dt);
+            observe(step, t, &y, &rk4.dynamics);
+            if step == schedule.n_steps {
+                Ok(())
+            } else {
+                rk4.finish(t, dt, &mut y)
+            }
+        });
+        if let Err(DivergedAt(at)) = result {
+            return Outcome {
+                status: Status::Diverged { at },
+                metrics: Metrics::nan(),
+                schedule: *schedule,
+            };
         }
     }
     Outcome {

@@ -31,6 +31,7 @@ pub struct Probe {
 /// The model of one design with its evaluation buffers.
 pub struct Dynamics {
     model: Model,
+    wave: control::Wave,
     links: usize,
     n: usize,
     inertia: f64,
@@ -43,6 +44,8 @@ pub struct Dynamics {
     cdot: Vec<[f64; 2]>,
     /// Mass matrix, row-major n×n (lower triangle filled).
     mass: Vec<f64>,
+    /// Schur complement of the translational block, row-major N×N.
+    schur: Vec<f64>,
     /// Right-hand side `Q − b`, then q̈.
     rhs: Vec<f64>,
     /// The last evaluation's observations.
@@ -56,6 +59,7 @@ impl Dynamics {
         let joints = links - 1;
         Self {
             model: model.clone(),
+            wave: control::Wave::new(&model.gait, joints),
             links,
             n,
             inertia: model.robot.inertia(),
@@ -65,6 +69,7 @@ impl Dynamics {
             jac: vec![[0.0; 2]; links * n],
             cdot: vec![[0.0; 2]; links],
             mass: vec![0.0; n * n],
+            schur: vec![0.0; links * links],
             rhs: vec![0.0; n],
             probe: Probe {
                 target: vec![(0.0, 0.0); joints],
@@ -104,8 +109,36 @@ impl Dynamics {
         self.add_chains(t, q, qd);
         self.observe_body();
         dy[..n].copy_from_slice(qd);
-        cholesky_solve(&mut self.mass, n, &mut self.rhs)?;
+        self.solve_accelerations()?;
         dy[n..].copy_from_slice(&self.rhs);
+        Ok(())
+    }
+
+    /// Solves `M q̈ = Q − b` in place of `rhs`. The translational block of M
+    /// is always `N m I₂` (`Σ m J_iᵀ J_i` over identity columns), so (x, y)
+    /// are eliminated first and only the N×N Schur complement
+    /// `S = C − Bᵀ B / (N m)` of the angle block C is factorised.
+    fn solve_accelerations(&mut self) -> Result<(), NotPositiveDefinite> {
+        let (n, links) = (self.n, self.links);
+        let total = self.mass[0];
+        let (rx, ry) = (self.rhs[0], self.rhs[1]);
+        for a in 0..links {
+            let ba = [self.mass[(2 + a) * n], self.mass[(2 + a) * n + 1]];
+            for b in 0..=a {
+                let bb = [self.mass[(2 + b) * n], self.mass[(2 + b) * n + 1]];
+                self.schur[a * links + b] =
+                    self.mass[(2 + a) * n + 2 + b] - (ba[0] * bb[0] + ba[1] * bb[1]) / total;
+            }
+            self.rhs[2 + a] -= (ba[0] * rx + ba[1] * ry) / total;
+        }
+        cholesky_solve(&mut self.schur, links, &mut self.rhs[2..])?;
+        let (mut sx, mut sy) = (rx, ry);
+        for a in 0..links {
+            sx -= self.mass[(2 + a) * n] * self.rhs[2 + a];
+            sy -= self.mass[(2 + a) * n + 1] * self.rhs[2 + a];
+        }
+        self.rhs[0] = sx / total;
+        self.rhs[1] = sy / total;
         Ok(())
     }
 
@@ -236,12 +269,15 @@ impl Dynamics {
     /// PD control (25)–(28) and the chains it drives: `Q_φj += −T_s ∂d_s/∂φ`.
     fn add_chains(&mut self, t: f64, q: &[f64], qd: &[f64]) {
         let robot = &self.model.robot;
+        let clock = self.wave.clock(t);
         for j in 1..self.links {
             let (phi, phi_dot) = (q[2 + j], qd[2 + j]);
-            let target = control::target(&self.model.gait, j, t);
+            let target = self.wave.target(j, clock);
             let tau = control::torque(&self.model.control, target, phi, phi_dot);
             let active = control::active_side(tau);
-            let (sin_phi, cos_phi) = phi.sin_cos();
+            // φj = θ(j+1) − θj: its sine and cosine from the links' (no new sin_cos).
+            let ((s0, c0), (s1, c1)) = (self.trig[j - 1], self.trig[j]);
+            let (sin_phi, cos_phi) = (s1 * c0 - c1 * s0, c1 * c0 + s1 * s0);
             let mut sides = [ChainSide::default(); 2];
             for (idx, side) in sides.iter_mut().enumerate() {
                 let (d, dd) = chain::span(SIDES[idx], sin_phi, cos_phi, robot.w, robot.h2);

@@ -16,22 +16,12 @@ use crate::integration::{SimSettings, StepRule};
 use crate::model::{Gait, Model};
 
 /// A model with its simulation settings: one complete design to simulate.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Scenario {
     pub model: Model,
     pub sim: SimSettings,
     /// β when given explicitly (rad); otherwise it follows the link count.
     wave_phase: Option<f64>,
-}
-
-impl Default for Scenario {
-    fn default() -> Self {
-        Self {
-            model: Model::default(),
-            sim: SimSettings::default(),
-            wave_phase: None,
-        }
-    }
 }
 
 /// One assignment `section.key = value`, remembered with where it came from.

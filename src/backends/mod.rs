@@ -1,0 +1,134 @@
+//! Batched evaluation: many designs in, one [`Outcome`] per design out,
+//! behind one interface with two backends — `cpu` (rayon over the f64
+//! reference) and `gpu` (WGSL through wgpu, one invocation per design).
+//!
+//! Results never depend on batch order or size: every design is integrated
+//! on its own, and a diverged design stays in its slot.
+
+pub mod check;
+pub mod cpu;
+pub mod gpu;
+
+use crate::integration::Outcome;
+use crate::scenario::Scenario;
+
+/// Which backend evaluates (`--backend`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendKind {
+    /// A hardware GPU if there is one, otherwise the CPU.
+    Auto,
+    /// rayon over the f64 reference.
+    Cpu,
+    /// WGSL kernels on any wgpu adapter, software ones (lavapipe) included.
+    Gpu,
+}
+
+/// Arithmetic of the GPU kernels (`--precision`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    F32,
+    F64,
+}
+
+impl Precision {
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        }
+    }
+}
+
+/// Progress of a batch: designs finished and, within the current chunk,
+/// time slices done.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Progress {
+    pub designs_done: usize,
+    pub designs_total: usize,
+    pub slice: usize,
+    pub slices: usize,
+}
+
+/// Why a backend could not evaluate.
+#[derive(Debug, thiserror::Error)]
+pub enum BackendError {
+    #[error("no GPU adapter found (wgpu saw none: install a Vulkan driver, e.g. `apt-get install mesa-vulkan-drivers libvulkan1`, or use --backend cpu)")]
+    NoAdapter,
+    #[error("the adapter {adapter} lacks SHADER_F64, so it cannot run the f64 kernel; use --precision f32 or --backend cpu")]
+    NoF64 { adapter: String },
+    #[error("the GPU kernels support at most {max} links; this batch has a design with {links} (use --backend cpu)")]
+    TooManyLinks { links: usize, max: usize },
+    #[error(
+        "the CPU backend is the f64 reference; it has no f32 mode (use --backend gpu for f32)"
+    )]
+    CpuIsF64,
+    #[error("could not open the GPU device: {0}")]
+    RequestDevice(String),
+    #[error("the shader failed to compile: {0}")]
+    Shader(String),
+    #[error("the GPU device was lost or failed during the run: {0}")]
+    DeviceLost(String),
+}
+
+/// An evaluator of design batches.
+pub trait Evaluator {
+    /// One line: backend, precision, device.
+    fn describe(&self) -> String;
+    /// The backend kind actually in use (never `Auto`).
+    fn kind(&self) -> BackendKind;
+    fn precision(&self) -> Precision;
+    /// The device's name (adapter or CPU with thread count).
+    fn device_name(&self) -> String;
+    /// Simulates every design; outcome i belongs to `batch[i]`.
+    fn evaluate(
+        &mut self,
+        batch: &[Scenario],
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Vec<Outcome>, BackendError>;
+}
+
+/// What the user asked for.
+#[derive(Clone, Copy, Debug)]
+pub struct Request {
+    pub backend: BackendKind,
+    /// None: f64 on the CPU, f32 on a GPU.
+    pub precision: Option<Precision>,
+    /// CPU worker threads (None: all cores).
+    pub threads: Option<usize>,
+}
+
+/// Opens the requested backend. `auto` takes a hardware GPU adapter when
+/// there is one and the CPU otherwise (a software adapter such as lavapipe
+/// is slower than the CPU backend, so it is used only on `--backend gpu`);
+/// the returned note says which, in one line.
+pub fn open(request: Request) -> Result<(Box<dyn Evaluator>, Option<String>), BackendError> {
+    let cpu = |why: Option<String>| -> (Box<dyn Evaluator>, Option<String>) {
+        let e = cpu::CpuEvaluator::new(request.threads);
+        let note = why.map(|w| format!("{w}; using {}", e.describe()));
+        (Box::new(e), note)
+    };
+    match request.backend {
+        BackendKind::Cpu if request.precision == Some(Precision::F32) => {
+            Err(BackendError::CpuIsF64)
+        }
+        BackendKind::Cpu => Ok(cpu(None)),
+        BackendKind::Gpu => {
+            let e = gpu::GpuEvaluator::new(request.precision.unwrap_or(Precision::F32), false)?;
+            Ok((Box::new(e), None))
+        }
+        BackendKind::Auto => {
+            match gpu::GpuEvaluator::new(request.precision.unwrap_or(Precision::F32), true) {
+                Ok(e) => {
+                    let note = format!("backend auto: using {}", e.describe());
+                    Ok((Box::new(e), Some(note)))
+                }
+                // The f64 reference is at least as precise as any requested precision.
+                Err(err) => Ok(cpu(Some(format!(
+                    "backend auto: no usable hardware GPU ({err})"
+                )))),
+            }
+        }
+    }
+}
