@@ -170,3 +170,44 @@ pub fn compare(candidate: &[Outcome], reference: &[Outcome]) -> Agreement {
         metrics,
     }
 }
+
+/// The largest relative difference (with the floors above) a backend may
+/// show against the reference, per metric. Measured on lavapipe with
+/// `cargo run --release --example agreement -- 256 0.4` (README, "Backends"):
+/// the f64 kernel agrees to ≤ 1e-12; f32 to ≤ 5e-5 (mean_vt 3e-5), except
+/// net_speed (a difference of two positions, 3e-4) and the saturated share
+/// (a count of threshold crossings, 2e-4). The limits leave a 4–10× margin.
+pub fn tolerance(precision: crate::backends::Precision, metric: &str) -> f64 {
+    match (precision, metric) {
+        (crate::backends::Precision::F64, _) => 1e-9,
+        (_, "net_speed" | "saturated_fraction") => 2e-3,
+        _ => 2e-4,
+    }
+}
+
+impl Agreement {
+    /// Metrics beyond their tolerance, and status mismatches, as messages.
+    pub fn failures(&self, precision: crate::backends::Precision) -> Vec<String> {
+        let mut out: Vec<String> = self
+            .metrics
+            .iter()
+            .filter(|m| !(m.max_rel <= tolerance(precision, m.metric)))
+            .map(|m| {
+                format!(
+                    "{}: relative difference {:.3e} > {:.0e} (design {})",
+                    m.metric,
+                    m.max_rel,
+                    tolerance(precision, m.metric),
+                    m.worst
+                )
+            })
+            .collect();
+        if !self.status_mismatches.is_empty() {
+            out.push(format!(
+                "status differs for designs {:?}",
+                self.status_mismatches
+            ));
+        }
+        out
+    }
+}

@@ -54,8 +54,8 @@ pub struct Progress {
 /// Why a backend could not evaluate.
 #[derive(Debug, thiserror::Error)]
 pub enum BackendError {
-    #[error("no GPU adapter found (wgpu saw none: install a Vulkan driver, e.g. `apt-get install mesa-vulkan-drivers libvulkan1`, or use --backend cpu)")]
-    NoAdapter,
+    #[error("no usable GPU adapter: {0}")]
+    NoAdapter(String),
     #[error("the adapter {adapter} lacks SHADER_F64, so it cannot run the f64 kernel; use --precision f32 or --backend cpu")]
     NoF64 { adapter: String },
     #[error("the GPU kernels support at most {max} links; this batch has a design with {links} (use --backend cpu)")]

@@ -1,11 +1,16 @@
 //! The `pamsnake` command line.
 
+mod backend_args;
+mod bench;
+mod check;
+mod devices;
 mod simulate;
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+use crate::backends::BackendError;
 use crate::scenario::ConfigError;
 
 /// Design optimisation for snake robots driven by pneumatic artificial muscles.
@@ -20,6 +25,12 @@ pub struct Cli {
 pub enum Command {
     /// Simulate one scenario on the f64 CPU reference and print its metrics.
     Simulate(simulate::Args),
+    /// Compare a backend with the f64 reference on a random batch.
+    Check(check::Args),
+    /// Measure design-steps per second per backend.
+    Bench(bench::Args),
+    /// List the GPU adapters wgpu can see.
+    Devices(devices::Args),
 }
 
 /// Bad input from the user (exit code 2), as opposed to a runtime failure
@@ -39,12 +50,19 @@ impl std::error::Error for BadInput {}
 pub fn run(cli: Cli) -> ExitCode {
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(args),
+        Command::Check(args) => check::run(args),
+        Command::Bench(args) => bench::run(args),
+        Command::Devices(args) => devices::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            let bad_input =
-                e.downcast_ref::<ConfigError>().is_some() || e.downcast_ref::<BadInput>().is_some();
+            let bad_input = e.downcast_ref::<ConfigError>().is_some()
+                || e.downcast_ref::<BadInput>().is_some()
+                || matches!(
+                    e.downcast_ref::<BackendError>(),
+                    Some(BackendError::CpuIsF64 | BackendError::TooManyLinks { .. })
+                );
             eprintln!("error: {e:#}");
             ExitCode::from(if bad_input { 2 } else { 1 })
         }

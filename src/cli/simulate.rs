@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use super::{create_file, BadInput};
+use crate::backends::{self, BackendKind, Precision, Request};
 use crate::integration::{simulate_from, Outcome, Schedule, Status};
 use crate::report::{json, plot, trajectory::TrajectoryWriter, Snapshot};
 use crate::scenario::Scenario;
@@ -29,6 +30,13 @@ pub struct Args {
     /// Print the metrics as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Where to simulate: the f64 CPU reference (default), a GPU kernel, or
+    /// auto (a hardware GPU if there is one). Trajectories and plots need cpu.
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: BackendKind,
+    /// GPU kernel arithmetic (default f32 on a GPU).
+    #[arg(long, value_enum)]
+    pub precision: Option<Precision>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -40,6 +48,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let schedule = Schedule::new(&scenario.model, &scenario.sim);
     if let Some(w) = schedule.stiffness_warning() {
         eprintln!("warning: {w}");
+    }
+    if args.backend != BackendKind::Cpu || args.precision == Some(Precision::F32) {
+        if args.trajectory.is_some() || args.plot.is_some() {
+            return Err(BadInput(
+                "--trajectory and --plot come from the f64 reference: use --backend cpu".into(),
+            )
+            .into());
+        }
+        let request = Request {
+            backend: args.backend,
+            precision: args.precision,
+            threads: None,
+        };
+        let (mut evaluator, note) = backends::open(request)?;
+        if let Some(n) = note {
+            eprintln!("{n}");
+        }
+        let outcome = evaluator
+            .evaluate(std::slice::from_ref(&scenario), &mut |_| {})?
+            .remove(0);
+        report(&args, &scenario, &outcome);
+        return Ok(());
     }
     let mut writer = match &args.trajectory {
         Some(p) => Some(TrajectoryWriter::new(
@@ -82,12 +112,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map_err(|e| anyhow::anyhow!("{e}"))
             .with_context(|| format!("cannot draw {}", p.display()))?;
     }
-    if args.json {
-        println!("{}", json::outcome(&outcome));
-    } else {
-        print_summary(&scenario, &outcome);
-    }
+    report(&args, &scenario, &outcome);
     Ok(())
+}
+
+fn report(args: &Args, scenario: &Scenario, outcome: &Outcome) {
+    if args.json {
+        println!("{}", json::outcome(outcome));
+    } else {
+        print_summary(scenario, outcome);
+    }
 }
 
 fn print_summary(s: &Scenario, o: &Outcome) {

@@ -11,7 +11,7 @@ pub fn gpu_or_skip(precision: Precision, test: &str) -> Option<GpuEvaluator> {
         Ok(e) => Some(e),
         Err(err) => {
             let required = std::env::var("PAMSNAKE_REQUIRE_GPU").is_ok_and(|v| v == "1");
-            if required || !matches!(err, BackendError::NoAdapter | BackendError::NoF64 { .. }) {
+            if required || !matches!(err, BackendError::NoAdapter(_) | BackendError::NoF64 { .. }) {
                 panic!("{test}: GPU required but unavailable: {err}");
             }
             eprintln!("SKIPPED {test}: {err}");

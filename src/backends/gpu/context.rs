@@ -40,7 +40,7 @@ fn summary(adapter: &wgpu::Adapter) -> AdapterSummary {
             .trim()
             .to_string(),
         shader_f64: adapter.features().contains(wgpu::Features::SHADER_F64),
-        max_storage_buffer_binding_size: limits.max_storage_buffer_binding_size as u64,
+        max_storage_buffer_binding_size: limits.max_storage_buffer_binding_size,
         max_buffer_size: limits.max_buffer_size,
         max_compute_workgroups_per_dimension: limits.max_compute_workgroups_per_dimension,
         max_compute_invocations_per_workgroup: limits.max_compute_invocations_per_workgroup,
@@ -86,6 +86,19 @@ impl GpuContext {
     pub fn new(precision: Precision, hardware_only: bool) -> Result<Self, BackendError> {
         let mut candidates =
             pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all()));
+        let seen: Vec<String> = candidates
+            .iter()
+            .map(|a| format!("{} ({:?})", a.get_info().name, a.get_info().device_type))
+            .collect();
+        let none = |why: &str| {
+            BackendError::NoAdapter(if seen.is_empty() {
+                "wgpu saw none; install a Vulkan driver (`apt-get install mesa-vulkan-drivers libvulkan1` \
+                 gives the software one) or use --backend cpu"
+                    .to_string()
+            } else {
+                format!("{why}; wgpu saw {}", seen.join(", "))
+            })
+        };
         if let Ok(want) = std::env::var("PAMSNAKE_ADAPTER") {
             let want = want.to_lowercase();
             candidates.retain(|a| a.get_info().name.to_lowercase().contains(&want));
@@ -94,11 +107,12 @@ impl GpuContext {
             candidates.retain(|a| a.get_info().device_type != wgpu::DeviceType::Cpu);
         }
         candidates.sort_by_key(|a| rank(a.get_info().device_type));
-        let first = candidates
-            .first()
-            .ok_or(BackendError::NoAdapter)?
-            .get_info()
-            .name;
+        let why = if hardware_only {
+            "none is a hardware GPU (software adapters need --backend gpu)"
+        } else {
+            "none matches PAMSNAKE_ADAPTER"
+        };
+        let first = candidates.first().ok_or_else(|| none(why))?.get_info().name;
         let has_f64 = |a: &wgpu::Adapter| a.features().contains(wgpu::Features::SHADER_F64);
         let adapter = match precision {
             Precision::F32 => candidates.into_iter().next(),

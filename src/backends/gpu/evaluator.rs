@@ -86,7 +86,7 @@ impl GpuEvaluator {
 
     fn chunk_limit<S>(&self) -> usize {
         let size = std::mem::size_of::<S>() as u64;
-        let by_binding = self.ctx.limits.max_storage_buffer_binding_size as u64 / size;
+        let by_binding = self.ctx.limits.max_storage_buffer_binding_size / size;
         let by_buffer = self.ctx.limits.max_buffer_size / size;
         let by_dispatch =
             self.ctx.limits.max_compute_workgroups_per_dimension as u64 * WORKGROUP as u64;

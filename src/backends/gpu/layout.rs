@@ -189,31 +189,3 @@ macro_rules! gpu_layout {
 
 gpu_layout!(DesignF32, StateF32, f32);
 gpu_layout!(DesignF64, StateF64, f64);
-
-/// Field names of `Design` and `State`, in order, for the layout test.
-pub const DESIGN_FIELDS: [&str; 24] = [
-    "h1",
-    "h2",
-    "w",
-    "lm0",
-    "ls0",
-    "k",
-    "m",
-    "inertia",
-    "kappa",
-    "mu_n",
-    "mu_f",
-    "mu_b",
-    "eps",
-    "g",
-    "alpha",
-    "omega",
-    "beta",
-    "kp",
-    "kd",
-    "dt",
-    "links",
-    "n_steps",
-    "first_sample",
-    "_pad",
-];

@@ -1,0 +1,83 @@
+//! `pamsnake check`: a backend against the f64 reference on a random batch
+//! from the paper's bounds — what a user runs first on a new GPU.
+
+use super::backend_args::BackendArgs;
+use crate::backends::check::{compare, random_batch, tolerance};
+use crate::backends::cpu::CpuEvaluator;
+use crate::backends::Evaluator;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    pub backend: BackendArgs,
+    /// Designs in the batch (cycling through N = 2, 4, 8).
+    #[arg(long, default_value_t = 256)]
+    pub designs: usize,
+    /// Simulated seconds per design.
+    #[arg(long = "duration-s", default_value_t = 0.4)]
+    pub duration_s: f64,
+    #[arg(long, default_value_t = 2026)]
+    pub seed: u64,
+    /// Print the comparison as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if !(args.duration_s > 0.0) || args.designs == 0 {
+        return Err(super::BadInput("--designs and --duration-s must be positive".into()).into());
+    }
+    let mut candidate = args.backend.open()?;
+    let batch = random_batch(args.seed, args.designs, &[2, 4, 8], args.duration_s);
+    eprintln!(
+        "simulating {} designs on {} and on the f64 reference …",
+        batch.len(),
+        candidate.describe()
+    );
+    let t = std::time::Instant::now();
+    let out = candidate.evaluate(&batch, &mut |_| {})?;
+    let t_candidate = t.elapsed().as_secs_f64();
+    let t = std::time::Instant::now();
+    let reference = CpuEvaluator::new(None).evaluate(&batch, &mut |_| {})?;
+    let t_reference = t.elapsed().as_secs_f64();
+    let agreement = compare(&out, &reference);
+    let precision = candidate.precision();
+    let failures = agreement.failures(precision);
+    if args.json {
+        let v = serde_json::json!({
+            "backend": candidate.describe(),
+            "agreement": agreement,
+            "wall_s": {"candidate": t_candidate, "reference": t_reference},
+            "pass": failures.is_empty(),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("{} vs the f64 CPU reference: {} designs ({} with a step beyond RK4's limit, left out; {} diverged on both)", candidate.describe(), agreement.designs, agreement.unstable, agreement.diverged);
+        println!(
+            "  {:<20} {:>12} {:>12} {:>10}  worst design",
+            "metric", "max rel", "max abs (SI)", "tolerance"
+        );
+        for m in &agreement.metrics {
+            println!(
+                "  {:<20} {:>12.3e} {:>12.3e} {:>10.0e}  {}",
+                m.metric,
+                m.max_rel,
+                m.max_abs,
+                tolerance(precision, m.metric),
+                m.worst
+            );
+        }
+        println!(
+            "  wall time: {t_candidate:.2} s on the backend, {t_reference:.2} s on the reference"
+        );
+        println!("{}", if failures.is_empty() { "PASS" } else { "FAIL" });
+    }
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        anyhow::bail!(
+            "the backend disagrees with the reference: {}",
+            failures.join("; ")
+        )
+    }
+}

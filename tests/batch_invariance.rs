@@ -1,0 +1,82 @@
+//! Results never depend on batch order or batch size: a permuted batch and
+//! the same batch split in uneven parts give bit-identical outcomes, on every
+//! backend; a diverging design leaves its neighbours untouched.
+
+mod common;
+
+use pamsnake::backends::check::random_batch;
+use pamsnake::backends::cpu::CpuEvaluator;
+use pamsnake::backends::{Evaluator, Precision};
+use pamsnake::integration::Outcome;
+use pamsnake::rng::Rng;
+
+fn same(a: &Outcome, b: &Outcome) -> bool {
+    // Bitwise, NaN included.
+    let bits = |o: &Outcome| {
+        let m = &o.metrics;
+        [
+            m.mean_vt,
+            m.peak_vt,
+            m.net_speed,
+            m.slip_rms,
+            m.work,
+            m.cost_of_transport,
+            m.max_tension,
+            m.max_contraction,
+            m.saturated_fraction,
+        ]
+        .map(f64::to_bits)
+    };
+    a.status == b.status && bits(a) == bits(b)
+}
+
+fn check(e: &mut dyn Evaluator) {
+    let batch = random_batch(7, 48, &[2, 3, 4], 0.15);
+    let whole = e.evaluate(&batch, &mut |_| {}).unwrap();
+    let perm = Rng::new(1).permutation(batch.len());
+    let shuffled: Vec<_> = perm.iter().map(|&i| batch[i].clone()).collect();
+    let out = e.evaluate(&shuffled, &mut |_| {}).unwrap();
+    for (k, &i) in perm.iter().enumerate() {
+        assert!(
+            same(&out[k], &whole[i]),
+            "{}: design {i} differs when permuted",
+            e.describe()
+        );
+    }
+    let mut split = Vec::new();
+    for part in [&batch[..1], &batch[1..20], &batch[20..]] {
+        split.extend(e.evaluate(part, &mut |_| {}).unwrap());
+    }
+    for i in 0..batch.len() {
+        assert!(
+            same(&split[i], &whole[i]),
+            "{}: design {i} differs when the batch is split",
+            e.describe()
+        );
+    }
+}
+
+#[test]
+fn cpu_results_do_not_depend_on_order_or_size() {
+    check(&mut CpuEvaluator::new(Some(2)));
+    // And not on the thread count.
+    let batch = random_batch(8, 12, &[2, 5], 0.1);
+    let a = CpuEvaluator::new(Some(1))
+        .evaluate(&batch, &mut |_| {})
+        .unwrap();
+    let b = CpuEvaluator::new(Some(3))
+        .evaluate(&batch, &mut |_| {})
+        .unwrap();
+    assert!(a.iter().zip(&b).all(|(x, y)| same(x, y)));
+}
+
+#[test]
+fn gpu_results_do_not_depend_on_order_or_size() {
+    for p in [Precision::F32, Precision::F64] {
+        let Some(mut gpu) = common::gpu_or_skip(p, "gpu_results_do_not_depend_on_order_or_size")
+        else {
+            return;
+        };
+        check(&mut gpu);
+    }
+}

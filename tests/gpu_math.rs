@@ -1,0 +1,162 @@
+//! The f64 kernel's own sin, cos and tanh (shaders/real_f64.wgsl) against
+//! Rust's f64 functions, run on the device; and the f32 prelude's, which are
+//! the hardware's. Also shows why they exist: WGSL's f64 builtins are
+//! garbage on Vulkan (gfx-rs/wgpu#6087).
+
+mod common;
+
+use pamsnake::backends::gpu::{shader, GpuContext};
+use pamsnake::backends::Precision;
+use wgpu::util::DeviceExt;
+
+/// Runs `out[i] = (r_sin(x), r_cos(x), r_tanh(x))` for every input on the device.
+fn run(ctx: &GpuContext, precision: Precision, xs: &[f64]) -> Vec<[f64; 3]> {
+    let src = format!(
+        "{}\n@group(0) @binding(0) var<storage, read> xs: array<Real>;\n\
+         @group(0) @binding(1) var<storage, read_write> out: array<Real>;\n\
+         @compute @workgroup_size(64) fn main(@builtin(global_invocation_id) g: vec3<u32>) {{\n\
+           if (g.x >= arrayLength(&xs)) {{ return; }}\n\
+           let x = xs[g.x];\n\
+           out[3u * g.x] = r_sin(x); out[3u * g.x + 1u] = r_cos(x); out[3u * g.x + 2u] = r_tanh(x);\n\
+         }}\n",
+        shader::prelude(precision)
+    );
+    shader::validate(&src).unwrap();
+    let dev = &ctx.device;
+    let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: None,
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    });
+    let pipeline = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: None,
+        layout: None,
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let input: Vec<u8> = match precision {
+        Precision::F32 => {
+            bytemuck::cast_slice(&xs.iter().map(|&x| x as f32).collect::<Vec<_>>()).to_vec()
+        }
+        Precision::F64 => bytemuck::cast_slice(xs).to_vec(),
+    };
+    let width = if precision == Precision::F32 { 4 } else { 8 };
+    let size = (3 * xs.len() * width) as u64;
+    let inp = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: &input,
+        usage: wgpu::BufferUsages::STORAGE,
+    });
+    let out = dev.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let staging = dev.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: inp.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: out.as_entire_binding(),
+            },
+        ],
+    });
+    let mut enc = dev.create_command_encoder(&Default::default());
+    {
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &bind, &[]);
+        pass.dispatch_workgroups((xs.len() as u32).div_ceil(64), 1, 1);
+    }
+    enc.copy_buffer_to_buffer(&out, 0, &staging, 0, size);
+    ctx.queue.submit([enc.finish()]);
+    staging.map_async(wgpu::MapMode::Read, .., |r| r.unwrap());
+    dev.poll(wgpu::PollType::wait_indefinitely()).unwrap();
+    let view = staging.get_mapped_range(..).unwrap();
+    let vals: Vec<f64> = match precision {
+        Precision::F32 => bytemuck::cast_slice::<u8, f32>(&view)
+            .iter()
+            .map(|&v| v as f64)
+            .collect(),
+        Precision::F64 => bytemuck::cast_slice::<u8, f64>(&view).to_vec(),
+    };
+    vals.chunks(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+fn inputs() -> Vec<f64> {
+    let mut xs: Vec<f64> = (-2000..=2000).map(|i| i as f64 * 0.01).collect(); // ±20 rad
+    xs.extend((-300..=300).map(|i| i as f64 * 1.7)); // up to ±510 rad: long runs at high ω
+    xs.extend([
+        0.0, 1e-300, -1e-12, 1e-7, 3e-4, 0.3465, 0.3466, 19.0, 19.5, 40.0, -40.0, 700.0, -1e4,
+    ]);
+    xs.extend((0..200).map(|i| std::f64::consts::FRAC_PI_4 * (i as f64 - 100.0)));
+    xs
+}
+
+#[test]
+fn f64_transcendentals_match_rust() {
+    let Some(gpu) = common::gpu_or_skip(Precision::F64, "f64_transcendentals_match_rust") else {
+        return;
+    };
+    let xs = inputs();
+    let out = run(gpu.context(), Precision::F64, &xs);
+    let mut worst = [0.0f64; 3];
+    for (x, got) in xs.iter().zip(&out) {
+        let want = [x.sin(), x.cos(), x.tanh()];
+        for k in 0..3 {
+            // Absolute error for sin/cos (values ≤ 1; reduction of |x| ≤ 1e4
+            // costs ~|x|·1e-21); relative error for tanh (it is odd and
+            // tiny near 0, where friction uses it).
+            let err = if k == 2 {
+                (got[k] - want[k]).abs() / want[k].abs().max(1e-300)
+            } else {
+                (got[k] - want[k]).abs()
+            };
+            worst[k] = worst[k].max(err);
+            assert!(
+                err < 4e-16 * (1.0 + x.abs() * 1e-3),
+                "k={k} x={x}: {} vs {}",
+                got[k],
+                want[k]
+            );
+        }
+    }
+    eprintln!(
+        "worst errors: sin {:e}, cos {:e}, tanh (relative) {:e}",
+        worst[0], worst[1], worst[2]
+    );
+}
+
+#[test]
+fn f32_transcendentals_are_the_hardwares() {
+    let Some(gpu) = common::gpu_or_skip(Precision::F32, "f32_transcendentals_are_the_hardwares")
+    else {
+        return;
+    };
+    let xs: Vec<f64> = (-2000..=2000).map(|i| i as f64 * 0.01).collect();
+    let out = run(gpu.context(), Precision::F32, &xs);
+    for (x, got) in xs.iter().zip(&out) {
+        let want = [x.sin(), x.cos(), x.tanh()];
+        for k in 0..3 {
+            assert!(
+                (got[k] - want[k]).abs() < 2e-6,
+                "k={k} x={x}: {} vs {}",
+                got[k],
+                want[k]
+            );
+        }
+    }
+}
