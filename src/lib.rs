@@ -18,3 +18,4 @@ pub mod model;
 pub mod report;
 pub mod rng;
 pub mod scenario;
+pub mod search;

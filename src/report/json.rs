@@ -3,6 +3,7 @@
 use serde_json::{json, Value};
 
 use crate::integration::{Outcome, Status};
+use crate::metrics::COLUMNS;
 
 /// A JSON number, or null where the value is not finite.
 pub fn finite(x: f64) -> Value {
@@ -15,22 +16,13 @@ pub fn finite(x: f64) -> Value {
 
 /// The object printed by `pamsnake simulate --json`.
 pub fn outcome(o: &Outcome) -> Value {
-    let m = &o.metrics;
     let (status, at) = match o.status {
         Status::Ok => ("ok", Value::Null),
         Status::Diverged { at } => ("diverged", json!(at)),
     };
-    json!({
-        "status": status,
-        "diverged_at_s": at,
-        "mean_vt_mm_s": finite(m.mean_vt * 1000.0),
-        "peak_vt_mm_s": finite(m.peak_vt * 1000.0),
-        "net_speed_mm_s": finite(m.net_speed * 1000.0),
-        "slip_rms_mm_s": finite(m.slip_rms * 1000.0),
-        "work_j": finite(m.work),
-        "cost_of_transport": finite(m.cost_of_transport),
-        "max_tension_n": finite(m.max_tension),
-        "max_contraction": finite(m.max_contraction),
-        "saturated_fraction": finite(m.saturated_fraction),
-    })
+    let mut v = json!({ "status": status, "diverged_at_s": at });
+    for ((_, column, k), x) in COLUMNS.iter().zip(o.metrics.values()) {
+        v[*column] = finite(x * k);
+    }
+    v
 }

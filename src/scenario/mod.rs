@@ -189,15 +189,20 @@ impl Scenario {
         Ok(out)
     }
 
-    /// Builds and validates a scenario from the defaults and `settings`, in order.
-    pub fn build(settings: &[Setting]) -> Result<Loaded, ConfigError> {
+    /// The scenario `settings` make from the defaults, in order, unchecked
+    /// (a search checks its own constraints first).
+    pub fn assemble(settings: &[Setting]) -> Scenario {
         let mut s = Scenario::default();
         for setting in settings {
             (setting.key.apply)(&mut s, setting.value);
         }
-        s.model.gait.phase = s
-            .wave_phase
-            .unwrap_or_else(|| Gait::for_links(s.model.robot.links).phase);
+        s.model.gait.phase = s.wave_phase.unwrap_or_else(|| Gait::for_links(s.model.robot.links).phase);
+        s
+    }
+
+    /// Builds and validates a scenario from the defaults and `settings`, in order.
+    pub fn build(settings: &[Setting]) -> Result<Loaded, ConfigError> {
+        let s = Scenario::assemble(settings);
         let origin_of = |path: &str| {
             settings
                 .iter()
@@ -232,7 +237,7 @@ impl Scenario {
 
     /// Checks the hard rules; returns warnings for the soft ones, or the
     /// offending key and message.
-    fn validate(&self) -> Result<Vec<String>, (&'static str, String)> {
+    pub fn validate(&self) -> Result<Vec<String>, (&'static str, String)> {
         let r = &self.model.robot;
         let g = &self.model.ground;
         let c = &self.model.control;

@@ -1,0 +1,359 @@
+//! The search loop of `pamsnake optimize`: ask a generation, simulate it in
+//! one evaluator call, tell the optimiser, and append every evaluation to
+//! the output files as it finishes, so an interrupted run keeps its work.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use super::cmaes::CmaEs;
+use super::de::DifferentialEvolution;
+use super::hypervolume::{front, hypervolume};
+use super::nsga2::Nsga2;
+use super::pattern::PatternSearch;
+use super::space::{constraint_names, Candidate};
+use super::study::{Algorithm, Study};
+use super::{Fitness, Optimizer};
+use crate::backends::{BackendError, Evaluator};
+use crate::integration::{Outcome, Status};
+use crate::metrics::COLUMNS;
+
+/// One evaluated design with everything the outputs report.
+#[derive(Clone, Debug)]
+pub struct Evaluated {
+    pub generation: u32,
+    /// "current", "global" or "polish".
+    pub phase: &'static str,
+    pub candidate: Candidate,
+    /// None when a geometric constraint ruled out simulating it.
+    pub outcome: Option<Outcome>,
+    pub constraints: Vec<f64>,
+    pub fitness: Fitness,
+}
+
+/// Why a search could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum SearchError {
+    #[error("{0}")]
+    Backend(#[from] BackendError),
+    #[error("cannot write {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+}
+
+/// What a finished search returns.
+pub struct Summary {
+    pub current: Evaluated,
+    /// Best by the feasibility rules on the first objective.
+    pub best: Evaluated,
+    /// The feasible non-dominated set (two-objective studies).
+    pub pareto: Vec<Evaluated>,
+    pub evaluations: usize,
+    pub generations: u32,
+    pub wall_s: f64,
+    /// Hypervolume reference used (objective file units), if two objectives.
+    pub hv_reference: Option<[f64; 2]>,
+    pub history: Vec<Progress>,
+}
+
+/// One row of progress.csv.
+#[derive(Clone, Debug)]
+pub struct Progress {
+    pub generation: u32,
+    pub phase: &'static str,
+    pub evaluations: usize,
+    /// Best feasible first objective so far, in its file unit and sense.
+    pub best: f64,
+    /// Mean of this generation's feasible first objective.
+    pub mean: f64,
+    pub feasible_share: f64,
+    pub hypervolume: f64,
+}
+
+/// Streams evaluations.csv and progress.csv.
+struct Writers {
+    evaluations: csv::Writer<BufWriter<File>>,
+    progress: csv::Writer<BufWriter<File>>,
+    dir: PathBuf,
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SearchError + '_ {
+    move |source| SearchError::Io { path: path.to_path_buf(), source }
+}
+
+fn csv_io(path: &Path) -> impl FnOnce(csv::Error) -> SearchError + '_ {
+    move |e| SearchError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) }
+}
+
+/// Formats a number for CSV: shortest round-trip, `inf`, or empty for NaN.
+pub fn cell(x: f64) -> String {
+    if x.is_nan() {
+        String::new()
+    } else if x.is_infinite() {
+        if x > 0.0 { "inf".into() } else { "-inf".into() }
+    } else {
+        format!("{x:?}")
+    }
+}
+
+/// The columns of evaluations.csv and best.csv.
+pub fn header(study: &Study) -> Vec<String> {
+    let mut h: Vec<String> = ["generation", "phase", "index"].map(String::from).to_vec();
+    h.extend(study.space.variables.iter().map(|v| v.key.name.to_string()));
+    if study.space.derive_h2 {
+        h.push("h2_mm".into());
+    }
+    h.push("equality_residual_mm".into());
+    h.extend(COLUMNS.iter().map(|c| c.1.to_string()));
+    h.extend(["status", "diverged_at_s", "dt_s"].map(String::from));
+    h.extend(constraint_names(&study.space).iter().map(|c| c.to_string()));
+    h.extend(["feasible", "violation"].map(String::from));
+    h
+}
+
+impl Writers {
+    fn new(dir: &Path, study: &Study) -> Result<Self, SearchError> {
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let open = |name: &str| -> Result<csv::Writer<BufWriter<File>>, SearchError> {
+            let p = dir.join(name);
+            let f = File::create(&p).map_err(io(&p))?;
+            Ok(csv::Writer::from_writer(BufWriter::new(f)))
+        };
+        let mut evaluations = open("evaluations.csv")?;
+        evaluations.write_record(header(study)).map_err(csv_io(dir))?;
+        let mut progress = open("progress.csv")?;
+        progress
+            .write_record(["generation", "phase", "evaluations", "best", "mean", "feasible_share", "hypervolume"])
+            .map_err(csv_io(dir))?;
+        Ok(Self { evaluations, progress, dir: dir.to_path_buf() })
+    }
+
+    fn evaluation(&mut self, study: &Study, e: &Evaluated, index: usize) -> Result<(), SearchError> {
+        self.evaluations.write_record(record(study, e, index)).map_err(csv_io(&self.dir))
+    }
+
+    fn progress(&mut self, p: &Progress) -> Result<(), SearchError> {
+        self.progress
+            .write_record([
+                p.generation.to_string(),
+                p.phase.to_string(),
+                p.evaluations.to_string(),
+                cell(p.best),
+                cell(p.mean),
+                cell(p.feasible_share),
+                cell(p.hypervolume),
+            ])
+            .map_err(csv_io(&self.dir))
+    }
+
+    /// Pushes both files to the OS after each generation.
+    fn flush(&mut self) -> Result<(), SearchError> {
+        self.evaluations.flush().map_err(io(&self.dir))?;
+        self.progress.flush().map_err(io(&self.dir))
+    }
+}
+
+/// A full CSV record of one evaluation.
+pub fn record(study: &Study, e: &Evaluated, index: usize) -> Vec<String> {
+    let mut r = vec![e.generation.to_string(), e.phase.to_string(), index.to_string()];
+    r.extend(e.candidate.values.iter().map(|&v| cell(v)));
+    let robot = &e.candidate.scenario.model.robot;
+    if study.space.derive_h2 {
+        r.push(cell(e.candidate.h2_mm));
+    }
+    r.push(cell(2.0 * robot.h2 * 1000.0 - robot.lm0 * 1000.0 - robot.ls0 * 1000.0));
+    match &e.outcome {
+        Some(o) => {
+            r.extend(COLUMNS.iter().zip(o.metrics.values()).map(|((_, _, k), v)| cell(v * k)));
+            let (status, at) = match o.status {
+                Status::Ok => ("ok", String::new()),
+                Status::Diverged { at } => ("diverged", cell(at)),
+            };
+            r.extend([status.to_string(), at, cell(o.schedule.dt)]);
+        }
+        None => {
+            r.extend(COLUMNS.iter().map(|_| String::new()));
+            r.extend(["not_simulated".to_string(), String::new(), String::new()]);
+        }
+    }
+    r.extend(e.constraints.iter().map(|&g| cell(g)));
+    r.push(e.fitness.feasible().to_string());
+    r.push(cell(e.fitness.violation));
+    r
+}
+
+/// Simulates one generation: geometric-infeasible candidates are not
+/// simulated; all the others go to the evaluator in one call.
+fn evaluate(
+    study: &Study,
+    evaluator: &mut dyn Evaluator,
+    points: &[Vec<f64>],
+    generation: u32,
+    phase: &'static str,
+) -> Result<Vec<Evaluated>, SearchError> {
+    let candidates: Vec<Candidate> = points.iter().map(|u| study.space.candidate(&study.base, u)).collect();
+    let runnable: Vec<usize> = (0..candidates.len()).filter(|&i| candidates[i].simulable()).collect();
+    let batch: Vec<_> = runnable.iter().map(|&i| candidates[i].scenario.clone()).collect();
+    let outcomes = evaluator.evaluate(&batch, &mut |_| {})?;
+    let mut by_index: Vec<Option<Outcome>> = vec![None; candidates.len()];
+    for (&i, o) in runnable.iter().zip(outcomes) {
+        by_index[i] = Some(o);
+    }
+    Ok(candidates
+        .into_iter()
+        .zip(by_index)
+        .map(|(candidate, outcome)| {
+            let (constraints, violation) = study.space.constraints(&candidate, outcome.as_ref());
+            let objectives = match &outcome {
+                Some(o) if violation.is_finite() => study.objectives.iter().map(|obj| obj.minimised(&o.metrics)).collect(),
+                _ => vec![f64::INFINITY; study.objectives.len()],
+            };
+            Evaluated { generation, phase, candidate, outcome, constraints, fitness: Fitness { objectives, violation } }
+        })
+        .collect())
+}
+
+fn optimizer(study: &Study, start: &[f64], start_fitness: &Fitness) -> Box<dyn Optimizer> {
+    let d = study.space.dims();
+    match study.algorithm {
+        Algorithm::Cmaes => Box::new(CmaEs::new(d, start, 0.3, study.population, study.seed)),
+        Algorithm::De => Box::new(DifferentialEvolution::new(d, study.population.unwrap_or(10 * d).max(4), Some(start), study.seed)),
+        Algorithm::Nsga2 => Box::new(Nsga2::new(d, study.population.unwrap_or(40), study.seed)),
+        Algorithm::Pattern => Box::new(PatternSearch::new(start, start_fitness.clone(), 0.1)),
+    }
+}
+
+/// Runs a study, writing into `dir` as it goes.
+pub fn run(
+    study: &Study,
+    evaluator: &mut dyn Evaluator,
+    dir: &Path,
+    mut on_generation: impl FnMut(&Progress),
+) -> Result<Summary, SearchError> {
+    let started = Instant::now();
+    let mut writers = Writers::new(dir, study)?;
+    let mut all: Vec<Evaluated> = Vec::new();
+    let mut history = Vec::new();
+
+    // Generation 0: the scenario's own (current) design.
+    let start = study.space.unit_of(&study.scenario);
+    let current = evaluate(study, evaluator, std::slice::from_ref(&start), 0, "current")?.remove(0);
+    writers.evaluation(study, &current, 0)?;
+    all.push(current.clone());
+    let hv_reference = (study.objectives.len() == 2).then(|| {
+        study.hv_reference.unwrap_or_else(|| {
+            let cot = current.outcome.as_ref().map_or(f64::NAN, |o| study.objectives[1].minimised(&o.metrics));
+            [0.0, if cot.is_finite() && cot > 0.0 { 10.0 * cot } else { 100.0 }]
+        })
+    });
+    let mut record_generation = |all: &mut Vec<Evaluated>, fresh: Vec<Evaluated>, writers: &mut Writers, history: &mut Vec<Progress>, generation: u32, phase: &'static str| -> Result<(), SearchError> {
+        let offset = all.len();
+        for (k, e) in fresh.iter().enumerate() {
+            writers.evaluation(study, e, offset + k)?;
+        }
+        let feasible: Vec<f64> = fresh.iter().filter(|e| e.fitness.feasible()).map(|e| e.fitness.objectives[0]).collect();
+        all.extend(fresh.iter().cloned());
+        let sense = if study.objectives[0].maximize { -1.0 } else { 1.0 };
+        let best = all.iter().filter(|e| e.fitness.feasible()).map(|e| e.fitness.objectives[0]).fold(f64::INFINITY, f64::min);
+        let hv = hv_reference.map_or(f64::NAN, |r| {
+            let pts: Vec<[f64; 2]> = all.iter().filter(|e| e.fitness.feasible()).map(|e| [e.fitness.objectives[0], e.fitness.objectives[1]]).collect();
+            hypervolume(&pts, [minimised_reference(study, 0, r[0]), minimised_reference(study, 1, r[1])])
+        });
+        let p = Progress {
+            generation,
+            phase,
+            evaluations: all.len(),
+            best: sense * best,
+            mean: if feasible.is_empty() { f64::NAN } else { sense * feasible.iter().sum::<f64>() / feasible.len() as f64 },
+            feasible_share: feasible.len() as f64 / fresh.len().max(1) as f64,
+            hypervolume: hv,
+        };
+        writers.progress(&p)?;
+        writers.flush()?;
+        on_generation(&p);
+        history.push(p);
+        Ok(())
+    };
+
+    let mut opt = optimizer(study, &start, &current.fitness);
+    let mut generation = 0;
+    loop {
+        let budget_left = study.generations.is_none_or(|g| generation < g) && study.evaluations.is_none_or(|e| all.len() < e);
+        if !budget_left || opt.converged() {
+            break;
+        }
+        generation += 1;
+        let points = opt.ask();
+        if points.is_empty() {
+            break;
+        }
+        let fresh = evaluate(study, evaluator, &points, generation, "global")?;
+        let fitness: Vec<Fitness> = fresh.iter().map(|e| e.fitness.clone()).collect();
+        opt.tell(&fitness);
+        record_generation(&mut all, fresh, &mut writers, &mut history, generation, "global")?;
+    }
+
+    if study.polish && study.objectives.len() == 1 {
+        let best = best_of(&all).clone();
+        let mut polish = PatternSearch::new(&best.candidate.unit, best.fitness.clone(), 0.05);
+        for _ in 0..study.polish_generations {
+            if polish.converged() {
+                break;
+            }
+            generation += 1;
+            let points = polish.ask();
+            if points.is_empty() {
+                break;
+            }
+            let fresh = evaluate(study, evaluator, &points, generation, "polish")?;
+            let fitness: Vec<Fitness> = fresh.iter().map(|e| e.fitness.clone()).collect();
+            polish.tell(&fitness);
+            record_generation(&mut all, fresh, &mut writers, &mut history, generation, "polish")?;
+        }
+    }
+    writers.flush()?;
+
+    let best = best_of(&all).clone();
+    let pareto = if study.objectives.len() == 2 { pareto_set(&all) } else { Vec::new() };
+    Ok(Summary {
+        current,
+        best,
+        pareto,
+        evaluations: all.len(),
+        generations: generation,
+        wall_s: started.elapsed().as_secs_f64(),
+        hv_reference,
+        history,
+    })
+}
+
+/// A reference coordinate in the minimised space of objective `k`.
+fn minimised_reference(study: &Study, k: usize, r: f64) -> f64 {
+    if study.objectives[k].maximize {
+        -r
+    } else {
+        r
+    }
+}
+
+fn best_of(all: &[Evaluated]) -> &Evaluated {
+    let i = super::best_index(&all.iter().map(|e| e.fitness.clone()).collect::<Vec<_>>()).expect("at least the current design");
+    &all[i]
+}
+
+/// The feasible evaluations no other feasible one dominates, by the first objective.
+fn pareto_set(all: &[Evaluated]) -> Vec<Evaluated> {
+    let pts: Vec<[f64; 2]> = all
+        .iter()
+        .filter(|e| e.fitness.feasible())
+        .map(|e| [e.fitness.objectives[0], e.fitness.objectives[1]])
+        .collect();
+    let f = front(&pts);
+    let mut out: Vec<Evaluated> = Vec::new();
+    for p in f {
+        if let Some(e) = all.iter().find(|e| e.fitness.feasible() && e.fitness.objectives[0] == p[0] && e.fitness.objectives[1] == p[1]) {
+            out.push(e.clone());
+        }
+    }
+    out
+}

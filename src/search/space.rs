@@ -1,0 +1,153 @@
+//! The design space of a study: free variables with bounds (file units), the
+//! derived h2 that makes `2·h2 = lm0 + ls0` hold exactly, and the
+//! inequality constraints, as values `g ≤ 0`.
+
+use crate::integration::{Outcome, Status};
+use crate::scenario::{schema, KeySpec, Scenario, Setting};
+
+/// One free variable: a scenario key and its bounds, in the key's unit.
+#[derive(Clone, Debug)]
+pub struct Variable {
+    pub key: &'static KeySpec,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl Variable {
+    /// The value at unit coordinate u ∈ [0, 1].
+    pub fn at(&self, u: f64) -> f64 {
+        if self.key.kind == crate::scenario::Kind::Count {
+            (self.lo + u * (self.hi - self.lo)).round()
+        } else {
+            self.lo + u * (self.hi - self.lo)
+        }
+    }
+
+    /// The unit coordinate of `value` (clamped).
+    pub fn unit(&self, value: f64) -> f64 {
+        ((value - self.lo) / (self.hi - self.lo)).clamp(0.0, 1.0)
+    }
+}
+
+/// Where a search looks and what it must respect.
+#[derive(Clone, Debug)]
+pub struct DesignSpace {
+    pub variables: Vec<Variable>,
+    /// Derive h2 = (lm0 + ls0)/2 for every candidate (the equality holds by
+    /// construction); h2's bounds become the constraints below.
+    pub derive_h2: bool,
+    /// Bounds of the derived h2 (mm).
+    pub h2_bounds: (f64, f64),
+    /// Optional largest allowed slip_rms (mm/s).
+    pub slip_tolerance: Option<f64>,
+}
+
+/// A candidate design: its place in the cube, its values, its scenario, and
+/// the constraints known before simulating.
+#[derive(Clone, Debug)]
+pub struct Candidate {
+    pub unit: Vec<f64>,
+    /// Each variable's value, in its unit.
+    pub values: Vec<f64>,
+    /// The derived (or fixed) h2 (mm).
+    pub h2_mm: f64,
+    pub scenario: Scenario,
+    /// Geometric constraints `(name, g)`, feasible when g ≤ 0.
+    pub geometric: Vec<(&'static str, f64)>,
+}
+
+impl Candidate {
+    /// Whether it is worth simulating: every geometric constraint holds.
+    pub fn simulable(&self) -> bool {
+        self.geometric.iter().all(|(_, g)| *g <= 0.0)
+    }
+}
+
+/// Names of every constraint a study reports, in order.
+pub fn constraint_names(space: &DesignSpace) -> Vec<&'static str> {
+    let mut names = vec!["h2_minus_h1_half_mm"];
+    if space.derive_h2 {
+        names.extend(["h2_below_min_mm", "h2_above_max_mm"]);
+    }
+    names.push("minus_mean_vt_mm_s");
+    if space.slip_tolerance.is_some() {
+        names.push("slip_rms_over_tolerance_mm_s");
+    }
+    names
+}
+
+impl DesignSpace {
+    pub fn dims(&self) -> usize {
+        self.variables.len()
+    }
+
+    /// The candidate at `unit` on top of the study's base settings.
+    pub fn candidate(&self, base: &[Setting], unit: &[f64]) -> Candidate {
+        let values: Vec<f64> = self.variables.iter().zip(unit).map(|(v, &u)| v.at(u)).collect();
+        let mut settings = base.to_vec();
+        for (v, &x) in self.variables.iter().zip(&values) {
+            settings.push(Setting::new(v.key, x, "[search.variables]"));
+        }
+        let mut scenario = Scenario::assemble(&settings);
+        let r = &scenario.model.robot;
+        let h2_mm = if self.derive_h2 {
+            // In mm, as files are written: 2·h2 − lm0 − ls0 = 0 to rounding.
+            let h2 = (r.lm0 * 1000.0 + r.ls0 * 1000.0) / 2.0;
+            settings.push(Setting::new(schema::find("robot", "h2_mm").expect("h2_mm"), h2, "derived"));
+            scenario = Scenario::assemble(&settings);
+            h2
+        } else {
+            r.h2 * 1000.0
+        };
+        let h1_mm = scenario.model.robot.h1 * 1000.0;
+        let mut geometric = vec![("h2_minus_h1_half_mm", h2_mm - h1_mm / 2.0)];
+        if self.derive_h2 {
+            geometric.push(("h2_below_min_mm", self.h2_bounds.0 - h2_mm));
+            geometric.push(("h2_above_max_mm", h2_mm - self.h2_bounds.1));
+        }
+        Candidate { unit: unit.to_vec(), values, h2_mm, scenario, geometric }
+    }
+
+    /// The unit coordinates of the base scenario's own design (the paper's
+    /// current design for the default study), clamped into the box.
+    pub fn unit_of(&self, scenario: &Scenario) -> Vec<f64> {
+        self.variables
+            .iter()
+            .map(|v| match (v.key.read)(scenario) {
+                crate::scenario::Value::Number(x) => v.unit(x),
+                crate::scenario::Value::Auto => 0.5,
+            })
+            .collect()
+    }
+
+    /// Every constraint's value `g` (≤ 0 feasible) and the total violation
+    /// `Σ max(0, g)`; a diverged or unsimulated-infeasible design gets its
+    /// geometric violation, a diverged one +∞.
+    pub fn constraints(&self, c: &Candidate, outcome: Option<&Outcome>) -> (Vec<f64>, f64) {
+        let mut g: Vec<f64> = c.geometric.iter().map(|(_, v)| *v).collect();
+        let mut violation: f64 = g.iter().map(|v| v.max(0.0)).sum();
+        match outcome {
+            None => {
+                g.push(f64::NAN);
+                if self.slip_tolerance.is_some() {
+                    g.push(f64::NAN);
+                }
+            }
+            Some(o) => {
+                let mean = o.metrics.mean_vt * 1000.0;
+                g.push(-mean);
+                // mean_vt > 0 is strict: a robot that stands still violates it.
+                violation += if mean > 0.0 { 0.0 } else { -mean + 1e-9 };
+                if let Some(tol) = self.slip_tolerance {
+                    let s = o.metrics.slip_rms * 1000.0 - tol;
+                    g.push(s);
+                    violation += s.max(0.0);
+                }
+                if matches!(o.status, Status::Diverged { .. }) {
+                    violation = f64::INFINITY;
+                }
+            }
+        }
+        (g, violation)
+    }
+}

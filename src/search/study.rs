@@ -1,0 +1,325 @@
+//! Study files: a scenario plus a `[search]` section (algorithm,
+//! objectives, budget, seed, variables with bounds, constraints). With no
+//! file, the embedded paper study (`sweeps/paper-table1.toml`).
+
+use std::path::Path;
+
+use toml_edit::{Item, Table, Value as TomlValue};
+
+use super::space::{DesignSpace, Variable};
+use crate::metrics::COLUMNS;
+use crate::scenario::{nearest, ConfigError, Scenario, Setting, Source, KEYS};
+
+/// The paper's study (§IV, Table I), built in.
+pub const PAPER_STUDY: &str = include_str!("../../sweeps/paper-table1.toml");
+
+/// Which optimiser runs the global phase.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algorithm {
+    Cmaes,
+    De,
+    Nsga2,
+    Pattern,
+}
+
+/// One objective: a metric and its sense.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Objective {
+    /// A metric name of [`COLUMNS`], e.g. `mean_vt`.
+    pub metric: &'static str,
+    /// Its column (with unit), e.g. `mean_vt_mm_s`.
+    pub column: &'static str,
+    pub maximize: bool,
+}
+
+impl Objective {
+    /// The value to minimise, in file units.
+    pub fn minimised(&self, metrics: &crate::metrics::Metrics) -> f64 {
+        let v = metrics.in_file_units(self.metric).expect("a known metric");
+        if self.maximize {
+            -v
+        } else {
+            v
+        }
+    }
+}
+
+/// A resolved study.
+#[derive(Clone, Debug)]
+pub struct Study {
+    /// Where it came from (a path or `<built-in paper study>`).
+    pub origin: String,
+    /// The scenario settings of the file and of `--set`.
+    pub base: Vec<Setting>,
+    /// The base scenario itself (validated).
+    pub scenario: Scenario,
+    pub space: DesignSpace,
+    pub algorithm: Algorithm,
+    pub objectives: Vec<Objective>,
+    /// Population per generation (None: the algorithm's default).
+    pub population: Option<usize>,
+    pub generations: Option<u32>,
+    pub evaluations: Option<usize>,
+    pub seed: u64,
+    /// Follow a single-objective global search by the pattern-search polish.
+    pub polish: bool,
+    pub polish_generations: u32,
+    /// Hypervolume reference in objective file units (mean_vt_mm_s, …).
+    pub hv_reference: Option<[f64; 2]>,
+    /// The `[search]` section as written, for `run.json`.
+    pub search_text: String,
+}
+
+const SEARCH_KEYS: [&str; 12] = [
+    "algorithm",
+    "objectives",
+    "population",
+    "generations",
+    "evaluations",
+    "seed",
+    "polish",
+    "polish_generations",
+    "slip_tolerance_mm_s",
+    "equality",
+    "hv_reference",
+    "variables",
+];
+
+fn find_key(name: &str) -> Option<&'static crate::scenario::KeySpec> {
+    if let Some((section, key)) = name.split_once('.') {
+        return crate::scenario::schema::find(section, key);
+    }
+    let hits: Vec<_> = KEYS.iter().filter(|k| k.name == name).collect();
+    (hits.len() == 1).then(|| hits[0])
+}
+
+impl Study {
+    /// Loads a study file (or the built-in paper study), then applies
+    /// `--set` overrides: `search.KEY=VALUE` to the search, others to the
+    /// scenario.
+    pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<Study, ConfigError> {
+        let source = match path {
+            Some(p) => Source::read(p)?,
+            None => Source::parse("<built-in paper study>", PAPER_STUDY)?,
+        };
+        let mut base = Scenario::settings(&source, &["search"])?;
+        let mut search_over = Vec::new();
+        for o in overrides {
+            if let Some(rest) = o.strip_prefix("search.") {
+                search_over.push(rest.to_string());
+            } else {
+                base.push(Setting::parse_override(o)?);
+            }
+        }
+        let loaded = Scenario::build(&base)?;
+        let empty = Table::new();
+        let search = match source.root().get("search") {
+            Some(Item::Table(t)) => t,
+            Some(_) => return Err(source.error(source.root(), "search", "[search] must be a table")),
+            None => &empty,
+        };
+        let get = |key: &str| search.get(key).and_then(Item::as_value);
+        let err = |key: &str, msg: String| source.error(search, key, msg);
+        for (key, _) in search.iter() {
+            if !SEARCH_KEYS.contains(&key) {
+                let hint = nearest(key, SEARCH_KEYS).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
+                return Err(err(key, format!("unknown key `{key}` in [search]{hint}; valid keys: {}", SEARCH_KEYS.join(", "))));
+            }
+        }
+        // Overrides of the search section, parsed like the file's values.
+        let mut over: Vec<(String, TomlValue)> = Vec::new();
+        for o in &search_over {
+            let origin = format!("--set search.{o}");
+            let (k, v) = o.split_once('=').ok_or_else(|| ConfigError::at(&origin, None, "expected search.key=value"))?;
+            let k = k.trim();
+            if !SEARCH_KEYS.contains(&k) || k == "variables" {
+                return Err(ConfigError::at(&origin, None, format!("unknown key `{k}` in [search]; valid keys: {}", SEARCH_KEYS[..11].join(", "))));
+            }
+            let v = v.trim();
+            let value = v.parse::<TomlValue>().unwrap_or_else(|_| TomlValue::from(v));
+            over.push((k.to_string(), value));
+        }
+        let value = |key: &str| -> Option<(TomlValue, Option<String>)> {
+            over.iter()
+                .rev()
+                .find(|(k, _)| k == key)
+                .map(|(_, v)| (v.clone(), Some(format!("--set search.{key}"))))
+                .or_else(|| get(key).map(|v| (v.clone(), None)))
+        };
+        let fail = |key: &str, origin: &Option<String>, msg: String| match origin {
+            Some(o) => ConfigError::at(o, None, msg),
+            None => err(key, msg),
+        };
+        let integer = |key: &str, min: i64| -> Result<Option<i64>, ConfigError> {
+            match value(key) {
+                None => Ok(None),
+                Some((TomlValue::Integer(i), o)) => {
+                    if *i.value() < min {
+                        Err(fail(key, &o, format!("`search.{key}` must be at least {min}, not {}", i.value())))
+                    } else {
+                        Ok(Some(*i.value()))
+                    }
+                }
+                Some((v, o)) => Err(fail(key, &o, format!("`search.{key}` must be a whole number, not {}", v.type_name()))),
+            }
+        };
+        let boolean = |key: &str, default: bool| -> Result<bool, ConfigError> {
+            match value(key) {
+                None => Ok(default),
+                Some((TomlValue::Boolean(b), _)) => Ok(*b.value()),
+                Some((v, o)) => Err(fail(key, &o, format!("`search.{key}` must be true or false, not {}", v.type_name()))),
+            }
+        };
+        let number = |v: &TomlValue| match v {
+            TomlValue::Integer(i) => Some(*i.value() as f64),
+            TomlValue::Float(f) if f.value().is_finite() => Some(*f.value()),
+            _ => None,
+        };
+
+        let algorithm = match value("algorithm") {
+            None => Algorithm::Cmaes,
+            Some((v, o)) => match v.as_str() {
+                Some("cmaes") => Algorithm::Cmaes,
+                Some("de") => Algorithm::De,
+                Some("nsga2") => Algorithm::Nsga2,
+                Some("pattern") => Algorithm::Pattern,
+                _ => return Err(fail("algorithm", &o, format!("`search.algorithm` must be one of \"cmaes\", \"de\", \"nsga2\", \"pattern\", not {v}"))),
+            },
+        };
+        let objectives: Vec<Objective> = match value("objectives") {
+            None => vec![objective("mean_vt").expect("mean_vt")],
+            Some((TomlValue::Array(a), o)) if !a.is_empty() => {
+                let mut out = Vec::new();
+                for item in a.iter() {
+                    let name = item.as_str().unwrap_or("");
+                    out.push(objective(name).ok_or_else(|| {
+                        let names: Vec<&str> = COLUMNS.iter().map(|c| c.0).collect();
+                        let hint = nearest(name, names.iter().copied()).map(|s| format!(" (did you mean \"{s}\"?)")).unwrap_or_default();
+                        fail("objectives", &o, format!("unknown objective {item}{hint}; objectives are metric names: {}", names.join(", ")))
+                    })?);
+                }
+                out
+            }
+            Some((v, o)) => return Err(fail("objectives", &o, format!("`search.objectives` must be a non-empty list of metric names, not {v}"))),
+        };
+        if objectives.len() > 2 {
+            return Err(err("objectives", "at most two objectives are supported".into()));
+        }
+        if objectives.len() == 2 && algorithm != Algorithm::Nsga2 {
+            return Err(err("algorithm", "two objectives need `algorithm = \"nsga2\"`".into()));
+        }
+        if objectives.len() == 1 && algorithm == Algorithm::Nsga2 {
+            return Err(err("objectives", "nsga2 needs two objectives, e.g. [\"mean_vt\", \"cost_of_transport\"]".into()));
+        }
+        let slip_tolerance = match value("slip_tolerance_mm_s") {
+            None => None,
+            Some((v, o)) => match number(&v) {
+                Some(x) if x >= 0.0 => Some(x),
+                _ => return Err(fail("slip_tolerance_mm_s", &o, format!("`search.slip_tolerance_mm_s` must be a non-negative number, not {v}"))),
+            },
+        };
+        let hv_reference = match value("hv_reference") {
+            None => None,
+            Some((v, o)) => {
+                let pair: Option<Vec<f64>> = v.as_array().map(|a| a.iter().filter_map(number).collect());
+                match pair {
+                    Some(p) if p.len() == 2 => Some([p[0], p[1]]),
+                    _ => return Err(fail("hv_reference", &o, "`search.hv_reference` must be two numbers, in the objectives' units".into())),
+                }
+            }
+        };
+
+        // Variables.
+        let mut variables = Vec::new();
+        let mut h2_bounds = (15.0, 75.0);
+        let derive_h2 = boolean("equality", true)?;
+        if let Some(item) = search.get("variables") {
+            let table = item.as_table().ok_or_else(|| err("variables", "[search.variables] must be a table of name = [lower, upper]".into()))?;
+            for (name, item) in table.iter() {
+                let verr = |m: String| source.error(table, name, m);
+                let key = find_key(name).ok_or_else(|| {
+                    let names: Vec<&str> = KEYS.iter().map(|k| k.name).collect();
+                    let hint = nearest(name, names.iter().copied()).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
+                    verr(format!("unknown variable `{name}`{hint}; variables are scenario keys such as h1_mm, w_mm, k_n_per_mm, amplitude_deg, kp_nm_per_rad"))
+                })?;
+                let bounds: Option<Vec<f64>> = item.as_value().and_then(|v| v.as_array()).map(|a| a.iter().filter_map(number).collect());
+                let Some([lo, hi]) = bounds.as_deref().map(|b| <[f64; 2]>::try_from(b).ok()).unwrap_or(None) else {
+                    return Err(verr(format!("variable `{name}` must be [lower, upper], two finite numbers")));
+                };
+                if !(lo < hi) {
+                    return Err(verr(format!("variable `{name}` has inverted or empty bounds [{lo}, {hi}]: the lower bound must be below the upper")));
+                }
+                if key.section == "sim" || key.name == "links" {
+                    return Err(verr(format!("`{name}` cannot be a design variable (the link count and the simulation settings are fixed per study)")));
+                }
+                if derive_h2 && key.name == "h2_mm" {
+                    h2_bounds = (lo, hi);
+                    continue;
+                }
+                if variables.iter().any(|v: &Variable| std::ptr::eq(v.key, key)) {
+                    return Err(verr(format!("variable `{name}` is listed twice")));
+                }
+                variables.push(Variable { key, lo, hi });
+            }
+        }
+        if variables.is_empty() {
+            return Err(err("variables", "a study needs at least one variable in [search.variables]".into()));
+        }
+        let space = DesignSpace { variables, derive_h2, h2_bounds, slip_tolerance };
+        // The box's centre must be a valid scenario apart from the search's
+        // own constraints, so that bounds that can never be simulated
+        // (a negative mass, say) are caught now, not at 3 a.m.
+        for corner in [0.0, 0.5, 1.0] {
+            let c = space.candidate(&base, &vec![corner; space.dims()]);
+            if let Err((path, message)) = c.scenario.validate() {
+                if path != "robot.h2_mm" {
+                    return Err(err("variables", format!("the bounds allow invalid designs: {message}")));
+                }
+            }
+        }
+        let seed = integer("seed", 0)?.unwrap_or(1) as u64;
+        let population = integer("population", 4)?.map(|p| p as usize);
+        let generations = integer("generations", 1)?.map(|g| g as u32);
+        let evaluations = integer("evaluations", 1)?.map(|e| e as usize);
+        if generations.is_none() && evaluations.is_none() {
+            return Err(err("generations", "a study needs a budget: `generations` or `evaluations` in [search]".into()));
+        }
+        let polish = boolean("polish", objectives.len() == 1)?;
+        if polish && objectives.len() > 1 {
+            return Err(err("polish", "the pattern-search polish is for single-objective studies".into()));
+        }
+        let polish_generations = integer("polish_generations", 1)?.unwrap_or(40) as u32;
+        let search_text = search.to_string();
+        Ok(Study {
+            origin: source.origin.clone(),
+            base,
+            scenario: loaded.scenario,
+            space,
+            algorithm,
+            objectives,
+            population,
+            generations,
+            evaluations,
+            seed,
+            polish,
+            polish_generations,
+            hv_reference,
+            search_text,
+        })
+    }
+
+    /// Overrides the seed (from `--seed`).
+    pub fn with_seed(mut self, seed: Option<u64>) -> Self {
+        if let Some(s) = seed {
+            self.seed = s;
+        }
+        self
+    }
+}
+
+fn objective(name: &str) -> Option<Objective> {
+    let (metric, column, _) = COLUMNS.iter().find(|c| c.0 == name)?;
+    let maximize = matches!(*metric, "mean_vt" | "peak_vt" | "net_speed");
+    Some(Objective { metric, column, maximize })
+}
