@@ -59,7 +59,11 @@ impl Metrics {
 
     /// A metric by name, in its file unit (`mean_vt` in mm/s, …).
     pub fn in_file_units(&self, name: &str) -> Option<f64> {
-        COLUMNS.iter().zip(self.values()).find(|((n, _, _), _)| *n == name).map(|((_, _, k), v)| v * k)
+        COLUMNS
+            .iter()
+            .zip(self.values())
+            .find(|((n, _, _), _)| *n == name)
+            .map(|((_, _, k), v)| v * k)
     }
 
     /// All metrics NaN: what a diverged design reports.

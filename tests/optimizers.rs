@@ -12,7 +12,10 @@ use pamsnake::search::pattern::PatternSearch;
 use pamsnake::search::{Fitness, Optimizer};
 
 fn fit(v: f64) -> Fitness {
-    Fitness { objectives: vec![v], violation: 0.0 }
+    Fitness {
+        objectives: vec![v],
+        violation: 0.0,
+    }
 }
 
 /// Runs `opt` on `f` for at most `evaluations`; returns the best value.
@@ -44,9 +47,17 @@ fn cmaes_solves_sphere_rosenbrock_and_rastrigin() {
 #[test]
 fn de_solves_sphere_rosenbrock_and_rastrigin() {
     let d = 5;
-    let (b, _) = minimise(&mut DifferentialEvolution::new(d, 30, None, 1), sphere, 20_000);
+    let (b, _) = minimise(
+        &mut DifferentialEvolution::new(d, 30, None, 1),
+        sphere,
+        20_000,
+    );
     assert!(b < 1e-8, "sphere: {b}");
-    let (b, _) = minimise(&mut DifferentialEvolution::new(d, 40, None, 2), rosenbrock, 100_000);
+    let (b, _) = minimise(
+        &mut DifferentialEvolution::new(d, 40, None, 2),
+        rosenbrock,
+        100_000,
+    );
     assert!(b < 1e-6, "rosenbrock: {b}");
     let mut de = DifferentialEvolution::new(d, 50, None, 3);
     de.f = 0.5;
@@ -70,10 +81,19 @@ fn nsga2_ratio(problem: fn(&[f64]) -> [f64; 2], k: u8, seed: u64) -> f64 {
     let mut opt = Nsga2::new(d, 100, seed);
     for _ in 0..250 {
         let xs = opt.ask();
-        let fs: Vec<Fitness> = xs.iter().map(|x| Fitness { objectives: problem(x).to_vec(), violation: 0.0 }).collect();
+        let fs: Vec<Fitness> = xs
+            .iter()
+            .map(|x| Fitness {
+                objectives: problem(x).to_vec(),
+                violation: 0.0,
+            })
+            .collect();
         opt.tell(&fs);
     }
-    let found: Vec<[f64; 2]> = opt.population().map(|(_, f)| [f.objectives[0], f.objectives[1]]).collect();
+    let found: Vec<[f64; 2]> = opt
+        .population()
+        .map(|(_, f)| [f.objectives[0], f.objectives[1]])
+        .collect();
     let reference = [1.1, 1.1];
     hypervolume(&found, reference) / hypervolume(&zdt_front(k, 10_001), reference)
 }
@@ -88,11 +108,26 @@ fn nsga2_reaches_98_percent_of_the_zdt_fronts() {
 
 #[test]
 fn constrained_domination_prefers_feasible_then_smaller_violation() {
-    let a = Fitness { objectives: vec![5.0, 5.0], violation: 0.0 };
-    let b = Fitness { objectives: vec![0.0, 0.0], violation: 0.1 };
-    let c = Fitness { objectives: vec![0.0, 0.0], violation: 0.2 };
+    let a = Fitness {
+        objectives: vec![5.0, 5.0],
+        violation: 0.0,
+    };
+    let b = Fitness {
+        objectives: vec![0.0, 0.0],
+        violation: 0.1,
+    };
+    let c = Fitness {
+        objectives: vec![0.0, 0.0],
+        violation: 0.2,
+    };
     assert!(a.dominates(&b) && b.dominates(&c) && !c.dominates(&a));
     assert!(a.compare(&b).is_lt() && b.compare(&c).is_lt());
-    let inf = Fitness { objectives: vec![-1e9], violation: f64::INFINITY };
-    assert!(fit(1e9).compare(&inf).is_lt(), "a diverged design never wins");
+    let inf = Fitness {
+        objectives: vec![-1e9],
+        violation: f64::INFINITY,
+    };
+    assert!(
+        fit(1e9).compare(&inf).is_lt(),
+        "a diverged design never wins"
+    );
 }

@@ -4,6 +4,7 @@ mod backend_args;
 mod bench;
 mod check;
 mod devices;
+mod optimize;
 mod simulate;
 
 use std::process::ExitCode;
@@ -25,6 +26,8 @@ pub struct Cli {
 pub enum Command {
     /// Simulate one scenario on the f64 CPU reference and print its metrics.
     Simulate(simulate::Args),
+    /// Search for the best designs (the paper's study without a file).
+    Optimize(optimize::Args),
     /// Compare a backend with the f64 reference on a random batch.
     Check(check::Args),
     /// Measure design-steps per second per backend.
@@ -50,6 +53,7 @@ impl std::error::Error for BadInput {}
 pub fn run(cli: Cli) -> ExitCode {
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(args),
+        Command::Optimize(args) => optimize::run_cmd(args),
         Command::Check(args) => check::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Devices(args) => devices::run(args),

@@ -3,6 +3,7 @@
 pub mod json;
 pub mod plot;
 pub mod snapshot;
+pub mod study;
 pub mod trajectory;
 
 pub use snapshot::Snapshot;

@@ -196,7 +196,9 @@ impl Scenario {
         for setting in settings {
             (setting.key.apply)(&mut s, setting.value);
         }
-        s.model.gait.phase = s.wave_phase.unwrap_or_else(|| Gait::for_links(s.model.robot.links).phase);
+        s.model.gait.phase = s
+            .wave_phase
+            .unwrap_or_else(|| Gait::for_links(s.model.robot.links).phase);
         s
     }
 

@@ -21,7 +21,9 @@ pub fn sphere(u: &[f64]) -> f64 {
 /// Rosenbrock on [−2, 2]^d; optimum 0 at x = 1.
 pub fn rosenbrock(u: &[f64]) -> f64 {
     let x: Vec<f64> = u.iter().map(|&v| scale(v, -2.0, 2.0)).collect();
-    x.windows(2).map(|w| 100.0 * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2)).sum()
+    x.windows(2)
+        .map(|w| 100.0 * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2))
+        .sum()
 }
 
 /// Rastrigin on [−5.12, 5.12]^d; optimum 0 at x = 0, with ~10^d local minima.
@@ -75,7 +77,10 @@ pub fn zdt_front(k: u8, points: usize) -> Vec<[f64; 2]> {
     if k == 3 {
         // Only the non-dominated pieces of ZDT3's curve form its front.
         let all = front.clone();
-        front.retain(|p| !all.iter().any(|q| q[0] <= p[0] && q[1] <= p[1] && (q[0] < p[0] || q[1] < p[1])));
+        front.retain(|p| {
+            !all.iter()
+                .any(|q| q[0] <= p[0] && q[1] <= p[1] && (q[0] < p[0] || q[1] < p[1]))
+        });
     }
     front
 }

@@ -56,7 +56,9 @@ impl State {
     fn new(n: usize, lambda: usize, mean: DVector<f64>, sigma: f64) -> Self {
         let nf = n as f64;
         let mu = lambda / 2;
-        let raw: Vec<f64> = (0..mu).map(|i| (mu as f64 + 0.5).ln() - ((i + 1) as f64).ln()).collect();
+        let raw: Vec<f64> = (0..mu)
+            .map(|i| (mu as f64 + 0.5).ln() - ((i + 1) as f64).ln())
+            .collect();
         let sum: f64 = raw.iter().sum();
         let weights: Vec<f64> = raw.iter().map(|w| w / sum).collect();
         let mu_eff = 1.0 / weights.iter().map(|w| w * w).sum::<f64>();
@@ -64,7 +66,8 @@ impl State {
         let d_sigma = 1.0 + 2.0 * (((mu_eff - 1.0) / (nf + 1.0)).sqrt() - 1.0).max(0.0) + c_sigma;
         let c_c = (4.0 + mu_eff / nf) / (nf + 4.0 + 2.0 * mu_eff / nf);
         let c1 = 2.0 / ((nf + 1.3).powi(2) + mu_eff);
-        let c_mu = (1.0 - c1).min(2.0 * (mu_eff - 2.0 + 1.0 / mu_eff) / ((nf + 2.0).powi(2) + mu_eff));
+        let c_mu =
+            (1.0 - c1).min(2.0 * (mu_eff - 2.0 + 1.0 / mu_eff) / ((nf + 2.0).powi(2) + mu_eff));
         Self {
             lambda,
             weights,
@@ -91,7 +94,9 @@ impl CmaEs {
     /// CMA-ES in `n` dimensions starting at `start` (unit cube) with step
     /// `sigma0`; `lambda` None takes the default `4 + ⌊3 ln n⌋`.
     pub fn new(n: usize, start: &[f64], sigma0: f64, lambda: Option<usize>, seed: u64) -> Self {
-        let base_lambda = lambda.unwrap_or(4 + (3.0 * (n as f64).ln()).floor() as usize).max(4);
+        let base_lambda = lambda
+            .unwrap_or(4 + (3.0 * (n as f64).ln()).floor() as usize)
+            .max(4);
         Self {
             n,
             rng: Rng::new(seed),
@@ -131,7 +136,11 @@ impl CmaEs {
         let window = 10 + (30.0 * n / s.lambda as f64).ceil() as usize;
         let flat = self.best_history.len() > window && {
             let recent = &self.best_history[self.best_history.len() - window..];
-            let (lo, hi) = recent.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            let (lo, hi) = recent
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                    (a.min(v), b.max(v))
+                });
             hi - lo <= 1e-12 * lo.abs().max(1e-12)
         };
         tol_x || condition || flat || !s.sigma.is_finite()
@@ -152,7 +161,10 @@ impl Optimizer for CmaEs {
                 &s.mean + s.sigma * (&bd * z)
             })
             .collect();
-        self.asked.iter().map(|x| clamp_unit(x.as_slice())).collect()
+        self.asked
+            .iter()
+            .map(|x| clamp_unit(x.as_slice()))
+            .collect()
     }
 
     fn tell(&mut self, fitness: &[Fitness]) {
@@ -160,7 +172,11 @@ impl Optimizer for CmaEs {
         let lambda = self.state.lambda;
         // Rank by the feasibility rules on the projected points, with a
         // penalty on the distance to the cube for feasible ones.
-        let mut scale: Vec<f64> = fitness.iter().filter(|f| f.feasible()).map(|f| f.objectives[0].abs()).collect();
+        let mut scale: Vec<f64> = fitness
+            .iter()
+            .filter(|f| f.feasible())
+            .map(|f| f.objectives[0].abs())
+            .collect();
         scale.sort_by(f64::total_cmp);
         let scale = scale.get(scale.len() / 2).copied().unwrap_or(1.0) + 1e-12;
         let keyed: Vec<Fitness> = fitness
@@ -180,23 +196,39 @@ impl Optimizer for CmaEs {
         let mut order: Vec<usize> = (0..lambda).collect();
         order.sort_by(|&a, &b| keyed[a].compare(&keyed[b]));
         let best = &fitness[order[0]];
-        self.best_history.push(if best.feasible() { best.objectives[0] } else { f64::MAX / 2.0 + best.violation });
+        self.best_history.push(if best.feasible() {
+            best.objectives[0]
+        } else {
+            f64::MAX / 2.0 + best.violation
+        });
 
         let s = &mut self.state;
         s.generation += 1;
         let old_mean = s.mean.clone();
-        let ys: Vec<DVector<f64>> = order[..s.weights.len()].iter().map(|&i| (&self.asked[i] - &old_mean) / s.sigma).collect();
-        let y_w = ys.iter().zip(&s.weights).fold(DVector::zeros(n), |acc, (y, w)| acc + y * *w);
+        let ys: Vec<DVector<f64>> = order[..s.weights.len()]
+            .iter()
+            .map(|&i| (&self.asked[i] - &old_mean) / s.sigma)
+            .collect();
+        let y_w = ys
+            .iter()
+            .zip(&s.weights)
+            .fold(DVector::zeros(n), |acc, (y, w)| acc + y * *w);
         s.mean = &old_mean + s.sigma * &y_w;
         // C^{-1/2} = B D^{-1} Bᵀ.
         let inv_sqrt = &s.b * DMatrix::from_diagonal(&s.d.map(|v| 1.0 / v)) * s.b.transpose();
-        s.p_sigma = (1.0 - s.c_sigma) * &s.p_sigma + (s.c_sigma * (2.0 - s.c_sigma) * s.mu_eff).sqrt() * (&inv_sqrt * &y_w);
+        s.p_sigma = (1.0 - s.c_sigma) * &s.p_sigma
+            + (s.c_sigma * (2.0 - s.c_sigma) * s.mu_eff).sqrt() * (&inv_sqrt * &y_w);
         let ps_norm = s.p_sigma.norm();
         let h_sigma = ps_norm / (1.0 - (1.0 - s.c_sigma).powi(2 * s.generation as i32)).sqrt()
             < (1.4 + 2.0 / (n as f64 + 1.0)) * s.chi_n;
         let h = if h_sigma { 1.0 } else { 0.0 };
         s.p_c = (1.0 - s.c_c) * &s.p_c + h * (s.c_c * (2.0 - s.c_c) * s.mu_eff).sqrt() * &y_w;
-        let rank_mu = ys.iter().zip(&s.weights).fold(DMatrix::zeros(n, n), |acc, (y, w)| acc + *w * (y * y.transpose()));
+        let rank_mu = ys
+            .iter()
+            .zip(&s.weights)
+            .fold(DMatrix::zeros(n, n), |acc, (y, w)| {
+                acc + *w * (y * y.transpose())
+            });
         s.cov = (1.0 - s.c1 - s.c_mu) * &s.cov
             + s.c1 * (&s.p_c * s.p_c.transpose() + (1.0 - h) * s.c_c * (2.0 - s.c_c) * &s.cov)
             + s.c_mu * rank_mu;

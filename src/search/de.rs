@@ -35,11 +35,22 @@ impl DifferentialEvolution {
     pub fn new(n: usize, size: usize, start: Option<&[f64]>, seed: u64) -> Self {
         let mut rng = Rng::new(seed);
         let size = size.max(4);
-        let mut first: Vec<Vec<f64>> = (0..size).map(|_| (0..n).map(|_| rng.uniform()).collect()).collect();
+        let mut first: Vec<Vec<f64>> = (0..size)
+            .map(|_| (0..n).map(|_| rng.uniform()).collect())
+            .collect();
         if let Some(s) = start {
             first[0] = s.to_vec();
         }
-        Self { n, rng, f: 0.6, cr: 0.9, size, population: Vec::new(), fitness: Vec::new(), trials: first }
+        Self {
+            n,
+            rng,
+            f: 0.6,
+            cr: 0.9,
+            size,
+            population: Vec::new(),
+            fitness: Vec::new(),
+            trials: first,
+        }
     }
 }
 
@@ -69,7 +80,8 @@ impl Optimizer for DifferentialEvolution {
                 (0..n)
                     .map(|k| {
                         if k == forced || self.rng.uniform() < self.cr {
-                            let v = self.population[r1][k] + self.f * (self.population[r2][k] - self.population[r3][k]);
+                            let v = self.population[r1][k]
+                                + self.f * (self.population[r2][k] - self.population[r3][k]);
                             if v < 0.0 {
                                 target[k] / 2.0
                             } else if v > 1.0 {

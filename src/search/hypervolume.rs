@@ -4,7 +4,11 @@
 
 /// The non-dominated subset of `points`, sorted by the first objective.
 pub fn front(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
-    let mut p: Vec<[f64; 2]> = points.iter().copied().filter(|q| q[0].is_finite() && q[1].is_finite()).collect();
+    let mut p: Vec<[f64; 2]> = points
+        .iter()
+        .copied()
+        .filter(|q| q[0].is_finite() && q[1].is_finite())
+        .collect();
     p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
     let mut out: Vec<[f64; 2]> = Vec::new();
     for q in p {
@@ -18,7 +22,11 @@ pub fn front(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
 /// Hypervolume of `points` with respect to `reference` (points that do not
 /// strictly dominate the reference contribute nothing).
 pub fn hypervolume(points: &[[f64; 2]], reference: [f64; 2]) -> f64 {
-    let inside: Vec<[f64; 2]> = points.iter().copied().filter(|p| p[0] < reference[0] && p[1] < reference[1]).collect();
+    let inside: Vec<[f64; 2]> = points
+        .iter()
+        .copied()
+        .filter(|p| p[0] < reference[0] && p[1] < reference[1])
+        .collect();
     let f = front(&inside);
     let mut area = 0.0;
     for (i, p) in f.iter().enumerate() {
@@ -41,10 +49,19 @@ mod tests {
         // the corner [0,1]×[0,1]: 3.
         assert_eq!(hypervolume(&[[0.0, 1.0], [1.0, 0.0]], [2.0, 2.0]), 3.0);
         // A dominated point and a duplicate add nothing.
-        assert_eq!(hypervolume(&[[0.0, 1.0], [1.0, 0.0], [1.5, 1.5], [1.0, 0.0]], [2.0, 2.0]), 3.0);
+        assert_eq!(
+            hypervolume(
+                &[[0.0, 1.0], [1.0, 0.0], [1.5, 1.5], [1.0, 0.0]],
+                [2.0, 2.0]
+            ),
+            3.0
+        );
         // Points outside the reference box add nothing.
         assert_eq!(hypervolume(&[[3.0, 0.0], [0.0, 1.0]], [2.0, 2.0]), 2.0);
         // Three staircase points: 1·3 + 1·2 + 1·1 = 6 in a 3×3 box from 0.
-        assert_eq!(hypervolume(&[[0.0, 2.0], [1.0, 1.0], [2.0, 0.0]], [3.0, 3.0]), 6.0);
+        assert_eq!(
+            hypervolume(&[[0.0, 2.0], [1.0, 1.0], [2.0, 0.0]], [3.0, 3.0]),
+            6.0
+        );
     }
 }

@@ -69,7 +69,9 @@ fn crowding(front: &[usize], f: &[Fitness]) -> Vec<f64> {
         d[*order.last().unwrap()] = f64::INFINITY;
         if hi > lo && hi.is_finite() && lo.is_finite() {
             for w in 1..order.len().saturating_sub(1) {
-                d[order[w]] += (f[front[order[w + 1]]].objectives[k] - f[front[order[w - 1]]].objectives[k]) / (hi - lo);
+                d[order[w]] += (f[front[order[w + 1]]].objectives[k]
+                    - f[front[order[w - 1]]].objectives[k])
+                    / (hi - lo);
             }
         }
     }
@@ -79,9 +81,11 @@ fn crowding(front: &[usize], f: &[Fitness]) -> Vec<f64> {
 impl Nsga2 {
     /// A population of `size` (rounded up to even, ≥ 4) in `n` dimensions.
     pub fn new(n: usize, size: usize, seed: u64) -> Self {
-        let size = (size.max(4) + 1) / 2 * 2;
+        let size = size.max(4).div_ceil(2) * 2;
         let mut rng = Rng::new(seed);
-        let offspring = (0..size).map(|_| (0..n).map(|_| rng.uniform()).collect()).collect();
+        let offspring = (0..size)
+            .map(|_| (0..n).map(|_| rng.uniform()).collect())
+            .collect();
         Self {
             n,
             size,
@@ -103,7 +107,10 @@ impl Nsga2 {
 
     fn tournament(&mut self) -> usize {
         let (a, b) = (self.rng.below(self.size), self.rng.below(self.size));
-        let better = |x: usize, y: usize| self.rank[x] < self.rank[y] || (self.rank[x] == self.rank[y] && self.crowding[x] > self.crowding[y]);
+        let better = |x: usize, y: usize| {
+            self.rank[x] < self.rank[y]
+                || (self.rank[x] == self.rank[y] && self.crowding[x] > self.crowding[y])
+        };
         if better(b, a) {
             b
         } else {

@@ -25,7 +25,13 @@ pub struct PatternSearch {
 impl PatternSearch {
     /// Starts at a point already evaluated, with mesh size `step`.
     pub fn new(start: &[f64], fitness: Fitness, step: f64) -> Self {
-        Self { incumbent: start.to_vec(), fitness, step, tolerance: 1e-4, polled: Vec::new() }
+        Self {
+            incumbent: start.to_vec(),
+            fitness,
+            step,
+            tolerance: 1e-4,
+            polled: Vec::new(),
+        }
     }
 
     pub fn incumbent(&self) -> (&[f64], &Fitness) {

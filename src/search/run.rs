@@ -38,7 +38,10 @@ pub enum SearchError {
     #[error("{0}")]
     Backend(#[from] BackendError),
     #[error("cannot write {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 }
 
 /// What a finished search returns.
@@ -46,6 +49,8 @@ pub struct Summary {
     pub current: Evaluated,
     /// Best by the feasibility rules on the first objective.
     pub best: Evaluated,
+    /// Best after the global phase, before the polish.
+    pub global_best: Evaluated,
     /// The feasible non-dominated set (two-objective studies).
     pub pareto: Vec<Evaluated>,
     pub evaluations: usize,
@@ -54,6 +59,8 @@ pub struct Summary {
     /// Hypervolume reference used (objective file units), if two objectives.
     pub hv_reference: Option<[f64; 2]>,
     pub history: Vec<Progress>,
+    /// (mean_vt mm/s, cost of transport) of every feasible evaluation.
+    pub scatter: Vec<(f64, f64)>,
 }
 
 /// One row of progress.csv.
@@ -78,11 +85,17 @@ struct Writers {
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SearchError + '_ {
-    move |source| SearchError::Io { path: path.to_path_buf(), source }
+    move |source| SearchError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 fn csv_io(path: &Path) -> impl FnOnce(csv::Error) -> SearchError + '_ {
-    move |e| SearchError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) }
+    move |e| SearchError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e),
+    }
 }
 
 /// Formats a number for CSV: shortest round-trip, `inf`, or empty for NaN.
@@ -90,7 +103,11 @@ pub fn cell(x: f64) -> String {
     if x.is_nan() {
         String::new()
     } else if x.is_infinite() {
-        if x > 0.0 { "inf".into() } else { "-inf".into() }
+        if x > 0.0 {
+            "inf".into()
+        } else {
+            "-inf".into()
+        }
     } else {
         format!("{x:?}")
     }
@@ -120,16 +137,37 @@ impl Writers {
             Ok(csv::Writer::from_writer(BufWriter::new(f)))
         };
         let mut evaluations = open("evaluations.csv")?;
-        evaluations.write_record(header(study)).map_err(csv_io(dir))?;
+        evaluations
+            .write_record(header(study))
+            .map_err(csv_io(dir))?;
         let mut progress = open("progress.csv")?;
         progress
-            .write_record(["generation", "phase", "evaluations", "best", "mean", "feasible_share", "hypervolume"])
+            .write_record([
+                "generation",
+                "phase",
+                "evaluations",
+                "best",
+                "mean",
+                "feasible_share",
+                "hypervolume",
+            ])
             .map_err(csv_io(dir))?;
-        Ok(Self { evaluations, progress, dir: dir.to_path_buf() })
+        Ok(Self {
+            evaluations,
+            progress,
+            dir: dir.to_path_buf(),
+        })
     }
 
-    fn evaluation(&mut self, study: &Study, e: &Evaluated, index: usize) -> Result<(), SearchError> {
-        self.evaluations.write_record(record(study, e, index)).map_err(csv_io(&self.dir))
+    fn evaluation(
+        &mut self,
+        study: &Study,
+        e: &Evaluated,
+        index: usize,
+    ) -> Result<(), SearchError> {
+        self.evaluations
+            .write_record(record(study, e, index))
+            .map_err(csv_io(&self.dir))
     }
 
     fn progress(&mut self, p: &Progress) -> Result<(), SearchError> {
@@ -155,16 +193,27 @@ impl Writers {
 
 /// A full CSV record of one evaluation.
 pub fn record(study: &Study, e: &Evaluated, index: usize) -> Vec<String> {
-    let mut r = vec![e.generation.to_string(), e.phase.to_string(), index.to_string()];
+    let mut r = vec![
+        e.generation.to_string(),
+        e.phase.to_string(),
+        index.to_string(),
+    ];
     r.extend(e.candidate.values.iter().map(|&v| cell(v)));
     let robot = &e.candidate.scenario.model.robot;
     if study.space.derive_h2 {
         r.push(cell(e.candidate.h2_mm));
     }
-    r.push(cell(2.0 * robot.h2 * 1000.0 - robot.lm0 * 1000.0 - robot.ls0 * 1000.0));
+    r.push(cell(
+        2.0 * robot.h2 * 1000.0 - robot.lm0 * 1000.0 - robot.ls0 * 1000.0,
+    ));
     match &e.outcome {
         Some(o) => {
-            r.extend(COLUMNS.iter().zip(o.metrics.values()).map(|((_, _, k), v)| cell(v * k)));
+            r.extend(
+                COLUMNS
+                    .iter()
+                    .zip(o.metrics.values())
+                    .map(|((_, _, k), v)| cell(v * k)),
+            );
             let (status, at) = match o.status {
                 Status::Ok => ("ok", String::new()),
                 Status::Diverged { at } => ("diverged", cell(at)),
@@ -191,9 +240,17 @@ fn evaluate(
     generation: u32,
     phase: &'static str,
 ) -> Result<Vec<Evaluated>, SearchError> {
-    let candidates: Vec<Candidate> = points.iter().map(|u| study.space.candidate(&study.base, u)).collect();
-    let runnable: Vec<usize> = (0..candidates.len()).filter(|&i| candidates[i].simulable()).collect();
-    let batch: Vec<_> = runnable.iter().map(|&i| candidates[i].scenario.clone()).collect();
+    let candidates: Vec<Candidate> = points
+        .iter()
+        .map(|u| study.space.candidate(&study.base, u))
+        .collect();
+    let runnable: Vec<usize> = (0..candidates.len())
+        .filter(|&i| candidates[i].simulable())
+        .collect();
+    let batch: Vec<_> = runnable
+        .iter()
+        .map(|&i| candidates[i].scenario.clone())
+        .collect();
     let outcomes = evaluator.evaluate(&batch, &mut |_| {})?;
     let mut by_index: Vec<Option<Outcome>> = vec![None; candidates.len()];
     for (&i, o) in runnable.iter().zip(outcomes) {
@@ -205,10 +262,24 @@ fn evaluate(
         .map(|(candidate, outcome)| {
             let (constraints, violation) = study.space.constraints(&candidate, outcome.as_ref());
             let objectives = match &outcome {
-                Some(o) if violation.is_finite() => study.objectives.iter().map(|obj| obj.minimised(&o.metrics)).collect(),
+                Some(o) if violation.is_finite() => study
+                    .objectives
+                    .iter()
+                    .map(|obj| obj.minimised(&o.metrics))
+                    .collect(),
                 _ => vec![f64::INFINITY; study.objectives.len()],
             };
-            Evaluated { generation, phase, candidate, outcome, constraints, fitness: Fitness { objectives, violation } }
+            Evaluated {
+                generation,
+                phase,
+                candidate,
+                outcome,
+                constraints,
+                fitness: Fitness {
+                    objectives,
+                    violation,
+                },
+            }
         })
         .collect())
 }
@@ -217,7 +288,12 @@ fn optimizer(study: &Study, start: &[f64], start_fitness: &Fitness) -> Box<dyn O
     let d = study.space.dims();
     match study.algorithm {
         Algorithm::Cmaes => Box::new(CmaEs::new(d, start, 0.3, study.population, study.seed)),
-        Algorithm::De => Box::new(DifferentialEvolution::new(d, study.population.unwrap_or(10 * d).max(4), Some(start), study.seed)),
+        Algorithm::De => Box::new(DifferentialEvolution::new(
+            d,
+            study.population.unwrap_or(10 * d).max(4),
+            Some(start),
+            study.seed,
+        )),
         Algorithm::Nsga2 => Box::new(Nsga2::new(d, study.population.unwrap_or(40), study.seed)),
         Algorithm::Pattern => Box::new(PatternSearch::new(start, start_fitness.clone(), 0.1)),
     }
@@ -242,29 +318,71 @@ pub fn run(
     all.push(current.clone());
     let hv_reference = (study.objectives.len() == 2).then(|| {
         study.hv_reference.unwrap_or_else(|| {
-            let cot = current.outcome.as_ref().map_or(f64::NAN, |o| study.objectives[1].minimised(&o.metrics));
-            [0.0, if cot.is_finite() && cot > 0.0 { 10.0 * cot } else { 100.0 }]
+            let cot = current
+                .outcome
+                .as_ref()
+                .map_or(f64::NAN, |o| study.objectives[1].minimised(&o.metrics));
+            [
+                0.0,
+                if cot.is_finite() && cot > 0.0 {
+                    10.0 * cot
+                } else {
+                    100.0
+                },
+            ]
         })
     });
-    let mut record_generation = |all: &mut Vec<Evaluated>, fresh: Vec<Evaluated>, writers: &mut Writers, history: &mut Vec<Progress>, generation: u32, phase: &'static str| -> Result<(), SearchError> {
+    let mut record_generation = |all: &mut Vec<Evaluated>,
+                                 fresh: Vec<Evaluated>,
+                                 writers: &mut Writers,
+                                 history: &mut Vec<Progress>,
+                                 generation: u32,
+                                 phase: &'static str|
+     -> Result<(), SearchError> {
         let offset = all.len();
         for (k, e) in fresh.iter().enumerate() {
             writers.evaluation(study, e, offset + k)?;
         }
-        let feasible: Vec<f64> = fresh.iter().filter(|e| e.fitness.feasible()).map(|e| e.fitness.objectives[0]).collect();
+        let feasible: Vec<f64> = fresh
+            .iter()
+            .filter(|e| e.fitness.feasible())
+            .map(|e| e.fitness.objectives[0])
+            .collect();
         all.extend(fresh.iter().cloned());
-        let sense = if study.objectives[0].maximize { -1.0 } else { 1.0 };
-        let best = all.iter().filter(|e| e.fitness.feasible()).map(|e| e.fitness.objectives[0]).fold(f64::INFINITY, f64::min);
+        let sense = if study.objectives[0].maximize {
+            -1.0
+        } else {
+            1.0
+        };
+        let best = all
+            .iter()
+            .filter(|e| e.fitness.feasible())
+            .map(|e| e.fitness.objectives[0])
+            .fold(f64::INFINITY, f64::min);
         let hv = hv_reference.map_or(f64::NAN, |r| {
-            let pts: Vec<[f64; 2]> = all.iter().filter(|e| e.fitness.feasible()).map(|e| [e.fitness.objectives[0], e.fitness.objectives[1]]).collect();
-            hypervolume(&pts, [minimised_reference(study, 0, r[0]), minimised_reference(study, 1, r[1])])
+            let pts: Vec<[f64; 2]> = all
+                .iter()
+                .filter(|e| e.fitness.feasible())
+                .map(|e| [e.fitness.objectives[0], e.fitness.objectives[1]])
+                .collect();
+            hypervolume(
+                &pts,
+                [
+                    minimised_reference(study, 0, r[0]),
+                    minimised_reference(study, 1, r[1]),
+                ],
+            )
         });
         let p = Progress {
             generation,
             phase,
             evaluations: all.len(),
             best: sense * best,
-            mean: if feasible.is_empty() { f64::NAN } else { sense * feasible.iter().sum::<f64>() / feasible.len() as f64 },
+            mean: if feasible.is_empty() {
+                f64::NAN
+            } else {
+                sense * feasible.iter().sum::<f64>() / feasible.len() as f64
+            },
             feasible_share: feasible.len() as f64 / fresh.len().max(1) as f64,
             hypervolume: hv,
         };
@@ -278,7 +396,8 @@ pub fn run(
     let mut opt = optimizer(study, &start, &current.fitness);
     let mut generation = 0;
     loop {
-        let budget_left = study.generations.is_none_or(|g| generation < g) && study.evaluations.is_none_or(|e| all.len() < e);
+        let budget_left = study.generations.is_none_or(|g| generation < g)
+            && study.evaluations.is_none_or(|e| all.len() < e);
         if !budget_left || opt.converged() {
             break;
         }
@@ -290,11 +409,19 @@ pub fn run(
         let fresh = evaluate(study, evaluator, &points, generation, "global")?;
         let fitness: Vec<Fitness> = fresh.iter().map(|e| e.fitness.clone()).collect();
         opt.tell(&fitness);
-        record_generation(&mut all, fresh, &mut writers, &mut history, generation, "global")?;
+        record_generation(
+            &mut all,
+            fresh,
+            &mut writers,
+            &mut history,
+            generation,
+            "global",
+        )?;
     }
 
+    let global_best = best_of(&all).clone();
     if study.polish && study.objectives.len() == 1 {
-        let best = best_of(&all).clone();
+        let best = global_best.clone();
         let mut polish = PatternSearch::new(&best.candidate.unit, best.fitness.clone(), 0.05);
         for _ in 0..study.polish_generations {
             if polish.converged() {
@@ -308,22 +435,41 @@ pub fn run(
             let fresh = evaluate(study, evaluator, &points, generation, "polish")?;
             let fitness: Vec<Fitness> = fresh.iter().map(|e| e.fitness.clone()).collect();
             polish.tell(&fitness);
-            record_generation(&mut all, fresh, &mut writers, &mut history, generation, "polish")?;
+            record_generation(
+                &mut all,
+                fresh,
+                &mut writers,
+                &mut history,
+                generation,
+                "polish",
+            )?;
         }
     }
     writers.flush()?;
 
     let best = best_of(&all).clone();
-    let pareto = if study.objectives.len() == 2 { pareto_set(&all) } else { Vec::new() };
+    let pareto = if study.objectives.len() == 2 {
+        pareto_set(&all)
+    } else {
+        Vec::new()
+    };
+    let scatter = all
+        .iter()
+        .filter(|e| e.fitness.feasible())
+        .filter_map(|e| e.outcome.as_ref())
+        .map(|o| (o.metrics.mean_vt * 1000.0, o.metrics.cost_of_transport))
+        .collect();
     Ok(Summary {
         current,
         best,
+        global_best,
         pareto,
         evaluations: all.len(),
         generations: generation,
         wall_s: started.elapsed().as_secs_f64(),
         hv_reference,
         history,
+        scatter,
     })
 }
 
@@ -337,7 +483,8 @@ fn minimised_reference(study: &Study, k: usize, r: f64) -> f64 {
 }
 
 fn best_of(all: &[Evaluated]) -> &Evaluated {
-    let i = super::best_index(&all.iter().map(|e| e.fitness.clone()).collect::<Vec<_>>()).expect("at least the current design");
+    let i = super::best_index(&all.iter().map(|e| e.fitness.clone()).collect::<Vec<_>>())
+        .expect("at least the current design");
     &all[i]
 }
 
@@ -351,7 +498,11 @@ fn pareto_set(all: &[Evaluated]) -> Vec<Evaluated> {
     let f = front(&pts);
     let mut out: Vec<Evaluated> = Vec::new();
     for p in f {
-        if let Some(e) = all.iter().find(|e| e.fitness.feasible() && e.fitness.objectives[0] == p[0] && e.fitness.objectives[1] == p[1]) {
+        if let Some(e) = all.iter().find(|e| {
+            e.fitness.feasible()
+                && e.fitness.objectives[0] == p[0]
+                && e.fitness.objectives[1] == p[1]
+        }) {
             out.push(e.clone());
         }
     }

@@ -83,7 +83,12 @@ impl DesignSpace {
 
     /// The candidate at `unit` on top of the study's base settings.
     pub fn candidate(&self, base: &[Setting], unit: &[f64]) -> Candidate {
-        let values: Vec<f64> = self.variables.iter().zip(unit).map(|(v, &u)| v.at(u)).collect();
+        let values: Vec<f64> = self
+            .variables
+            .iter()
+            .zip(unit)
+            .map(|(v, &u)| v.at(u))
+            .collect();
         let mut settings = base.to_vec();
         for (v, &x) in self.variables.iter().zip(&values) {
             settings.push(Setting::new(v.key, x, "[search.variables]"));
@@ -93,7 +98,11 @@ impl DesignSpace {
         let h2_mm = if self.derive_h2 {
             // In mm, as files are written: 2·h2 − lm0 − ls0 = 0 to rounding.
             let h2 = (r.lm0 * 1000.0 + r.ls0 * 1000.0) / 2.0;
-            settings.push(Setting::new(schema::find("robot", "h2_mm").expect("h2_mm"), h2, "derived"));
+            settings.push(Setting::new(
+                schema::find("robot", "h2_mm").expect("h2_mm"),
+                h2,
+                "derived",
+            ));
             scenario = Scenario::assemble(&settings);
             h2
         } else {
@@ -105,7 +114,13 @@ impl DesignSpace {
             geometric.push(("h2_below_min_mm", self.h2_bounds.0 - h2_mm));
             geometric.push(("h2_above_max_mm", h2_mm - self.h2_bounds.1));
         }
-        Candidate { unit: unit.to_vec(), values, h2_mm, scenario, geometric }
+        Candidate {
+            unit: unit.to_vec(),
+            values,
+            h2_mm,
+            scenario,
+            geometric,
+        }
     }
 
     /// The unit coordinates of the base scenario's own design (the paper's

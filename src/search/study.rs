@@ -116,28 +116,49 @@ impl Study {
         let empty = Table::new();
         let search = match source.root().get("search") {
             Some(Item::Table(t)) => t,
-            Some(_) => return Err(source.error(source.root(), "search", "[search] must be a table")),
+            Some(_) => {
+                return Err(source.error(source.root(), "search", "[search] must be a table"))
+            }
             None => &empty,
         };
         let get = |key: &str| search.get(key).and_then(Item::as_value);
         let err = |key: &str, msg: String| source.error(search, key, msg);
         for (key, _) in search.iter() {
             if !SEARCH_KEYS.contains(&key) {
-                let hint = nearest(key, SEARCH_KEYS).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
-                return Err(err(key, format!("unknown key `{key}` in [search]{hint}; valid keys: {}", SEARCH_KEYS.join(", "))));
+                let hint = nearest(key, SEARCH_KEYS)
+                    .map(|s| format!(" (did you mean `{s}`?)"))
+                    .unwrap_or_default();
+                return Err(err(
+                    key,
+                    format!(
+                        "unknown key `{key}` in [search]{hint}; valid keys: {}",
+                        SEARCH_KEYS.join(", ")
+                    ),
+                ));
             }
         }
         // Overrides of the search section, parsed like the file's values.
         let mut over: Vec<(String, TomlValue)> = Vec::new();
         for o in &search_over {
             let origin = format!("--set search.{o}");
-            let (k, v) = o.split_once('=').ok_or_else(|| ConfigError::at(&origin, None, "expected search.key=value"))?;
+            let (k, v) = o
+                .split_once('=')
+                .ok_or_else(|| ConfigError::at(&origin, None, "expected search.key=value"))?;
             let k = k.trim();
             if !SEARCH_KEYS.contains(&k) || k == "variables" {
-                return Err(ConfigError::at(&origin, None, format!("unknown key `{k}` in [search]; valid keys: {}", SEARCH_KEYS[..11].join(", "))));
+                return Err(ConfigError::at(
+                    &origin,
+                    None,
+                    format!(
+                        "unknown key `{k}` in [search]; valid keys: {}",
+                        SEARCH_KEYS[..11].join(", ")
+                    ),
+                ));
             }
             let v = v.trim();
-            let value = v.parse::<TomlValue>().unwrap_or_else(|_| TomlValue::from(v));
+            let value = v
+                .parse::<TomlValue>()
+                .unwrap_or_else(|_| TomlValue::from(v));
             over.push((k.to_string(), value));
         }
         let value = |key: &str| -> Option<(TomlValue, Option<String>)> {
@@ -156,19 +177,37 @@ impl Study {
                 None => Ok(None),
                 Some((TomlValue::Integer(i), o)) => {
                     if *i.value() < min {
-                        Err(fail(key, &o, format!("`search.{key}` must be at least {min}, not {}", i.value())))
+                        Err(fail(
+                            key,
+                            &o,
+                            format!("`search.{key}` must be at least {min}, not {}", i.value()),
+                        ))
                     } else {
                         Ok(Some(*i.value()))
                     }
                 }
-                Some((v, o)) => Err(fail(key, &o, format!("`search.{key}` must be a whole number, not {}", v.type_name()))),
+                Some((v, o)) => Err(fail(
+                    key,
+                    &o,
+                    format!(
+                        "`search.{key}` must be a whole number, not {}",
+                        v.type_name()
+                    ),
+                )),
             }
         };
         let boolean = |key: &str, default: bool| -> Result<bool, ConfigError> {
             match value(key) {
                 None => Ok(default),
                 Some((TomlValue::Boolean(b), _)) => Ok(*b.value()),
-                Some((v, o)) => Err(fail(key, &o, format!("`search.{key}` must be true or false, not {}", v.type_name()))),
+                Some((v, o)) => Err(fail(
+                    key,
+                    &o,
+                    format!(
+                        "`search.{key}` must be true or false, not {}",
+                        v.type_name()
+                    ),
+                )),
             }
         };
         let number = |v: &TomlValue| match v {
@@ -195,47 +234,92 @@ impl Study {
                     let name = item.as_str().unwrap_or("");
                     out.push(objective(name).ok_or_else(|| {
                         let names: Vec<&str> = COLUMNS.iter().map(|c| c.0).collect();
-                        let hint = nearest(name, names.iter().copied()).map(|s| format!(" (did you mean \"{s}\"?)")).unwrap_or_default();
-                        fail("objectives", &o, format!("unknown objective {item}{hint}; objectives are metric names: {}", names.join(", ")))
+                        let hint = nearest(name, names.iter().copied())
+                            .map(|s| format!(" (did you mean \"{s}\"?)"))
+                            .unwrap_or_default();
+                        fail(
+                            "objectives",
+                            &o,
+                            format!(
+                                "unknown objective {item}{hint}; objectives are metric names: {}",
+                                names.join(", ")
+                            ),
+                        )
                     })?);
                 }
                 out
             }
-            Some((v, o)) => return Err(fail("objectives", &o, format!("`search.objectives` must be a non-empty list of metric names, not {v}"))),
-        };
-        if objectives.len() > 2 {
-            return Err(err("objectives", "at most two objectives are supported".into()));
-        }
-        if objectives.len() == 2 && algorithm != Algorithm::Nsga2 {
-            return Err(err("algorithm", "two objectives need `algorithm = \"nsga2\"`".into()));
-        }
-        if objectives.len() == 1 && algorithm == Algorithm::Nsga2 {
-            return Err(err("objectives", "nsga2 needs two objectives, e.g. [\"mean_vt\", \"cost_of_transport\"]".into()));
-        }
-        let slip_tolerance = match value("slip_tolerance_mm_s") {
-            None => None,
-            Some((v, o)) => match number(&v) {
-                Some(x) if x >= 0.0 => Some(x),
-                _ => return Err(fail("slip_tolerance_mm_s", &o, format!("`search.slip_tolerance_mm_s` must be a non-negative number, not {v}"))),
-            },
-        };
-        let hv_reference = match value("hv_reference") {
-            None => None,
             Some((v, o)) => {
-                let pair: Option<Vec<f64>> = v.as_array().map(|a| a.iter().filter_map(number).collect());
-                match pair {
-                    Some(p) if p.len() == 2 => Some([p[0], p[1]]),
-                    _ => return Err(fail("hv_reference", &o, "`search.hv_reference` must be two numbers, in the objectives' units".into())),
-                }
+                return Err(fail(
+                    "objectives",
+                    &o,
+                    format!(
+                        "`search.objectives` must be a non-empty list of metric names, not {v}"
+                    ),
+                ))
             }
         };
+        if objectives.len() > 2 {
+            return Err(err(
+                "objectives",
+                "at most two objectives are supported".into(),
+            ));
+        }
+        if objectives.len() == 2 && algorithm != Algorithm::Nsga2 {
+            return Err(err(
+                "algorithm",
+                "two objectives need `algorithm = \"nsga2\"`".into(),
+            ));
+        }
+        if objectives.len() == 1 && algorithm == Algorithm::Nsga2 {
+            return Err(err(
+                "objectives",
+                "nsga2 needs two objectives, e.g. [\"mean_vt\", \"cost_of_transport\"]".into(),
+            ));
+        }
+        let slip_tolerance =
+            match value("slip_tolerance_mm_s") {
+                None => None,
+                Some((v, o)) => match number(&v) {
+                    Some(x) if x >= 0.0 => Some(x),
+                    _ => return Err(fail(
+                        "slip_tolerance_mm_s",
+                        &o,
+                        format!(
+                            "`search.slip_tolerance_mm_s` must be a non-negative number, not {v}"
+                        ),
+                    )),
+                },
+            };
+        let hv_reference =
+            match value("hv_reference") {
+                None => None,
+                Some((v, o)) => {
+                    let pair: Option<Vec<f64>> =
+                        v.as_array().map(|a| a.iter().filter_map(number).collect());
+                    match pair {
+                        Some(p) if p.len() == 2 => Some([p[0], p[1]]),
+                        _ => return Err(fail(
+                            "hv_reference",
+                            &o,
+                            "`search.hv_reference` must be two numbers, in the objectives' units"
+                                .into(),
+                        )),
+                    }
+                }
+            };
 
         // Variables.
         let mut variables = Vec::new();
         let mut h2_bounds = (15.0, 75.0);
         let derive_h2 = boolean("equality", true)?;
         if let Some(item) = search.get("variables") {
-            let table = item.as_table().ok_or_else(|| err("variables", "[search.variables] must be a table of name = [lower, upper]".into()))?;
+            let table = item.as_table().ok_or_else(|| {
+                err(
+                    "variables",
+                    "[search.variables] must be a table of name = [lower, upper]".into(),
+                )
+            })?;
             for (name, item) in table.iter() {
                 let verr = |m: String| source.error(table, name, m);
                 let key = find_key(name).ok_or_else(|| {
@@ -243,9 +327,18 @@ impl Study {
                     let hint = nearest(name, names.iter().copied()).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
                     verr(format!("unknown variable `{name}`{hint}; variables are scenario keys such as h1_mm, w_mm, k_n_per_mm, amplitude_deg, kp_nm_per_rad"))
                 })?;
-                let bounds: Option<Vec<f64>> = item.as_value().and_then(|v| v.as_array()).map(|a| a.iter().filter_map(number).collect());
-                let Some([lo, hi]) = bounds.as_deref().map(|b| <[f64; 2]>::try_from(b).ok()).unwrap_or(None) else {
-                    return Err(verr(format!("variable `{name}` must be [lower, upper], two finite numbers")));
+                let bounds: Option<Vec<f64>> = item
+                    .as_value()
+                    .and_then(|v| v.as_array())
+                    .map(|a| a.iter().filter_map(number).collect());
+                let Some([lo, hi]) = bounds
+                    .as_deref()
+                    .map(|b| <[f64; 2]>::try_from(b).ok())
+                    .unwrap_or(None)
+                else {
+                    return Err(verr(format!(
+                        "variable `{name}` must be [lower, upper], two finite numbers"
+                    )));
                 };
                 if !(lo < hi) {
                     return Err(verr(format!("variable `{name}` has inverted or empty bounds [{lo}, {hi}]: the lower bound must be below the upper")));
@@ -257,16 +350,33 @@ impl Study {
                     h2_bounds = (lo, hi);
                     continue;
                 }
-                if variables.iter().any(|v: &Variable| std::ptr::eq(v.key, key)) {
+                if variables
+                    .iter()
+                    .any(|v: &Variable| std::ptr::eq(v.key, key))
+                {
                     return Err(verr(format!("variable `{name}` is listed twice")));
                 }
                 variables.push(Variable { key, lo, hi });
             }
         }
         if variables.is_empty() {
-            return Err(err("variables", "a study needs at least one variable in [search.variables]".into()));
+            return Err(err(
+                "variables",
+                "a study needs at least one variable in [search.variables]".into(),
+            ));
         }
-        let space = DesignSpace { variables, derive_h2, h2_bounds, slip_tolerance };
+        let space = DesignSpace {
+            variables,
+            derive_h2,
+            h2_bounds,
+            slip_tolerance,
+        };
+        if let Some(why) = impossible(&space, &loaded.scenario) {
+            return Err(err(
+                "variables",
+                format!("no design can satisfy the constraints: {why}"),
+            ));
+        }
         // The box's centre must be a valid scenario apart from the search's
         // own constraints, so that bounds that can never be simulated
         // (a negative mass, say) are caught now, not at 3 a.m.
@@ -274,7 +384,10 @@ impl Study {
             let c = space.candidate(&base, &vec![corner; space.dims()]);
             if let Err((path, message)) = c.scenario.validate() {
                 if path != "robot.h2_mm" {
-                    return Err(err("variables", format!("the bounds allow invalid designs: {message}")));
+                    return Err(err(
+                        "variables",
+                        format!("the bounds allow invalid designs: {message}"),
+                    ));
                 }
             }
         }
@@ -283,11 +396,17 @@ impl Study {
         let generations = integer("generations", 1)?.map(|g| g as u32);
         let evaluations = integer("evaluations", 1)?.map(|e| e as usize);
         if generations.is_none() && evaluations.is_none() {
-            return Err(err("generations", "a study needs a budget: `generations` or `evaluations` in [search]".into()));
+            return Err(err(
+                "generations",
+                "a study needs a budget: `generations` or `evaluations` in [search]".into(),
+            ));
         }
         let polish = boolean("polish", objectives.len() == 1)?;
         if polish && objectives.len() > 1 {
-            return Err(err("polish", "the pattern-search polish is for single-objective studies".into()));
+            return Err(err(
+                "polish",
+                "the pattern-search polish is for single-objective studies".into(),
+            ));
         }
         let polish_generations = integer("polish_generations", 1)?.unwrap_or(40) as u32;
         let search_text = search.to_string();
@@ -321,5 +440,50 @@ impl Study {
 fn objective(name: &str) -> Option<Objective> {
     let (metric, column, _) = COLUMNS.iter().find(|c| c.0 == name)?;
     let maximize = matches!(*metric, "mean_vt" | "peak_vt" | "net_speed");
-    Some(Objective { metric, column, maximize })
+    Some(Objective {
+        metric,
+        column,
+        maximize,
+    })
+}
+
+/// Why no point of the box can meet the geometric constraints, if so.
+fn impossible(space: &DesignSpace, scenario: &Scenario) -> Option<String> {
+    let range = |name: &str, fixed: f64| {
+        space
+            .variables
+            .iter()
+            .find(|v| v.key.name == name)
+            .map_or((fixed, fixed), |v| (v.lo, v.hi))
+    };
+    let r = &scenario.model.robot;
+    let (h1_lo, h1_hi) = range("h1_mm", r.h1 * 1000.0);
+    let _ = h1_lo;
+    let (h2_lo, h2_hi) = if space.derive_h2 {
+        let (a, b) = (
+            range("lm0_mm", r.lm0 * 1000.0),
+            range("ls0_mm", r.ls0 * 1000.0),
+        );
+        let derived = ((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0);
+        let (lo, hi) = (
+            derived.0.max(space.h2_bounds.0),
+            derived.1.min(space.h2_bounds.1),
+        );
+        if lo > hi {
+            return Some(format!(
+                "h2 = (lm0 + ls0)/2 lies in [{}, {}] mm, which misses its bounds [{}, {}] mm",
+                derived.0, derived.1, space.h2_bounds.0, space.h2_bounds.1
+            ));
+        }
+        (lo, hi)
+    } else {
+        range("h2_mm", r.h2 * 1000.0)
+    };
+    let _ = h2_hi;
+    (h2_lo > h1_hi / 2.0).then(|| {
+        format!(
+            "h2 ≥ {h2_lo} mm everywhere but h1/2 ≤ {} mm: h2 ≤ h1/2 cannot hold",
+            h1_hi / 2.0
+        )
+    })
 }

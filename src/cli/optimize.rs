@@ -1,0 +1,162 @@
+//! `pamsnake optimize`: the paper's design optimisation, or any study file.
+
+use std::path::{Path, PathBuf};
+
+use super::backend_args::BackendArgs;
+use super::BadInput;
+use crate::report::study as out;
+use crate::search::run::{run, Evaluated, SearchError};
+use crate::search::study::Study;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Study file (TOML: a scenario plus [search]); the built-in paper study
+    /// (sweeps/paper-table1.toml) without one.
+    pub study: Option<PathBuf>,
+    /// Override a key, e.g. `--set robot.links=4` or `--set search.generations=10`.
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Output folder (default: a new folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Seed of the search (overrides the study's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[command(flatten)]
+    pub backend: BackendArgs,
+    /// Print only the final table.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// A fresh folder `runs/<stem>-<n>`.
+fn fresh_dir(stem: &str) -> PathBuf {
+    (1..)
+        .map(|n| Path::new("runs").join(format!("{stem}-{n:03}")))
+        .find(|p| !p.exists())
+        .expect("an unused name")
+}
+
+pub fn run_cmd(args: Args) -> anyhow::Result<()> {
+    let study = Study::load(args.study.as_deref(), &args.set)?.with_seed(args.seed);
+    let stem = args
+        .study
+        .as_deref()
+        .and_then(|p| p.file_stem())
+        .map_or("paper-table1".to_string(), |s| {
+            s.to_string_lossy().into_owned()
+        });
+    let dir = args.out.clone().unwrap_or_else(|| fresh_dir(&stem));
+    let mut evaluator = args.backend.open()?;
+    if !args.quiet {
+        eprintln!(
+            "{}: {} over {} variables ({}), objectives {:?}, seed {}; writing {}",
+            study.origin,
+            format!("{:?}", study.algorithm).to_lowercase(),
+            study.space.dims(),
+            study
+                .space
+                .variables
+                .iter()
+                .map(|v| v.key.name)
+                .collect::<Vec<_>>()
+                .join(", "),
+            study
+                .objectives
+                .iter()
+                .map(|o| o.column)
+                .collect::<Vec<_>>(),
+            study.seed,
+            dir.display()
+        );
+    }
+    let quiet = args.quiet;
+    let summary = run(&study, evaluator.as_mut(), &dir, |p| {
+        if !quiet {
+            eprintln!(
+                "  gen {:>3} {:<6} {:>5} evaluations  best {:>12.6}  feasible {:>5.1}%{}",
+                p.generation,
+                p.phase,
+                p.evaluations,
+                p.best,
+                100.0 * p.feasible_share,
+                if p.hypervolume.is_finite() {
+                    format!("  hypervolume {:.6}", p.hypervolume)
+                } else {
+                    String::new()
+                }
+            );
+        }
+    })
+    .map_err(|e| match e {
+        SearchError::Io { .. } => anyhow::Error::new(BadInput(e.to_string())),
+        SearchError::Backend(b) => anyhow::Error::new(b),
+    })?;
+    let write = |name: &str, r: std::io::Result<()>| {
+        r.map_err(|e| BadInput(format!("cannot write {}: {e}", dir.join(name).display())))
+    };
+    write(
+        "best.csv",
+        out::write_rows(&dir.join("best.csv"), &study, &[&summary.best]),
+    )?;
+    if study.objectives.len() == 2 {
+        let rows: Vec<&Evaluated> = summary.pareto.iter().collect();
+        write(
+            "pareto.csv",
+            out::write_rows(&dir.join("pareto.csv"), &study, &rows),
+        )?;
+    }
+    let columns = out::table_columns(&study, &summary);
+    let table = out::table(&study, &summary, &columns);
+    write("table.md", std::fs::write(dir.join("table.md"), &table))?;
+    let run_json = out::run_json(
+        &study,
+        &summary,
+        &evaluator.describe(),
+        evaluator.precision().name(),
+        &evaluator.device_name(),
+    );
+    write(
+        "run.json",
+        std::fs::write(
+            dir.join("run.json"),
+            serde_json::to_string_pretty(&run_json)? + "\n",
+        ),
+    )?;
+    let plot = |name: &str, r: Result<(), crate::report::plot::PlotError>| {
+        r.map_err(|e| BadInput(format!("cannot draw {}: {e}", dir.join(name).display())))
+    };
+    plot(
+        "convergence.png",
+        out::convergence_plot(&dir.join("convergence.png"), &study, &summary),
+    )?;
+    let cur = &summary.current;
+    let point = |e: &Evaluated| {
+        e.outcome.as_ref().map_or((f64::NAN, f64::NAN), |o| {
+            (o.metrics.mean_vt * 1000.0, o.metrics.cost_of_transport)
+        })
+    };
+    let front: Vec<(f64, f64)> = if study.objectives.len() == 2 {
+        summary.pareto.iter().map(point).collect()
+    } else {
+        vec![point(&summary.best)]
+    };
+    let label = if study.objectives.len() == 2 {
+        "Pareto front"
+    } else {
+        "optimum"
+    };
+    plot(
+        "pareto.png",
+        out::pareto_plot(
+            &dir.join("pareto.png"),
+            &summary.scatter,
+            &front,
+            label,
+            point(cur),
+        ),
+    )?;
+    println!("{table}");
+    println!("outputs in {}", dir.display());
+    Ok(())
+}

@@ -1,0 +1,332 @@
+//! The outputs of a finished search: best.csv, pareto.csv, table.md,
+//! run.json and the plots (convergence, speed against cost of transport).
+
+use std::path::Path;
+
+use plotters::prelude::*;
+use serde_json::json;
+
+use super::plot::{panel, register_font, PlotError, Series};
+use crate::search::run::{header, record, Evaluated, Summary};
+use crate::search::space::constraint_names;
+use crate::search::study::Study;
+
+/// Writes rows of evaluations as a CSV with the evaluations.csv columns.
+pub fn write_rows(path: &Path, study: &Study, rows: &[&Evaluated]) -> std::io::Result<()> {
+    let mut w = csv::Writer::from_path(path)?;
+    w.write_record(header(study))?;
+    for (i, e) in rows.iter().enumerate() {
+        w.write_record(record(study, e, i))?;
+    }
+    w.flush()
+}
+
+fn metric(e: &Evaluated, name: &str) -> f64 {
+    e.outcome
+        .as_ref()
+        .and_then(|o| o.metrics.in_file_units(name))
+        .unwrap_or(f64::NAN)
+}
+
+fn fmt(x: f64) -> String {
+    if x.is_nan() {
+        "—".into()
+    } else if x.is_infinite() {
+        "∞".into()
+    } else if x != 0.0 && (x.abs() < 1e-3 || x.abs() >= 1e5) {
+        format!("{x:.4e}")
+    } else {
+        format!("{x:.4}")
+    }
+}
+
+/// A Markdown table like the paper's Table I: each variable with its unit
+/// and bounds, then the metrics and every constraint, for the current design
+/// and the designs found.
+pub fn table(study: &Study, summary: &Summary, columns: &[(&str, &Evaluated)]) -> String {
+    let mut t = String::new();
+    t.push_str(&format!(
+        "| | lower | upper | {} |\n",
+        columns.iter().map(|c| c.0).collect::<Vec<_>>().join(" | ")
+    ));
+    t.push_str(&format!("|---|---|---|{}\n", "---|".repeat(columns.len())));
+    for (k, v) in study.space.variables.iter().enumerate() {
+        let vals: Vec<String> = columns
+            .iter()
+            .map(|c| fmt(c.1.candidate.values[k]))
+            .collect();
+        t.push_str(&format!(
+            "| {} | {} | {} | {} |\n",
+            v.key.name,
+            fmt(v.lo),
+            fmt(v.hi),
+            vals.join(" | ")
+        ));
+    }
+    if study.space.derive_h2 {
+        let vals: Vec<String> = columns.iter().map(|c| fmt(c.1.candidate.h2_mm)).collect();
+        t.push_str(&format!(
+            "| h2_mm (= (lm0 + ls0)/2) | {} | {} | {} |\n",
+            fmt(study.space.h2_bounds.0),
+            fmt(study.space.h2_bounds.1),
+            vals.join(" | ")
+        ));
+    }
+    for (name, col) in [
+        ("mean_vt", "mean_vt_mm_s"),
+        ("peak_vt", "peak_vt_mm_s"),
+        ("work", "work_j"),
+        ("cost_of_transport", "cost_of_transport"),
+        ("slip_rms", "slip_rms_mm_s"),
+        ("saturated_fraction", "saturated_fraction"),
+    ] {
+        let vals: Vec<String> = columns.iter().map(|c| fmt(metric(c.1, name))).collect();
+        t.push_str(&format!("| **{col}** | | | {} |\n", vals.join(" | ")));
+    }
+    for (k, name) in constraint_names(&study.space).iter().enumerate() {
+        let vals: Vec<String> = columns
+            .iter()
+            .map(|c| fmt(c.1.constraints.get(k).copied().unwrap_or(f64::NAN)))
+            .collect();
+        t.push_str(&format!(
+            "| constraint {name} ≤ 0 | | | {} |\n",
+            vals.join(" | ")
+        ));
+    }
+    let feas: Vec<String> = columns
+        .iter()
+        .map(|c| {
+            if c.1.fitness.feasible() {
+                "yes".into()
+            } else {
+                format!("no ({})", fmt(c.1.fitness.violation))
+            }
+        })
+        .collect();
+    t.push_str(&format!("| feasible | | | {} |\n", feas.join(" | ")));
+    t.push_str(&format!(
+        "\n{} evaluations in {} generations, {:.1} s.\n",
+        summary.evaluations, summary.generations, summary.wall_s
+    ));
+    t
+}
+
+/// The designs a table compares: the current one, then the best (single
+/// objective) or the fastest and the most efficient of the front.
+pub fn table_columns<'a>(
+    study: &Study,
+    summary: &'a Summary,
+) -> Vec<(&'static str, &'a Evaluated)> {
+    let mut cols = vec![("current", &summary.current)];
+    if study.objectives.len() == 1 && study.polish {
+        cols.push(("global search", &summary.global_best));
+        cols.push(("optimum (polished)", &summary.best));
+    } else if study.objectives.len() == 1 {
+        cols.push(("optimum", &summary.best));
+    } else if !summary.pareto.is_empty() {
+        let fastest = summary
+            .pareto
+            .iter()
+            .min_by(|a, b| a.fitness.objectives[0].total_cmp(&b.fitness.objectives[0]))
+            .unwrap();
+        let thrifty = summary
+            .pareto
+            .iter()
+            .min_by(|a, b| a.fitness.objectives[1].total_cmp(&b.fitness.objectives[1]))
+            .unwrap();
+        cols.push(("fastest on the front", fastest));
+        cols.push(("most efficient on the front", thrifty));
+    }
+    cols
+}
+
+/// run.json: the resolved study, seed, backend, device, version, timing.
+pub fn run_json(
+    study: &Study,
+    summary: &Summary,
+    backend: &str,
+    precision: &str,
+    device: &str,
+) -> serde_json::Value {
+    json!({
+        "program": "pamsnake",
+        "version": env!("CARGO_PKG_VERSION"),
+        "study": study.origin,
+        "scenario_toml": study.scenario.to_toml(),
+        "search_toml": study.search_text,
+        "algorithm": study.algorithm,
+        "objectives": study.objectives,
+        "variables": study.space.variables.iter().map(|v| json!({"name": v.key.name, "lower": v.lo, "upper": v.hi})).collect::<Vec<_>>(),
+        "derived": if study.space.derive_h2 { json!({"h2_mm": "(lm0_mm + ls0_mm) / 2", "bounds": [study.space.h2_bounds.0, study.space.h2_bounds.1]}) } else { json!(null) },
+        "seed": study.seed,
+        "backend": backend,
+        "precision": precision,
+        "device": device,
+        "evaluations": summary.evaluations,
+        "generations": summary.generations,
+        "wall_s": summary.wall_s,
+        "evaluations_per_s": summary.evaluations as f64 / summary.wall_s.max(1e-9),
+        "hypervolume_reference": summary.hv_reference,
+        "best": {
+            "values": study.space.variables.iter().zip(&summary.best.candidate.values).map(|(v, x)| (v.key.name.to_string(), json!(x))).collect::<serde_json::Map<_, _>>(),
+            "h2_mm": summary.best.candidate.h2_mm,
+            "mean_vt_mm_s": crate::report::json::finite(metric(&summary.best, "mean_vt")),
+            "cost_of_transport": crate::report::json::finite(metric(&summary.best, "cost_of_transport")),
+            "feasible": summary.best.fitness.feasible(),
+        },
+    })
+}
+
+/// convergence.png: best and mean feasible objective per generation, and
+/// the hypervolume for two-objective studies.
+pub fn convergence_plot(path: &Path, study: &Study, summary: &Summary) -> Result<(), PlotError> {
+    register_font();
+    let two = study.objectives.len() == 2;
+    let root = BitMapBackend::new(path, (1100, if two { 900 } else { 500 })).into_drawing_area();
+    root.fill(&WHITE)?;
+    let areas = if two {
+        root.split_evenly((2, 1))
+    } else {
+        vec![root.clone()]
+    };
+    let h = &summary.history;
+    let col = study.objectives[0].column;
+    panel(
+        &areas[0],
+        &format!(
+            "Convergence: {col} ({})",
+            if study.objectives[0].maximize {
+                "maximised"
+            } else {
+                "minimised"
+            }
+        ),
+        "generation",
+        col,
+        &[
+            Series {
+                label: "best feasible so far",
+                color: BLUE,
+                points: h
+                    .iter()
+                    .filter(|p| p.best.is_finite())
+                    .map(|p| (p.generation as f64, p.best))
+                    .collect(),
+            },
+            Series {
+                label: "generation mean (feasible)",
+                color: RED,
+                points: h
+                    .iter()
+                    .filter(|p| p.mean.is_finite())
+                    .map(|p| (p.generation as f64, p.mean))
+                    .collect(),
+            },
+        ],
+    )?;
+    if two {
+        let r = summary.hv_reference.unwrap_or([f64::NAN; 2]);
+        panel(
+            &areas[1],
+            &format!(
+                "Hypervolume against the reference ({}, {})",
+                fmt(r[0]),
+                fmt(r[1])
+            ),
+            "generation",
+            "hypervolume",
+            &[Series {
+                label: "hypervolume",
+                color: BLUE,
+                points: h
+                    .iter()
+                    .filter(|p| p.hypervolume.is_finite())
+                    .map(|p| (p.generation as f64, p.hypervolume))
+                    .collect(),
+            }],
+        )?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// pareto.png: every feasible evaluation's speed against its cost of
+/// transport, the front, and the current design marked.
+pub fn pareto_plot(
+    path: &Path,
+    all: &[(f64, f64)],
+    front: &[(f64, f64)],
+    front_label: &str,
+    current: (f64, f64),
+) -> Result<(), PlotError> {
+    register_font();
+    let root = BitMapBackend::new(path, (1000, 750)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
+    let pts: Vec<(f64, f64)> = all
+        .iter()
+        .filter(finite)
+        .copied()
+        .chain(std::iter::once(current).filter(|p| finite(&p)))
+        .collect();
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for p in &pts {
+        (x0, x1, y0, y1) = (x0.min(p.0), x1.max(p.0), y0.min(p.1), y1.max(p.1));
+    }
+    if !x0.is_finite() {
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
+    let (dx, dy) = ((x1 - x0).max(1e-9) * 0.05, (y1 - y0).max(1e-9) * 0.05);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Speed against cost of transport (feasible designs)",
+            ("sans-serif", 22),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d((x0 - dx)..(x1 + dx), (y0 - dy)..(y1 + dy))?;
+    chart
+        .configure_mesh()
+        .x_desc("mean_vt (mm/s)")
+        .y_desc("cost of transport")
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    chart
+        .draw_series(
+            all.iter()
+                .filter(finite)
+                .map(|&p| Circle::new(p, 3, RGBColor(150, 150, 150).filled())),
+        )?
+        .label("evaluated")
+        .legend(|(x, y)| Circle::new((x + 8, y), 3, RGBColor(150, 150, 150).filled()));
+    let mut f: Vec<(f64, f64)> = front.iter().filter(finite).copied().collect();
+    f.sort_by(|a, b| a.0.total_cmp(&b.0));
+    chart
+        .draw_series(LineSeries::new(f.iter().copied(), BLUE.stroke_width(2)).point_size(4))?
+        .label(front_label)
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE.stroke_width(2)));
+    if finite(&&current) {
+        chart
+            .draw_series(std::iter::once(TriangleMarker::new(
+                current,
+                9,
+                RED.filled(),
+            )))?
+            .label("current design")
+            .legend(|(x, y)| TriangleMarker::new((x + 8, y), 6, RED.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
