@@ -1,11 +1,12 @@
 //! Prints the agreement of both GPU kernels with the reference on a random
-//! batch: `cargo run --release --example agreement -- COUNT DURATION`.
+//! batch: `cargo run --release --example agreement -- COUNT DURATION SEED`.
 use pamsnake::backends::{check::*, cpu::CpuEvaluator, gpu::GpuEvaluator, Evaluator, Precision};
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let count = args.get(1).map_or(64, |a| a.parse().unwrap());
     let duration = args.get(2).map_or(0.5, |a| a.parse().unwrap());
-    let batch = random_batch(1, count, &[2, 4, 8], duration);
+    let seed = args.get(3).map_or(1, |a| a.parse().unwrap());
+    let batch = random_batch(seed, count, &[2, 4, 8], duration);
     let t = std::time::Instant::now();
     let reference = CpuEvaluator::new(None)
         .evaluate(&batch, &mut |_| {})

@@ -27,15 +27,12 @@ struct Design {
 }
 
 // Where a design's integration stands between dispatches. Must be kept in
-// sync with `StateGpu` in src/backends/gpu/layout.rs. The y_c and *_c
-// fields are Kahan compensations, which keep f32 sums over 1e5 steps exact
-// to a few ulp.
+// sync with `StateF32`/`StateF64` in src/backends/gpu/layout.rs.
 struct State {
     y: array<Real, 36>,
-    y_c: array<Real, 36>,
-    sum_vt: Real, sum_vt_c: Real,
-    sum_vn2: Real, sum_vn2_c: Real,
-    work: Real, work_c: Real,
+    sum_vt: Real,
+    sum_vn2: Real,
+    work: Real,
     max_vt: Real, max_tension: Real, max_contraction: Real,
     first_x: Real, first_y: Real, last_x: Real, last_y: Real,
     diverged_at: Real,
@@ -57,8 +54,15 @@ struct Slice {
 var<private> d: Design;
 var<private> ys: array<Real, MAX_STATE>;     // the stage's state
 var<private> dy: array<Real, MAX_STATE>;     // its derivative
-var<private> y: array<Real, MAX_STATE>;      // y_n
-var<private> y_c: array<Real, MAX_STATE>;    // its Kahan compensation
+// y_n = base + inc: the state at the dispatch's start plus what this
+// dispatch has added. The increment stays small, so in f32 the steps'
+// rounding errors do not pile up in positions and angles: the state is
+// rounded once per dispatch, not once per step. (Kahan compensation would
+// do the same, but shader compilers fold `(a + b) − a` to `b`; measured on
+// lavapipe, it changed nothing.)
+var<private> y: array<Real, MAX_STATE>;
+var<private> base: array<Real, MAX_STATE>;
+var<private> inc: array<Real, MAX_STATE>;
 var<private> kacc: array<Real, MAX_STATE>;   // k1 + 2 k2 + 2 k3 + k4
 var<private> sin_t: array<Real, MAX_LINKS>;  // sin θi
 var<private> cos_t: array<Real, MAX_LINKS>;  // cos θi
@@ -265,13 +269,6 @@ fn centre_of_mass() -> vec2<Real> {
     return sum / Real(d.links);
 }
 
-// Kahan-compensated `sum += x`: returns the new (sum, compensation).
-fn kahan(sum: Real, comp: Real, x: Real) -> vec2<Real> {
-    let yk = x - comp;
-    let t = sum + yk;
-    return vec2<Real>(t, (t - sum) - yk);
-}
-
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let idx = gid.x;
@@ -287,8 +284,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     for (var c = 0u; c < dim; c++) {
         y[c] = st.y[c];
-        y_c[c] = st.y_c[c];
+        base[c] = st.y[c];
+        inc[c] = 0.0;
     }
+    // Sums over this dispatch's samples, added to the totals once at the
+    // end (blocked summation, for the same reason as base + inc).
+    var part_vt: Real = 0.0;
+    var part_vn2: Real = 0.0;
+    var part_work: Real = 0.0;
     let dt = d.dt;
     let last = min(st.step + slice.steps, d.n_steps + 1u);
     var step = st.step;
@@ -300,15 +303,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         for (var c = 0u; c < dim; c++) { ys[c] = y[c]; }
         if (!evaluate(t, sampled)) { st.status = STATUS_DIVERGED; st.diverged_at = t; break; }
         if (sampled) {
-            let vt = kahan(st.sum_vt, st.sum_vt_c, p_vt);
-            st.sum_vt = vt.x;
-            st.sum_vt_c = vt.y;
-            let vn2 = kahan(st.sum_vn2, st.sum_vn2_c, p_vn2);
-            st.sum_vn2 = vn2.x;
-            st.sum_vn2_c = vn2.y;
-            let work = kahan(st.work, st.work_c, dt * p_work);
-            st.work = work.x;
-            st.work_c = work.y;
+            part_vt += p_vt;
+            part_vn2 += p_vn2;
+            part_work += dt * p_work;
             if (st.samples == 0u) { st.max_vt = p_vt; } else { st.max_vt = max(st.max_vt, p_vt); }
             st.max_tension = max(st.max_tension, p_max_tension);
             st.max_contraction = max(st.max_contraction, p_max_contraction);
@@ -330,12 +327,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (!evaluate(t + dt, false)) { st.status = STATUS_DIVERGED; st.diverged_at = t + dt; break; }
         var finite = true;
         for (var c = 0u; c < dim; c++) {
-            // y += dt/6 (k1 + 2 k2 + 2 k3 + k4), compensated.
-            let inc = dt / 6.0 * (kacc[c] + dy[c]) - y_c[c];
-            let sum = y[c] + inc;
-            y_c[c] = (sum - y[c]) - inc;
-            y[c] = sum;
-            finite = finite && abs(sum) <= REAL_BIG;
+            // y += dt/6 (k1 + 2 k2 + 2 k3 + k4), as base + inc.
+            inc[c] += dt / 6.0 * (kacc[c] + dy[c]);
+            y[c] = base[c] + inc[c];
+            finite = finite && abs(y[c]) <= REAL_BIG;
         }
         if (!finite) { st.status = STATUS_DIVERGED; st.diverged_at = Real(step + 1u) * dt; break; }
         step += 1u;
@@ -343,7 +338,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (st.status == STATUS_RUNNING) { st.step = step; }
     for (var c = 0u; c < dim; c++) {
         st.y[c] = y[c];
-        st.y_c[c] = y_c[c];
     }
+    st.sum_vt += part_vt;
+    st.sum_vn2 += part_vn2;
+    st.work += part_work;
     states[idx] = st;
 }

@@ -88,18 +88,20 @@ impl Agreement {
 }
 
 /// Scales below which a relative difference is measured against the floor
-/// instead (a speed of 1 µm/s, a joule of 1e-6 …), so metrics near zero do
-/// not inflate relative errors.
+/// instead, so metrics near zero do not inflate relative errors: 0.1 mm/s
+/// for speeds, except 1 mm/s for net_speed (a difference of two positions,
+/// whose error is absolute); 1 for the saturated share (a fraction, so its
+/// difference is absolute).
 const FLOORS: [(&str, f64); 9] = [
     ("mean_vt", 1e-4),
     ("peak_vt", 1e-4),
-    ("net_speed", 1e-4),
+    ("net_speed", 1e-3),
     ("slip_rms", 1e-4),
     ("work", 1e-4),
     ("cost_of_transport", 1e-2),
     ("max_tension", 1e-3),
     ("max_contraction", 1e-3),
-    ("saturated_fraction", 1e-3),
+    ("saturated_fraction", 1.0),
 ];
 
 /// Compares `candidate` against `reference`, design by design.
@@ -174,13 +176,14 @@ pub fn compare(candidate: &[Outcome], reference: &[Outcome]) -> Agreement {
 /// The largest relative difference (with the floors above) a backend may
 /// show against the reference, per metric. Measured on lavapipe with
 /// `cargo run --release --example agreement -- 256 0.4` (README, "Backends"):
-/// the f64 kernel agrees to ≤ 1e-12; f32 to ≤ 5e-5 (mean_vt 3e-5), except
-/// net_speed (a difference of two positions, 3e-4) and the saturated share
-/// (a count of threshold crossings, 2e-4). The limits leave a 4–10× margin.
+/// over two seeds the f64 kernel agrees to ≤ 1e-12; f32 to ≤ 8.1e-5
+/// (mean_vt ≤ 2.3e-5), net_speed to ≤ 2.1e-4 against 1 mm/s and the
+/// saturated share to ≤ 2.4e-4 absolute. The limits leave a 2.5–10× margin.
 pub fn tolerance(precision: crate::backends::Precision, metric: &str) -> f64 {
     match (precision, metric) {
         (crate::backends::Precision::F64, _) => 1e-9,
-        (_, "net_speed" | "saturated_fraction") => 2e-3,
+        (_, "net_speed") => 2e-3,
+        (_, "saturated_fraction") => 1e-3,
         _ => 2e-4,
     }
 }

@@ -141,13 +141,9 @@ macro_rules! gpu_layout {
         #[derive(Clone, Copy, Debug, Pod, Zeroable)]
         pub struct $state {
             pub y: [$real; STATE_LEN],
-            pub y_c: [$real; STATE_LEN],
             pub sum_vt: $real,
-            pub sum_vt_c: $real,
             pub sum_vn2: $real,
-            pub sum_vn2_c: $real,
             pub work: $real,
-            pub work_c: $real,
             pub max_vt: $real,
             pub max_tension: $real,
             pub max_contraction: $real,
