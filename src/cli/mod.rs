@@ -6,6 +6,7 @@ mod check;
 mod devices;
 mod optimize;
 mod simulate;
+mod sweep;
 
 use std::process::ExitCode;
 
@@ -28,6 +29,10 @@ pub enum Command {
     Simulate(simulate::Args),
     /// Search for the best designs (the paper's study without a file).
     Optimize(optimize::Args),
+    /// Run a parameter sweep (resumable, shardable).
+    Sweep(sweep::Args),
+    /// Merge the shards of a sweep.
+    Merge(sweep::MergeArgs),
     /// Compare a backend with the f64 reference on a random batch.
     Check(check::Args),
     /// Measure design-steps per second per backend.
@@ -54,6 +59,8 @@ pub fn run(cli: Cli) -> ExitCode {
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(args),
         Command::Optimize(args) => optimize::run_cmd(args),
+        Command::Sweep(args) => sweep::run_cmd(args),
+        Command::Merge(args) => sweep::merge_cmd(args),
         Command::Check(args) => check::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Devices(args) => devices::run(args),

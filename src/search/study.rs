@@ -277,20 +277,21 @@ impl Study {
                 "nsga2 needs two objectives, e.g. [\"mean_vt\", \"cost_of_transport\"]".into(),
             ));
         }
-        let slip_tolerance =
-            match value("slip_tolerance_mm_s") {
-                None => None,
-                Some((v, o)) => match number(&v) {
-                    Some(x) if x >= 0.0 => Some(x),
-                    _ => return Err(fail(
+        let slip_tolerance = match value("slip_tolerance_mm_s") {
+            None => None,
+            Some((v, o)) => match number(&v) {
+                Some(x) if x >= 0.0 => Some(x),
+                _ => {
+                    return Err(fail(
                         "slip_tolerance_mm_s",
                         &o,
                         format!(
                             "`search.slip_tolerance_mm_s` must be a non-negative number, not {v}"
                         ),
-                    )),
-                },
-            };
+                    ))
+                }
+            },
+        };
         let hv_reference =
             match value("hv_reference") {
                 None => None,

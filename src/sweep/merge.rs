@@ -1,0 +1,144 @@
+//! `pamsnake merge`: combines the shards of one sweep into one results.csv,
+//! checking that they come from the same study and reporting missing or
+//! duplicated indices. Streams a k-way merge by index: bounded memory.
+
+use std::path::{Path, PathBuf};
+
+use super::checkpoint;
+use super::spec::SweepSpec;
+
+/// What a merge found.
+#[derive(Debug, Default, serde::Serialize)]
+pub struct MergeReport {
+    pub rows: u64,
+    pub expected: u64,
+    pub duplicates: Vec<u64>,
+    /// The first missing indices (at most 100 listed) and their count.
+    pub missing: Vec<u64>,
+    pub missing_count: u64,
+    pub shards: Vec<[u64; 2]>,
+}
+
+/// The spec a run folder was made from (its source file and overrides).
+pub fn spec_of(dir: &Path) -> Result<SweepSpec, String> {
+    let overrides: Vec<String> = std::fs::read_to_string(dir.join("overrides.txt"))
+        .unwrap_or_default()
+        .lines()
+        .filter(|l| !l.is_empty())
+        .map(String::from)
+        .collect();
+    SweepSpec::load(&dir.join("source.toml"), &overrides)
+        .map_err(|e| format!("{}: cannot reload the sweep: {e}", dir.display()))
+}
+
+/// Merges the shard folders `dirs` into `out`.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(MergeReport, SweepSpec), String> {
+    if dirs.is_empty() {
+        return Err("merge needs at least one run folder".into());
+    }
+    let mut checkpoints = Vec::new();
+    for d in dirs {
+        let c = checkpoint::read(d)
+            .map_err(|e| format!("{}: {e}", d.display()))?
+            .ok_or_else(|| {
+                format!(
+                    "{} is not a sweep run (no {})",
+                    d.display(),
+                    checkpoint::FILE
+                )
+            })?;
+        checkpoints.push(c);
+    }
+    let spec = spec_of(&dirs[0])?;
+    let hash = spec.hash();
+    for (d, c) in dirs.iter().zip(&checkpoints) {
+        if c.study_hash != hash {
+            return Err(format!(
+                "{} comes from a different study (hash {} ≠ {hash} of {})",
+                d.display(),
+                c.study_hash,
+                dirs[0].display()
+            ));
+        }
+        if c.shard[1] != checkpoints[0].shard[1] {
+            return Err(format!(
+                "{} was split into {} shards, {} into {}",
+                d.display(),
+                c.shard[1],
+                dirs[0].display(),
+                checkpoints[0].shard[1]
+            ));
+        }
+    }
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let mut readers = Vec::new();
+    for d in dirs {
+        let p = d.join("results.csv");
+        readers.push(
+            csv::Reader::from_path(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))?,
+        );
+    }
+    let header = readers[0].headers().map_err(|e| e.to_string())?.clone();
+    let out_path = out.join("results.csv");
+    let mut w = csv::Writer::from_path(&out_path)
+        .map_err(|e| format!("cannot write {}: {e}", out_path.display()))?;
+    w.write_record(&header).map_err(|e| e.to_string())?;
+    let mut heads: Vec<Option<(u64, csv::StringRecord)>> = Vec::new();
+    let next =
+        |r: &mut csv::Reader<std::fs::File>| -> Result<Option<(u64, csv::StringRecord)>, String> {
+            let mut rec = csv::StringRecord::new();
+            if r.read_record(&mut rec).map_err(|e| e.to_string())? {
+                let i = rec[0]
+                    .parse::<u64>()
+                    .map_err(|e| format!("bad index {:?}: {e}", &rec[0]))?;
+                Ok(Some((i, rec)))
+            } else {
+                Ok(None)
+            }
+        };
+    for r in readers.iter_mut() {
+        heads.push(next(r)?);
+    }
+    let mut report = MergeReport {
+        expected: spec.count(),
+        shards: checkpoints.iter().map(|c| c.shard).collect(),
+        ..Default::default()
+    };
+    let mut expect = 0u64;
+    let mut last: Option<u64> = None;
+    // The smallest index at the head of any file comes next.
+    while let Some(k) = (0..heads.len())
+        .filter(|&k| heads[k].is_some())
+        .min_by_key(|&k| heads[k].as_ref().map(|h| h.0))
+    {
+        let (i, rec) = heads[k].take().expect("present");
+        heads[k] = next(&mut readers[k])?;
+        if last == Some(i) {
+            report.duplicates.push(i);
+            continue;
+        }
+        while expect < i {
+            report.missing_count += 1;
+            if report.missing.len() < 100 {
+                report.missing.push(expect);
+            }
+            expect += 1;
+        }
+        w.write_record(&rec).map_err(|e| e.to_string())?;
+        report.rows += 1;
+        last = Some(i);
+        expect = i + 1;
+    }
+    while expect < report.expected {
+        report.missing_count += 1;
+        if report.missing.len() < 100 {
+            report.missing.push(expect);
+        }
+        expect += 1;
+    }
+    w.flush().map_err(|e| e.to_string())?;
+    for f in ["source.toml", "overrides.txt", "study.toml"] {
+        let _ = std::fs::copy(dirs[0].join(f), out.join(f));
+    }
+    Ok((report, spec))
+}

@@ -1,0 +1,433 @@
+//! Sweep files: a scenario plus a `[sweep]` section (variables with
+//! ranges, sampler, count, seed, constraint handling) and any number of
+//! `[[sweep.heatmap]]` tables.
+
+use std::path::Path;
+
+use toml_edit::{Item, Table, Value as TomlValue};
+
+use super::sampler::Sampler;
+use crate::metrics::COLUMNS;
+use crate::scenario::{nearest, schema, ConfigError, Scenario, Setting, Source, KEYS};
+use crate::search::space::Variable;
+
+/// How a heatmap reduces the other swept variables.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Reduction {
+    Max,
+    Min,
+    Mean,
+}
+
+/// One `[[sweep.heatmap]]`.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct HeatmapSpec {
+    /// Swept variables on the axes (key names, e.g. `h1_mm`).
+    pub x: String,
+    pub y: String,
+    /// A metric name (`mean_vt`, …).
+    pub metric: &'static str,
+    pub reduction: Reduction,
+    /// Bins per axis for samplers other than the grid (default 20).
+    pub bins: usize,
+}
+
+/// A resolved sweep.
+#[derive(Clone, Debug)]
+pub struct SweepSpec {
+    pub origin: String,
+    pub base: Vec<Setting>,
+    pub scenario: Scenario,
+    pub variables: Vec<Variable>,
+    pub sampler: Sampler,
+    /// Derive h2 = (lm0 + ls0)/2 for every design.
+    pub derive_h2: bool,
+    /// Skip (and count) designs with h2 > h1/2 instead of simulating them.
+    pub skip_infeasible: bool,
+    /// Designs per chunk: the unit of work, of writing and of checkpoints.
+    pub chunk: usize,
+    pub heatmaps: Vec<HeatmapSpec>,
+    /// A canonical text of everything that defines the rows, for the
+    /// resume and merge checks.
+    pub canonical: String,
+}
+
+/// One design of the sweep.
+#[derive(Clone, Debug)]
+pub struct SweepDesign {
+    pub values: Vec<f64>,
+    pub h2_mm: f64,
+    pub scenario: Scenario,
+    /// Whether h2 ≤ h1/2 holds.
+    pub geometric_ok: bool,
+}
+
+const SWEEP_KEYS: [&str; 9] = [
+    "sampler",
+    "points",
+    "count",
+    "seed",
+    "chunk",
+    "constraints",
+    "equality",
+    "variables",
+    "heatmap",
+];
+
+fn find_key(name: &str) -> Option<&'static crate::scenario::KeySpec> {
+    if let Some((section, key)) = name.split_once('.') {
+        return schema::find(section, key);
+    }
+    let hits: Vec<_> = KEYS.iter().filter(|k| k.name == name).collect();
+    (hits.len() == 1).then(|| hits[0])
+}
+
+fn number(v: &TomlValue) -> Option<f64> {
+    match v {
+        TomlValue::Integer(i) => Some(*i.value() as f64),
+        TomlValue::Float(f) if f.value().is_finite() => Some(*f.value()),
+        _ => None,
+    }
+}
+
+impl SweepSpec {
+    /// Loads a sweep file; `--set` overrides apply to the scenario.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<SweepSpec, ConfigError> {
+        let source = Source::read(path)?;
+        let mut base = Scenario::settings(&source, &["sweep"])?;
+        for o in overrides {
+            base.push(Setting::parse_override(o)?);
+        }
+        let loaded = Scenario::build(&base)?;
+        let sweep = match source.root().get("sweep") {
+            Some(Item::Table(t)) => t,
+            _ => {
+                return Err(ConfigError::at(
+                    &source.origin,
+                    None,
+                    "a sweep file needs a [sweep] section",
+                ))
+            }
+        };
+        let err = |key: &str, msg: String| source.error(sweep, key, msg);
+        for (key, _) in sweep.iter() {
+            if !SWEEP_KEYS.contains(&key) {
+                let hint = nearest(key, SWEEP_KEYS)
+                    .map(|s| format!(" (did you mean `{s}`?)"))
+                    .unwrap_or_default();
+                return Err(err(
+                    key,
+                    format!(
+                        "unknown key `{key}` in [sweep]{hint}; valid keys: {}",
+                        SWEEP_KEYS.join(", ")
+                    ),
+                ));
+            }
+        }
+        let get = |k: &str| sweep.get(k).and_then(Item::as_value);
+        let whole = |k: &str, default: u64, min: u64| -> Result<u64, ConfigError> {
+            match get(k) {
+                None => Ok(default),
+                Some(TomlValue::Integer(i)) if *i.value() >= min as i64 => Ok(*i.value() as u64),
+                Some(v) => Err(err(
+                    k,
+                    format!("`sweep.{k}` must be a whole number ≥ {min}, not {v}"),
+                )),
+            }
+        };
+        let derive_h2 = match get("equality") {
+            None => false,
+            Some(TomlValue::Boolean(b)) => *b.value(),
+            Some(v) => {
+                return Err(err(
+                    "equality",
+                    format!("`sweep.equality` must be true or false, not {v}"),
+                ))
+            }
+        };
+        let skip_infeasible = match get("constraints").map(|v| v.as_str()) {
+            None | Some(Some("skip")) => true,
+            Some(Some("evaluate")) => false,
+            _ => {
+                return Err(err(
+                    "constraints",
+                    "`sweep.constraints` must be \"skip\" or \"evaluate\"".into(),
+                ))
+            }
+        };
+        let default_points = whole("points", 11, 1)?;
+        let seed = whole("seed", 1, 0)?;
+        let chunk = whole("chunk", 256, 1)? as usize;
+
+        let vars = sweep
+            .get("variables")
+            .and_then(Item::as_table)
+            .ok_or_else(|| err("variables", "[sweep.variables] is missing: name = [lower, upper], or { range = [lower, upper], points = N }".into()))?;
+        let mut variables = Vec::new();
+        let mut points = Vec::new();
+        for (name, item) in vars.iter() {
+            let verr = |m: String| source.error(vars, name, m);
+            let key = find_key(name).ok_or_else(|| {
+                let names: Vec<&str> = KEYS.iter().map(|k| k.name).collect();
+                let hint = nearest(name, names.iter().copied()).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
+                verr(format!("unknown variable `{name}`{hint}; any scenario key can be swept (h1_mm, links, mu_b, dt_s, …)"))
+            })?;
+            let (range, p) = match item.as_value() {
+                Some(TomlValue::Array(a)) => (a.clone(), default_points),
+                Some(TomlValue::InlineTable(t)) => {
+                    for (k, _) in t.iter() {
+                        if k != "range" && k != "points" {
+                            return Err(verr(format!("unknown key `{k}` for `{name}`: use range = [lower, upper] and points = N")));
+                        }
+                    }
+                    let range = t
+                        .get("range")
+                        .and_then(|v| v.as_array())
+                        .cloned()
+                        .ok_or_else(|| verr(format!("`{name}` needs range = [lower, upper]")))?;
+                    let p = match t.get("points") {
+                        None => default_points,
+                        Some(TomlValue::Integer(i)) if *i.value() >= 1 => *i.value() as u64,
+                        Some(v) => {
+                            return Err(verr(format!(
+                                "points of `{name}` must be a whole number ≥ 1, not {v}"
+                            )))
+                        }
+                    };
+                    (range, p)
+                }
+                _ => {
+                    return Err(verr(format!(
+                    "`{name}` must be [lower, upper] or {{ range = [lower, upper], points = N }}"
+                )))
+                }
+            };
+            let b: Vec<f64> = range.iter().filter_map(number).collect();
+            let [lo, hi] = <[f64; 2]>::try_from(b.as_slice())
+                .map_err(|_| verr(format!("`{name}` needs two finite bounds")))?;
+            if !(lo <= hi) {
+                return Err(verr(format!("`{name}` has inverted bounds [{lo}, {hi}]")));
+            }
+            if key.kind == crate::scenario::Kind::RealOrAuto && lo <= 0.0 {
+                return Err(verr(format!("`{name}` must stay positive")));
+            }
+            if derive_h2 && key.name == "h2_mm" {
+                return Err(verr("h2_mm is derived from lm0 and ls0 when `equality = true`; sweep lm0_mm and ls0_mm instead".into()));
+            }
+            variables.push(Variable { key, lo, hi });
+            points.push(p);
+        }
+        if variables.is_empty() {
+            return Err(err("variables", "[sweep.variables] is empty".into()));
+        }
+        let sampler = match get("sampler").map(|v| v.as_str()) {
+            None | Some(Some("grid")) => Sampler::Grid { points },
+            Some(Some("lhs")) => Sampler::Lhs {
+                count: whole("count", 0, 1).and_then(|c| {
+                    if c == 0 {
+                        Err(err("count", "the lhs sampler needs `count`".into()))
+                    } else {
+                        Ok(c)
+                    }
+                })?,
+                seed,
+            },
+            Some(Some("sobol")) => {
+                if variables.len() > 256 {
+                    return Err(err(
+                        "variables",
+                        "the sobol sampler supports at most 256 variables".into(),
+                    ));
+                }
+                Sampler::Sobol {
+                    count: whole("count", 0, 1).and_then(|c| {
+                        if c == 0 {
+                            Err(err("count", "the sobol sampler needs `count`".into()))
+                        } else {
+                            Ok(c)
+                        }
+                    })?,
+                    seed,
+                }
+            }
+            _ => {
+                return Err(err(
+                    "sampler",
+                    "`sweep.sampler` must be \"grid\", \"lhs\" or \"sobol\"".into(),
+                ))
+            }
+        };
+        let mut heatmaps = Vec::new();
+        if let Some(item) = sweep.get("heatmap") {
+            let tables = item
+                .as_array_of_tables()
+                .ok_or_else(|| err("heatmap", "heatmaps are [[sweep.heatmap]] tables".into()))?;
+            for t in tables.iter() {
+                heatmaps.push(heatmap(&source, t, &variables)?);
+            }
+        }
+        let spec = SweepSpec {
+            origin: source.origin.clone(),
+            canonical: String::new(),
+            base,
+            scenario: loaded.scenario,
+            variables,
+            sampler,
+            derive_h2,
+            skip_infeasible,
+            chunk,
+            heatmaps,
+        };
+        // Catch bounds that make invalid scenarios now, not at 3 a.m.
+        for corner in [0.0, 1.0] {
+            let d = spec.design_at(&vec![corner; spec.variables.len()]);
+            if let Err((path, message)) = d.scenario.validate() {
+                if path != "robot.h2_mm" {
+                    return Err(err(
+                        "variables",
+                        format!("the ranges allow invalid designs: {message}"),
+                    ));
+                }
+            }
+        }
+        let canonical = format!(
+            "{}\n[sweep]\nsampler = {:?}\nequality = {}\nskip = {}\nvariables = {:?}\n",
+            spec.scenario.to_toml(),
+            spec.sampler,
+            spec.derive_h2,
+            spec.skip_infeasible,
+            spec.variables
+                .iter()
+                .map(|v| (v.key.path(), v.lo, v.hi))
+                .collect::<Vec<_>>()
+        );
+        Ok(SweepSpec { canonical, ..spec })
+    }
+
+    /// Number of designs in the whole sweep.
+    pub fn count(&self) -> u64 {
+        self.sampler.count()
+    }
+
+    /// The design at `index`.
+    pub fn design(&self, index: u64) -> SweepDesign {
+        self.design_at(&self.sampler.point(index, self.variables.len()))
+    }
+
+    fn design_at(&self, unit: &[f64]) -> SweepDesign {
+        let values: Vec<f64> = self
+            .variables
+            .iter()
+            .zip(unit)
+            .map(|(v, &u)| v.at(u))
+            .collect();
+        let mut settings = self.base.clone();
+        for (v, &x) in self.variables.iter().zip(&values) {
+            settings.push(Setting::new(v.key, x, "[sweep.variables]"));
+        }
+        let mut scenario = Scenario::assemble(&settings);
+        if self.derive_h2 {
+            let r = &scenario.model.robot;
+            let h2 = (r.lm0 * 1000.0 + r.ls0 * 1000.0) / 2.0;
+            settings.push(Setting::new(
+                schema::find("robot", "h2_mm").expect("h2_mm"),
+                h2,
+                "derived",
+            ));
+            scenario = Scenario::assemble(&settings);
+        }
+        let r = &scenario.model.robot;
+        SweepDesign {
+            values,
+            h2_mm: r.h2 * 1000.0,
+            geometric_ok: r.h2 <= r.h1 / 2.0,
+            scenario,
+        }
+    }
+
+    /// A 64-bit FNV-1a hash of the canonical text.
+    pub fn hash(&self) -> String {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in self.canonical.bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+        format!("{h:016x}")
+    }
+}
+
+fn heatmap(source: &Source, t: &Table, variables: &[Variable]) -> Result<HeatmapSpec, ConfigError> {
+    let e = |k: &str, m: String| source.error(t, k, m);
+    for (k, _) in t.iter() {
+        if !["x", "y", "metric", "reduction", "bins"].contains(&k) {
+            return Err(e(k, format!("unknown key `{k}` in [[sweep.heatmap]]; valid keys: x, y, metric, reduction, bins")));
+        }
+    }
+    let axis = |k: &str| -> Result<String, ConfigError> {
+        let name = t.get(k).and_then(Item::as_str).ok_or_else(|| {
+            e(
+                k,
+                format!("[[sweep.heatmap]] needs `{k}`, a swept variable"),
+            )
+        })?;
+        variables
+            .iter()
+            .find(|v| v.key.name == name || v.key.path() == name)
+            .map(|v| v.key.name.to_string())
+            .ok_or_else(|| {
+                e(
+                    k,
+                    format!(
+                        "`{name}` is not a swept variable; swept: {}",
+                        variables
+                            .iter()
+                            .map(|v| v.key.name)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })
+    };
+    let (x, y) = (axis("x")?, axis("y")?);
+    if x == y {
+        return Err(e("y", "a heatmap needs two different variables".into()));
+    }
+    let m = t.get("metric").and_then(Item::as_str).unwrap_or("mean_vt");
+    let metric = COLUMNS
+        .iter()
+        .find(|c| c.0 == m || c.1 == m)
+        .map(|c| c.0)
+        .ok_or_else(|| {
+            e(
+                "metric",
+                format!(
+                    "unknown metric `{m}`; metrics: {}",
+                    COLUMNS.iter().map(|c| c.0).collect::<Vec<_>>().join(", ")
+                ),
+            )
+        })?;
+    let reduction = match t.get("reduction").and_then(Item::as_str).unwrap_or("max") {
+        "max" => Reduction::Max,
+        "min" => Reduction::Min,
+        "mean" => Reduction::Mean,
+        other => {
+            return Err(e(
+                "reduction",
+                format!("`reduction` must be max, min or mean, not {other}"),
+            ))
+        }
+    };
+    let bins = match t.get("bins").and_then(Item::as_integer) {
+        None => 20,
+        Some(b) if (1..=1000).contains(&b) => b as usize,
+        Some(b) => return Err(e("bins", format!("`bins` must be 1 to 1000, not {b}"))),
+    };
+    Ok(HeatmapSpec {
+        x,
+        y,
+        metric,
+        reduction,
+        bins,
+    })
+}
