@@ -285,3 +285,15 @@ fn bad_sweep_files_are_clear_errors() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn sweep_keys_can_be_set_from_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = bin()
+        .args(["sweep", "sweeps/friction-mub-mun.toml", "--set", "sweep.count=6", "--set", "sweep.chunk=4", "--out", dir.path().to_str().unwrap()])
+        .args(FAST)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(results(dir.path()).lines().count(), 7);
+}

@@ -49,7 +49,7 @@ impl Evaluator for CpuEvaluator {
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Vec<Outcome>, BackendError> {
         // Chunks keep progress reports coming on long batches.
-        let chunk = (self.threads() * 8).max(1);
+        let chunk = (self.threads() * 64).max(1);
         let mut out = Vec::with_capacity(batch.len());
         for part in batch.chunks(chunk) {
             let done: Vec<Outcome> = self.pool.install(|| {

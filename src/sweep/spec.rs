@@ -93,10 +93,29 @@ fn number(v: &TomlValue) -> Option<f64> {
 
 impl SweepSpec {
     /// Loads a sweep file; `--set` overrides apply to the scenario.
+    /// `--set sweep.KEY=VALUE` sets a top-level key of `[sweep]` (count,
+    /// seed, points, chunk, sampler, …); other overrides go to the scenario.
     pub fn load(path: &Path, overrides: &[String]) -> Result<SweepSpec, ConfigError> {
-        let source = Source::read(path)?;
+        let origin = path.display().to_string();
+        let mut text = std::fs::read_to_string(path).map_err(|e| ConfigError::at(&origin, None, format!("cannot read the file: {e}")))?;
+        let (sweep_over, scenario_over): (Vec<&String>, Vec<&String>) = overrides.iter().partition(|o| o.starts_with("sweep."));
+        if !sweep_over.is_empty() {
+            let mut doc: toml_edit::DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| ConfigError::at(&origin, None, format!("not valid TOML: {}", e.message())))?;
+            for o in sweep_over {
+                let at = format!("--set {o}");
+                let (k, v) = o["sweep.".len()..].split_once('=').ok_or_else(|| ConfigError::at(&at, None, "expected sweep.key=value"))?;
+                let k = k.trim();
+                if !SWEEP_KEYS.contains(&k) || matches!(k, "variables" | "heatmap") {
+                    return Err(ConfigError::at(&at, None, format!("`sweep.{k}` cannot be set from the command line; settable: sampler, points, count, seed, chunk, constraints, equality")));
+                }
+                let value = v.trim().parse::<TomlValue>().unwrap_or_else(|_| TomlValue::from(v.trim()));
+                doc["sweep"][k] = toml_edit::value(value);
+            }
+            text = doc.to_string();
+        }
+        let source = Source::parse(&origin, &text)?;
         let mut base = Scenario::settings(&source, &["sweep"])?;
-        for o in overrides {
+        for o in scenario_over {
             base.push(Setting::parse_override(o)?);
         }
         let loaded = Scenario::build(&base)?;
