@@ -290,7 +290,16 @@ fn bad_sweep_files_are_clear_errors() {
 fn sweep_keys_can_be_set_from_the_command_line() {
     let dir = tempfile::tempdir().unwrap();
     let o = bin()
-        .args(["sweep", "sweeps/friction-mub-mun.toml", "--set", "sweep.count=6", "--set", "sweep.chunk=4", "--out", dir.path().to_str().unwrap()])
+        .args([
+            "sweep",
+            "sweeps/friction-mub-mun.toml",
+            "--set",
+            "sweep.count=6",
+            "--set",
+            "sweep.chunk=4",
+            "--out",
+            dir.path().to_str().unwrap(),
+        ])
         .args(FAST)
         .output()
         .unwrap();

@@ -2,7 +2,7 @@
 
 use std::io::Write;
 
-use super::Snapshot;
+use super::{cell, Snapshot};
 
 /// Column names for a robot of `links` links.
 pub fn header(links: usize) -> Vec<String> {
@@ -30,29 +30,24 @@ pub fn header(links: usize) -> Vec<String> {
     h
 }
 
-/// Shortest text that reads back as the same f64.
-pub fn num(x: f64) -> String {
-    format!("{x:?}")
-}
-
 /// One row, in the header's order and units.
 pub fn row(s: &Snapshot) -> Vec<String> {
     let n = s.y.len() / 2;
-    let mm = |x: f64| num(x * 1000.0);
-    let deg = |x: f64| num(x.to_degrees());
-    let mut r = vec![num(s.t), mm(s.y[0]), mm(s.y[1])];
+    let mm = |x: f64| cell(x * 1000.0);
+    let deg = |x: f64| cell(x.to_degrees());
+    let mut r = vec![cell(s.t), mm(s.y[0]), mm(s.y[1])];
     r.extend(s.y[2..n].iter().map(|&x| deg(x)));
     r.extend([mm(s.y[n]), mm(s.y[n + 1])]);
     r.extend(s.y[n + 2..].iter().map(|&x| deg(x)));
     r.extend(s.phi_des.iter().map(|&x| deg(x)));
-    r.extend(s.tau.iter().map(|&x| num(x)));
+    r.extend(s.tau.iter().map(|&x| cell(x)));
     for sides in &s.chains {
         for c in sides {
             r.extend([
                 mm(c.d),
                 mm(c.lm),
                 mm(c.ls),
-                num(c.tension),
+                cell(c.tension),
                 c.state.name().to_string(),
             ]);
             r.extend([mm(c.p3[0]), mm(c.p3[1])]);

@@ -73,6 +73,19 @@ impl Setting {
     }
 }
 
+/// The key a study or sweep names as a variable: `section.key`, or a key
+/// name that is unique across sections (`h1_mm`, `amplitude_deg`).
+pub fn key_by_name(name: &str) -> Option<&'static KeySpec> {
+    if let Some((section, key)) = name.split_once('.') {
+        return schema::find(section, key);
+    }
+    let mut hits = KEYS.iter().filter(|k| k.name == name);
+    match (hits.next(), hits.next()) {
+        (Some(k), None) => Some(k),
+        _ => None,
+    }
+}
+
 /// Finds `section.name`, or explains what exists.
 pub fn lookup(section: &str, name: &str) -> Result<&'static KeySpec, String> {
     if !SECTIONS.contains(&section) {

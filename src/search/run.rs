@@ -16,8 +16,8 @@ use super::space::{constraint_names, Candidate};
 use super::study::{Algorithm, Study};
 use super::{Fitness, Optimizer};
 use crate::backends::{BackendError, Evaluator};
-use crate::integration::{Outcome, Status};
-use crate::metrics::COLUMNS;
+use crate::integration::Outcome;
+use crate::report::{cell, outcome_cells, outcome_header};
 
 /// One evaluated design with everything the outputs report.
 #[derive(Clone, Debug)]
@@ -98,21 +98,6 @@ fn csv_io(path: &Path) -> impl FnOnce(csv::Error) -> SearchError + '_ {
     }
 }
 
-/// Formats a number for CSV: shortest round-trip, `inf`, or empty for NaN.
-pub fn cell(x: f64) -> String {
-    if x.is_nan() {
-        String::new()
-    } else if x.is_infinite() {
-        if x > 0.0 {
-            "inf".into()
-        } else {
-            "-inf".into()
-        }
-    } else {
-        format!("{x:?}")
-    }
-}
-
 /// The columns of evaluations.csv and best.csv.
 pub fn header(study: &Study) -> Vec<String> {
     let mut h: Vec<String> = ["generation", "phase", "index"].map(String::from).to_vec();
@@ -121,8 +106,7 @@ pub fn header(study: &Study) -> Vec<String> {
         h.push("h2_mm".into());
     }
     h.push("equality_residual_mm".into());
-    h.extend(COLUMNS.iter().map(|c| c.1.to_string()));
-    h.extend(["status", "diverged_at_s", "dt_s"].map(String::from));
+    h.extend(outcome_header());
     h.extend(constraint_names(&study.space).iter().map(|c| c.to_string()));
     h.extend(["feasible", "violation"].map(String::from));
     h
@@ -206,25 +190,7 @@ pub fn record(study: &Study, e: &Evaluated, index: usize) -> Vec<String> {
     r.push(cell(
         2.0 * robot.h2 * 1000.0 - robot.lm0 * 1000.0 - robot.ls0 * 1000.0,
     ));
-    match &e.outcome {
-        Some(o) => {
-            r.extend(
-                COLUMNS
-                    .iter()
-                    .zip(o.metrics.values())
-                    .map(|((_, _, k), v)| cell(v * k)),
-            );
-            let (status, at) = match o.status {
-                Status::Ok => ("ok", String::new()),
-                Status::Diverged { at } => ("diverged", cell(at)),
-            };
-            r.extend([status.to_string(), at, cell(o.schedule.dt)]);
-        }
-        None => {
-            r.extend(COLUMNS.iter().map(|_| String::new()));
-            r.extend(["not_simulated".to_string(), String::new(), String::new()]);
-        }
-    }
+    r.extend(outcome_cells(e.outcome.as_ref(), "not_simulated"));
     r.extend(e.constraints.iter().map(|&g| cell(g)));
     r.push(e.fitness.feasible().to_string());
     r.push(cell(e.fitness.violation));
@@ -309,7 +275,7 @@ pub fn run(
     let started = Instant::now();
     let mut writers = Writers::new(dir, study)?;
     let mut all: Vec<Evaluated> = Vec::new();
-    let mut history = Vec::new();
+    let history = Vec::new();
 
     // Generation 0: the scenario's own (current) design.
     let start = study.space.unit_of(&study.scenario);
@@ -332,119 +298,44 @@ pub fn run(
             ]
         })
     });
-    let mut record_generation = |all: &mut Vec<Evaluated>,
-                                 fresh: Vec<Evaluated>,
-                                 writers: &mut Writers,
-                                 history: &mut Vec<Progress>,
-                                 generation: u32,
-                                 phase: &'static str|
-     -> Result<(), SearchError> {
-        let offset = all.len();
-        for (k, e) in fresh.iter().enumerate() {
-            writers.evaluation(study, e, offset + k)?;
-        }
-        let feasible: Vec<f64> = fresh
-            .iter()
-            .filter(|e| e.fitness.feasible())
-            .map(|e| e.fitness.objectives[0])
-            .collect();
-        all.extend(fresh.iter().cloned());
-        let sense = if study.objectives[0].maximize {
-            -1.0
-        } else {
-            1.0
-        };
-        let best = all
-            .iter()
-            .filter(|e| e.fitness.feasible())
-            .map(|e| e.fitness.objectives[0])
-            .fold(f64::INFINITY, f64::min);
-        let hv = hv_reference.map_or(f64::NAN, |r| {
-            let pts: Vec<[f64; 2]> = all
-                .iter()
-                .filter(|e| e.fitness.feasible())
-                .map(|e| [e.fitness.objectives[0], e.fitness.objectives[1]])
-                .collect();
-            hypervolume(
-                &pts,
-                [
-                    minimised_reference(study, 0, r[0]),
-                    minimised_reference(study, 1, r[1]),
-                ],
-            )
-        });
-        let p = Progress {
-            generation,
-            phase,
-            evaluations: all.len(),
-            best: sense * best,
-            mean: if feasible.is_empty() {
-                f64::NAN
-            } else {
-                sense * feasible.iter().sum::<f64>() / feasible.len() as f64
-            },
-            feasible_share: feasible.len() as f64 / fresh.len().max(1) as f64,
-            hypervolume: hv,
-        };
-        writers.progress(&p)?;
-        writers.flush()?;
-        on_generation(&p);
-        history.push(p);
-        Ok(())
+    let mut search = Search {
+        study,
+        evaluator,
+        writers,
+        all,
+        history,
+        generation: 0,
+        hv_reference,
+        on_generation: &mut on_generation,
     };
-
-    let mut opt = optimizer(study, &start, &current.fitness);
-    let mut generation = 0;
-    loop {
-        let budget_left = study.generations.is_none_or(|g| generation < g)
-            && study.evaluations.is_none_or(|e| all.len() < e);
-        if !budget_left || opt.converged() {
-            break;
-        }
-        generation += 1;
-        let points = opt.ask();
-        if points.is_empty() {
-            break;
-        }
-        let fresh = evaluate(study, evaluator, &points, generation, "global")?;
-        let fitness: Vec<Fitness> = fresh.iter().map(|e| e.fitness.clone()).collect();
-        opt.tell(&fitness);
-        record_generation(
-            &mut all,
-            fresh,
-            &mut writers,
-            &mut history,
-            generation,
-            "global",
+    let mut global = optimizer(study, &start, &current.fitness);
+    search.phase(
+        global.as_mut(),
+        "global",
+        study.generations,
+        study.evaluations,
+    )?;
+    let global_best = best_of(&search.all).clone();
+    if study.polish && study.objectives.len() == 1 {
+        let mut polish = PatternSearch::new(
+            &global_best.candidate.unit,
+            global_best.fitness.clone(),
+            0.05,
+        );
+        search.phase(
+            &mut polish,
+            "polish",
+            Some(search.generation + study.polish_generations),
+            None,
         )?;
     }
-
-    let global_best = best_of(&all).clone();
-    if study.polish && study.objectives.len() == 1 {
-        let best = global_best.clone();
-        let mut polish = PatternSearch::new(&best.candidate.unit, best.fitness.clone(), 0.05);
-        for _ in 0..study.polish_generations {
-            if polish.converged() {
-                break;
-            }
-            generation += 1;
-            let points = polish.ask();
-            if points.is_empty() {
-                break;
-            }
-            let fresh = evaluate(study, evaluator, &points, generation, "polish")?;
-            let fitness: Vec<Fitness> = fresh.iter().map(|e| e.fitness.clone()).collect();
-            polish.tell(&fitness);
-            record_generation(
-                &mut all,
-                fresh,
-                &mut writers,
-                &mut history,
-                generation,
-                "polish",
-            )?;
-        }
-    }
+    let Search {
+        mut writers,
+        all,
+        history,
+        generation,
+        ..
+    } = search;
     writers.flush()?;
 
     let best = best_of(&all).clone();
@@ -471,6 +362,106 @@ pub fn run(
         history,
         scatter,
     })
+}
+
+/// The state of a running search, shared by its phases.
+struct Search<'a> {
+    study: &'a Study,
+    evaluator: &'a mut dyn Evaluator,
+    writers: Writers,
+    all: Vec<Evaluated>,
+    history: Vec<Progress>,
+    generation: u32,
+    hv_reference: Option<[f64; 2]>,
+    on_generation: &'a mut dyn FnMut(&Progress),
+}
+
+impl Search<'_> {
+    /// Runs `opt` generation by generation until it converges or a budget
+    /// (the last generation number, or total evaluations) is spent.
+    fn phase(
+        &mut self,
+        opt: &mut dyn Optimizer,
+        phase: &'static str,
+        last_generation: Option<u32>,
+        evaluations: Option<usize>,
+    ) -> Result<(), SearchError> {
+        loop {
+            let budget_left = last_generation.is_none_or(|g| self.generation < g)
+                && evaluations.is_none_or(|e| self.all.len() < e);
+            if !budget_left || opt.converged() {
+                return Ok(());
+            }
+            let points = opt.ask();
+            if points.is_empty() {
+                return Ok(());
+            }
+            self.generation += 1;
+            let fresh = evaluate(self.study, self.evaluator, &points, self.generation, phase)?;
+            let fitness: Vec<Fitness> = fresh.iter().map(|e| e.fitness.clone()).collect();
+            opt.tell(&fitness);
+            self.record(fresh, phase)?;
+        }
+    }
+
+    /// Appends a generation to the files and the progress history.
+    fn record(&mut self, fresh: Vec<Evaluated>, phase: &'static str) -> Result<(), SearchError> {
+        let study = self.study;
+        let offset = self.all.len();
+        for (k, e) in fresh.iter().enumerate() {
+            self.writers.evaluation(study, e, offset + k)?;
+        }
+        let feasible: Vec<f64> = fresh
+            .iter()
+            .filter(|e| e.fitness.feasible())
+            .map(|e| e.fitness.objectives[0])
+            .collect();
+        self.all.extend(fresh.iter().cloned());
+        let sense = if study.objectives[0].maximize {
+            -1.0
+        } else {
+            1.0
+        };
+        let best = self
+            .all
+            .iter()
+            .filter(|e| e.fitness.feasible())
+            .map(|e| e.fitness.objectives[0])
+            .fold(f64::INFINITY, f64::min);
+        let hv = self.hv_reference.map_or(f64::NAN, |r| {
+            let pts: Vec<[f64; 2]> = self
+                .all
+                .iter()
+                .filter(|e| e.fitness.feasible())
+                .map(|e| [e.fitness.objectives[0], e.fitness.objectives[1]])
+                .collect();
+            hypervolume(
+                &pts,
+                [
+                    minimised_reference(study, 0, r[0]),
+                    minimised_reference(study, 1, r[1]),
+                ],
+            )
+        });
+        let p = Progress {
+            generation: self.generation,
+            phase,
+            evaluations: self.all.len(),
+            best: sense * best,
+            mean: if feasible.is_empty() {
+                f64::NAN
+            } else {
+                sense * feasible.iter().sum::<f64>() / feasible.len() as f64
+            },
+            feasible_share: feasible.len() as f64 / fresh.len().max(1) as f64,
+            hypervolume: hv,
+        };
+        self.writers.progress(&p)?;
+        self.writers.flush()?;
+        (self.on_generation)(&p);
+        self.history.push(p);
+        Ok(())
+    }
 }
 
 /// A reference coordinate in the minimised space of objective `k`.

@@ -63,6 +63,34 @@ impl Candidate {
     }
 }
 
+/// The scenario that `base` plus `variables = values` make, with h2 derived
+/// as (lm0 + ls0)/2 when `derive_h2`: the one place where the equality
+/// `2·h2 = lm0 + ls0` is made to hold, for searches and sweeps alike. It is
+/// computed in mm, as files are written, so it holds there to rounding.
+pub fn scenario_for(
+    base: &[Setting],
+    variables: &[Variable],
+    values: &[f64],
+    derive_h2: bool,
+) -> Scenario {
+    let mut settings = base.to_vec();
+    for (v, &x) in variables.iter().zip(values) {
+        settings.push(Setting::new(v.key, x, "a design variable"));
+    }
+    let scenario = Scenario::assemble(&settings);
+    if !derive_h2 {
+        return scenario;
+    }
+    let r = &scenario.model.robot;
+    let h2 = (r.lm0 * 1000.0 + r.ls0 * 1000.0) / 2.0;
+    settings.push(Setting::new(
+        schema::find("robot", "h2_mm").expect("h2_mm"),
+        h2,
+        "derived",
+    ));
+    Scenario::assemble(&settings)
+}
+
 /// Names of every constraint a study reports, in order.
 pub fn constraint_names(space: &DesignSpace) -> Vec<&'static str> {
     let mut names = vec!["h2_minus_h1_half_mm"];
@@ -89,25 +117,8 @@ impl DesignSpace {
             .zip(unit)
             .map(|(v, &u)| v.at(u))
             .collect();
-        let mut settings = base.to_vec();
-        for (v, &x) in self.variables.iter().zip(&values) {
-            settings.push(Setting::new(v.key, x, "[search.variables]"));
-        }
-        let mut scenario = Scenario::assemble(&settings);
-        let r = &scenario.model.robot;
-        let h2_mm = if self.derive_h2 {
-            // In mm, as files are written: 2·h2 − lm0 − ls0 = 0 to rounding.
-            let h2 = (r.lm0 * 1000.0 + r.ls0 * 1000.0) / 2.0;
-            settings.push(Setting::new(
-                schema::find("robot", "h2_mm").expect("h2_mm"),
-                h2,
-                "derived",
-            ));
-            scenario = Scenario::assemble(&settings);
-            h2
-        } else {
-            r.h2 * 1000.0
-        };
+        let scenario = scenario_for(base, &self.variables, &values, self.derive_h2);
+        let h2_mm = scenario.model.robot.h2 * 1000.0;
         let h1_mm = scenario.model.robot.h1 * 1000.0;
         let mut geometric = vec![("h2_minus_h1_half_mm", h2_mm - h1_mm / 2.0)];
         if self.derive_h2 {

@@ -86,14 +86,6 @@ const SEARCH_KEYS: [&str; 12] = [
     "variables",
 ];
 
-fn find_key(name: &str) -> Option<&'static crate::scenario::KeySpec> {
-    if let Some((section, key)) = name.split_once('.') {
-        return crate::scenario::schema::find(section, key);
-    }
-    let hits: Vec<_> = KEYS.iter().filter(|k| k.name == name).collect();
-    (hits.len() == 1).then(|| hits[0])
-}
-
 impl Study {
     /// Loads a study file (or the built-in paper study), then applies
     /// `--set` overrides: `search.KEY=VALUE` to the search, others to the
@@ -323,7 +315,7 @@ impl Study {
             })?;
             for (name, item) in table.iter() {
                 let verr = |m: String| source.error(table, name, m);
-                let key = find_key(name).ok_or_else(|| {
+                let key = crate::scenario::key_by_name(name).ok_or_else(|| {
                     let names: Vec<&str> = KEYS.iter().map(|k| k.name).collect();
                     let hint = nearest(name, names.iter().copied()).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
                     verr(format!("unknown variable `{name}`{hint}; variables are scenario keys such as h1_mm, w_mm, k_n_per_mm, amplitude_deg, kp_nm_per_rad"))

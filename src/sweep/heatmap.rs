@@ -9,8 +9,8 @@ use plotters::prelude::*;
 use super::sampler::Sampler;
 use super::spec::{HeatmapSpec, Reduction, SweepSpec};
 use crate::metrics::COLUMNS;
+use crate::report::cell;
 use crate::report::plot::{register_font, PlotError};
-use crate::search::run::cell;
 
 /// A reduced matrix: `values[iy][ix]`, NaN where no design landed.
 pub struct Matrix {

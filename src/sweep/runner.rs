@@ -10,8 +10,7 @@ use super::checkpoint::{self, Checkpoint};
 use super::spec::SweepSpec;
 use crate::backends::{BackendError, Evaluator};
 use crate::integration::Status;
-use crate::metrics::COLUMNS;
-use crate::search::run::cell;
+use crate::report::{cell, outcome_cells, outcome_header};
 
 /// A deterministic share of the indices: those with `index % count == index_of_shard`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -88,8 +87,7 @@ pub fn header(spec: &SweepSpec) -> Vec<String> {
     if spec.derive_h2 {
         h.push("h2_mm".into());
     }
-    h.extend(COLUMNS.iter().map(|c| c.1.to_string()));
-    h.extend(["status", "diverged_at_s", "dt_s"].map(String::from));
+    h.extend(outcome_header());
     h
 }
 
@@ -206,28 +204,11 @@ pub fn run(
                 r.push(cell(d.h2_mm));
             }
             match o {
-                Some(o) => {
-                    r.extend(
-                        COLUMNS
-                            .iter()
-                            .zip(o.metrics.values())
-                            .map(|((_, _, k), v)| cell(v * k)),
-                    );
-                    let (status, at) = match o.status {
-                        Status::Ok => ("ok", String::new()),
-                        Status::Diverged { at } => {
-                            cp.diverged += 1;
-                            ("diverged", cell(at))
-                        }
-                    };
-                    r.extend([status.to_string(), at, cell(o.schedule.dt)]);
-                }
-                None => {
-                    cp.skipped += 1;
-                    r.extend(COLUMNS.iter().map(|_| String::new()));
-                    r.extend(["skipped".to_string(), String::new(), String::new()]);
-                }
+                None => cp.skipped += 1,
+                Some(o) if matches!(o.status, Status::Diverged { .. }) => cp.diverged += 1,
+                Some(_) => {}
             }
+            r.extend(outcome_cells(o.as_ref(), "skipped"));
             w.write_record(r)
                 .map_err(|e| SweepError::Io(e.to_string()))?;
         }

@@ -8,7 +8,7 @@ use toml_edit::{Item, Table, Value as TomlValue};
 
 use super::sampler::Sampler;
 use crate::metrics::COLUMNS;
-use crate::scenario::{nearest, schema, ConfigError, Scenario, Setting, Source, KEYS};
+use crate::scenario::{nearest, ConfigError, Scenario, Setting, Source, KEYS};
 use crate::search::space::Variable;
 
 /// How a heatmap reduces the other swept variables.
@@ -75,14 +75,6 @@ const SWEEP_KEYS: [&str; 9] = [
     "heatmap",
 ];
 
-fn find_key(name: &str) -> Option<&'static crate::scenario::KeySpec> {
-    if let Some((section, key)) = name.split_once('.') {
-        return schema::find(section, key);
-    }
-    let hits: Vec<_> = KEYS.iter().filter(|k| k.name == name).collect();
-    (hits.len() == 1).then(|| hits[0])
-}
-
 fn number(v: &TomlValue) -> Option<f64> {
     match v {
         TomlValue::Integer(i) => Some(*i.value() as f64),
@@ -97,18 +89,28 @@ impl SweepSpec {
     /// seed, points, chunk, sampler, …); other overrides go to the scenario.
     pub fn load(path: &Path, overrides: &[String]) -> Result<SweepSpec, ConfigError> {
         let origin = path.display().to_string();
-        let mut text = std::fs::read_to_string(path).map_err(|e| ConfigError::at(&origin, None, format!("cannot read the file: {e}")))?;
-        let (sweep_over, scenario_over): (Vec<&String>, Vec<&String>) = overrides.iter().partition(|o| o.starts_with("sweep."));
+        let mut text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::at(&origin, None, format!("cannot read the file: {e}")))?;
+        let (sweep_over, scenario_over): (Vec<&String>, Vec<&String>) =
+            overrides.iter().partition(|o| o.starts_with("sweep."));
         if !sweep_over.is_empty() {
-            let mut doc: toml_edit::DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| ConfigError::at(&origin, None, format!("not valid TOML: {}", e.message())))?;
+            let mut doc: toml_edit::DocumentMut =
+                text.parse().map_err(|e: toml_edit::TomlError| {
+                    ConfigError::at(&origin, None, format!("not valid TOML: {}", e.message()))
+                })?;
             for o in sweep_over {
                 let at = format!("--set {o}");
-                let (k, v) = o["sweep.".len()..].split_once('=').ok_or_else(|| ConfigError::at(&at, None, "expected sweep.key=value"))?;
+                let (k, v) = o["sweep.".len()..]
+                    .split_once('=')
+                    .ok_or_else(|| ConfigError::at(&at, None, "expected sweep.key=value"))?;
                 let k = k.trim();
                 if !SWEEP_KEYS.contains(&k) || matches!(k, "variables" | "heatmap") {
                     return Err(ConfigError::at(&at, None, format!("`sweep.{k}` cannot be set from the command line; settable: sampler, points, count, seed, chunk, constraints, equality")));
                 }
-                let value = v.trim().parse::<TomlValue>().unwrap_or_else(|_| TomlValue::from(v.trim()));
+                let value = v
+                    .trim()
+                    .parse::<TomlValue>()
+                    .unwrap_or_else(|_| TomlValue::from(v.trim()));
                 doc["sweep"][k] = toml_edit::value(value);
             }
             text = doc.to_string();
@@ -187,7 +189,7 @@ impl SweepSpec {
         let mut points = Vec::new();
         for (name, item) in vars.iter() {
             let verr = |m: String| source.error(vars, name, m);
-            let key = find_key(name).ok_or_else(|| {
+            let key = crate::scenario::key_by_name(name).ok_or_else(|| {
                 let names: Vec<&str> = KEYS.iter().map(|k| k.name).collect();
                 let hint = nearest(name, names.iter().copied()).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
                 verr(format!("unknown variable `{name}`{hint}; any scenario key can be swept (h1_mm, links, mu_b, dt_s, …)"))
@@ -341,21 +343,12 @@ impl SweepSpec {
             .zip(unit)
             .map(|(v, &u)| v.at(u))
             .collect();
-        let mut settings = self.base.clone();
-        for (v, &x) in self.variables.iter().zip(&values) {
-            settings.push(Setting::new(v.key, x, "[sweep.variables]"));
-        }
-        let mut scenario = Scenario::assemble(&settings);
-        if self.derive_h2 {
-            let r = &scenario.model.robot;
-            let h2 = (r.lm0 * 1000.0 + r.ls0 * 1000.0) / 2.0;
-            settings.push(Setting::new(
-                schema::find("robot", "h2_mm").expect("h2_mm"),
-                h2,
-                "derived",
-            ));
-            scenario = Scenario::assemble(&settings);
-        }
+        let scenario = crate::search::space::scenario_for(
+            &self.base,
+            &self.variables,
+            &values,
+            self.derive_h2,
+        );
         let r = &scenario.model.robot;
         SweepDesign {
             values,
