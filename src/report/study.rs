@@ -108,6 +108,17 @@ pub fn table(study: &Study, summary: &Summary, columns: &[(&str, &Evaluated)]) -
         "\n{} evaluations in {} generations, {:.1} s.\n",
         summary.evaluations, summary.generations, summary.wall_s
     ));
+    if let (Some(r), Some(last)) = (summary.hv_reference, summary.history.last()) {
+        t.push_str(&format!(
+            "Pareto front: {} designs; hypervolume {} against the reference point ({} = {}, {} = {}).\n",
+            summary.pareto.len(),
+            fmt(last.hypervolume),
+            study.objectives[0].column,
+            fmt(r[0]),
+            study.objectives[1].column,
+            fmt(r[1])
+        ));
+    }
     t
 }
 
