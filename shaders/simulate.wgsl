@@ -16,6 +16,9 @@ const MAX_SCHUR: u32 = MAX_LINKS * (MAX_LINKS + 1u) / 2u;
 const STATUS_RUNNING: u32 = 0u;
 const STATUS_DONE: u32 = 1u;
 const STATUS_DIVERGED: u32 = 2u;
+// The driver stopped running the shader's loops (llvmpipe does after about
+// 65 535 iterations per invocation): the state is garbage, never a result.
+const STATUS_FAULT: u32 = 3u;
 
 // One design, SI. Must be kept in sync with `DesignGpu` in
 // src/backends/gpu/layout.rs (a test compares the layouts).
@@ -269,6 +272,16 @@ fn centre_of_mass() -> vec2<Real> {
     return sum / Real(d.links);
 }
 
+// Whether loops still run: a loop the compiler cannot fold must run
+// `links` times. Checked before any status is reported, because a driver
+// that cuts loops short first corrupts the state (a skipped zeroing loop
+// looks like a divergence).
+fn loops_still_run() -> bool {
+    var k = 0u;
+    for (var i = 0u; i < d.links; i++) { k += 1u; }
+    return k == d.links;
+}
+
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let idx = gid.x;
@@ -335,6 +348,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (!finite) { st.status = STATUS_DIVERGED; st.diverged_at = Real(step + 1u) * dt; break; }
         step += 1u;
     }
+    if (!loops_still_run()) { st.status = STATUS_FAULT; }
     if (st.status == STATUS_RUNNING) { st.step = step; }
     for (var c = 0u; c < dim; c++) {
         st.y[c] = y[c];

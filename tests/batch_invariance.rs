@@ -80,3 +80,19 @@ fn gpu_results_do_not_depend_on_order_or_size() {
         check(&mut gpu);
     }
 }
+
+#[test]
+fn a_kernel_cut_short_by_the_driver_is_an_error_not_a_result() {
+    let Some(mut gpu) = common::gpu_or_skip(Precision::F32, "a_kernel_cut_short") else {
+        return;
+    };
+    if !gpu.llvmpipe {
+        return; // only llvmpipe is known to cut long shaders short
+    }
+    // Lift the llvmpipe slice cap: one long dispatch runs into its loop limiter.
+    gpu.llvmpipe = false;
+    gpu.slice_steps = 1_000_000;
+    let batch = random_batch(3, 4, &[8], 0.3);
+    let err = gpu.evaluate(&batch, &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains("cut the shader short"), "{err}");
+}

@@ -46,7 +46,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let scenario = loaded.scenario;
     let schedule = Schedule::new(&scenario.model, &scenario.sim);
-    if let Some(w) = schedule.stiffness_warning() {
+    for w in [schedule.stiffness_warning(), schedule.cost_warning()]
+        .into_iter()
+        .flatten()
+    {
         eprintln!("warning: {w}");
     }
     if args.backend != BackendKind::Cpu || args.precision == Some(Precision::F32) {

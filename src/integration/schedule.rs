@@ -95,6 +95,17 @@ impl Schedule {
         }
     }
 
+    /// A warning when the step rule makes this design very expensive (a
+    /// stiff design: tiny masses or huge gains shrink dt with 1/λ).
+    pub fn cost_warning(&self) -> Option<String> {
+        (self.n_steps > 100_000_000).then(|| {
+            format!(
+                "this design needs {:.2e} RK4 steps (dt = {:.3e} s for λ = {:.3e} 1/s): expect a long run",
+                self.n_steps as f64, self.dt, self.lambda
+            )
+        })
+    }
+
     /// A warning when a fixed step is beyond RK4's stability limit.
     pub fn stiffness_warning(&self) -> Option<String> {
         let x = self.dt * self.lambda;

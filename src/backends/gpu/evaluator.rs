@@ -127,7 +127,8 @@ impl GpuEvaluator {
         let per_submit = self.dispatches_per_submit.max(1);
         let submits = slices.div_ceil(per_submit);
         let fail = |e: String| BackendError::DeviceLost(e);
-        let (design_buf, state_buf, slice_buf, staging, bind_group) = ctx
+        // The design buffer is only bound; holding it keeps it alive until readback.
+        let (_design_buf, state_buf, slice_buf, staging, bind_group) = ctx
             .scoped(|| {
                 let design_buf = ctx
                     .device
@@ -234,38 +235,31 @@ impl GpuEvaluator {
             states.iter().map(StateHost::from).collect()
         };
         staging.unmap();
-        drop(design_buf);
         Ok(out)
     }
 }
 
 /// The final metrics from a state read back, by the reference's formulas.
-fn outcome(state: &StateHost, scenario: &Scenario, schedule: &Schedule) -> Outcome {
+/// A design the kernel flagged as faulted, or one still running after every
+/// slice, means the driver cut the kernel short (as llvmpipe's loop limiter
+/// does): an error, never a result.
+fn outcome(
+    state: &StateHost,
+    scenario: &Scenario,
+    schedule: &Schedule,
+) -> Result<Outcome, BackendError> {
     match state.status {
-        STATUS_DONE => Outcome {
+        STATUS_DONE => Ok(Outcome {
             status: Status::Ok,
-            metrics: state.acc.finish(
-                &scenario.model.robot,
-                scenario.model.ground.g,
-                schedule.sampled_time,
-            ),
+            metrics: state.acc.finish(&scenario.model.robot, scenario.model.ground.g, schedule.sampled_time),
             schedule: *schedule,
-        },
-        STATUS_DIVERGED => Outcome {
-            status: Status::Diverged {
-                at: state.diverged_at,
-            },
-            metrics: Metrics::nan(),
-            schedule: *schedule,
-        },
-        // Still running after every slice: the kernel stopped early.
-        _ => Outcome {
-            status: Status::Diverged {
-                at: state.step as f64 * schedule.dt,
-            },
-            metrics: Metrics::nan(),
-            schedule: *schedule,
-        },
+        }),
+        STATUS_DIVERGED => Ok(Outcome { status: Status::Diverged { at: state.diverged_at }, metrics: Metrics::nan(), schedule: *schedule }),
+        _ => Err(BackendError::DeviceLost(format!(
+            "the kernel could not finish a design (at step {} of {}): the driver cut the shader short \
+             (try a smaller slice with fewer steps per dispatch)",
+            state.step, schedule.n_steps
+        ))),
     }
 }
 
@@ -367,7 +361,7 @@ impl Evaluator for GpuEvaluator {
                 });
             }
         }
-        Ok(states
+        states
             .iter()
             .zip(batch)
             .zip(&schedules)
@@ -378,6 +372,6 @@ impl Evaluator for GpuEvaluator {
                     schedule,
                 )
             })
-            .collect())
+            .collect()
     }
 }

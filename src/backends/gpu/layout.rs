@@ -14,6 +14,7 @@ pub const STATE_LEN: usize = 36;
 pub const STATUS_RUNNING: u32 = 0;
 pub const STATUS_DONE: u32 = 1;
 pub const STATUS_DIVERGED: u32 = 2;
+pub const STATUS_FAULT: u32 = 3;
 
 /// The per-design parameters in f64, before conversion to the kernel's precision.
 #[derive(Clone, Copy, Debug)]
