@@ -96,12 +96,15 @@ fn sigkill_at_random_moments_loses_and_duplicates_nothing() {
     let work = tempfile::tempdir().unwrap();
     let study = with_chunk(work.path(), 3);
     let reference = work.path().join("reference");
+    let started = std::time::Instant::now();
     let o = bin()
         .args(["sweep", &study, "--out", reference.to_str().unwrap()])
         .args(SLOWER)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o.stderr));
+    // Kill times scale with this machine's speed: up to a third of a run.
+    let full_ms = started.elapsed().as_secs_f64() * 1000.0;
     let out = work.path().join("killed");
     let mut rng = Rng::new(2026);
     let mut kills = 0;
@@ -115,7 +118,9 @@ fn sigkill_at_random_moments_loses_and_duplicates_nothing() {
             c.arg("--resume");
         }
         let mut child = c.spawn().unwrap();
-        std::thread::sleep(Duration::from_millis(rng.range(20.0, 300.0) as u64));
+        std::thread::sleep(Duration::from_millis(
+            rng.range(0.02 * full_ms, 0.33 * full_ms) as u64,
+        ));
         if child.try_wait().unwrap().is_none() {
             child.kill().unwrap(); // SIGKILL
             kills += 1;
@@ -144,14 +149,27 @@ fn sigkill_at_random_moments_loses_and_duplicates_nothing() {
 fn sigint_finishes_the_chunk_and_leaves_a_resumable_run() {
     let work = tempfile::tempdir().unwrap();
     let study = with_chunk(work.path(), 3);
+    let started = std::time::Instant::now();
+    let o = bin()
+        .args([
+            "sweep",
+            &study,
+            "--out",
+            work.path().join("timing").to_str().unwrap(),
+        ])
+        .args(SLOWER)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let full = started.elapsed();
     let out = work.path().join("run");
     let child = bin()
         .args(["sweep", &study, "--out", out.to_str().unwrap()])
-        .args(FAST)
+        .args(SLOWER)
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(250));
+    std::thread::sleep(full / 3);
     let _ = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status();
@@ -168,11 +186,11 @@ fn sigint_finishes_the_chunk_and_leaves_a_resumable_run() {
     );
     let o = bin()
         .args(["sweep", &study, "--out", out.to_str().unwrap(), "--resume"])
-        .args(FAST)
+        .args(SLOWER)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o.stderr));
-    assert_eq!(results(&out).lines().count(), 122);
+    assert_eq!(results(&out), results(&work.path().join("timing")));
 }
 
 #[test]
