@@ -134,19 +134,17 @@ pub fn table_columns<'a>(
         cols.push(("optimum (polished)", &summary.best));
     } else if study.objectives.len() == 1 {
         cols.push(("optimum", &summary.best));
-    } else if !summary.pareto.is_empty() {
-        let fastest = summary
-            .pareto
-            .iter()
-            .min_by(|a, b| a.fitness.objectives[0].total_cmp(&b.fitness.objectives[0]))
-            .unwrap();
-        let thrifty = summary
-            .pareto
-            .iter()
-            .min_by(|a, b| a.fitness.objectives[1].total_cmp(&b.fitness.objectives[1]))
-            .unwrap();
-        cols.push(("fastest on the front", fastest));
-        cols.push(("most efficient on the front", thrifty));
+    } else {
+        let extreme = |k: usize| {
+            summary
+                .pareto
+                .iter()
+                .min_by(|a, b| a.fitness.objectives[k].total_cmp(&b.fitness.objectives[k]))
+        };
+        if let (Some(fastest), Some(thrifty)) = (extreme(0), extreme(1)) {
+            cols.push(("fastest on the front", fastest));
+            cols.push(("most efficient on the front", thrifty));
+        }
     }
     cols
 }

@@ -450,9 +450,8 @@ fn impossible(space: &DesignSpace, scenario: &Scenario) -> Option<String> {
             .map_or((fixed, fixed), |v| (v.lo, v.hi))
     };
     let r = &scenario.model.robot;
-    let (h1_lo, h1_hi) = range("h1_mm", r.h1 * 1000.0);
-    let _ = h1_lo;
-    let (h2_lo, h2_hi) = if space.derive_h2 {
+    let h1_hi = range("h1_mm", r.h1 * 1000.0).1;
+    let h2_lo = if space.derive_h2 {
         let (a, b) = (
             range("lm0_mm", r.lm0 * 1000.0),
             range("ls0_mm", r.ls0 * 1000.0),
@@ -468,11 +467,10 @@ fn impossible(space: &DesignSpace, scenario: &Scenario) -> Option<String> {
                 derived.0, derived.1, space.h2_bounds.0, space.h2_bounds.1
             ));
         }
-        (lo, hi)
+        lo
     } else {
-        range("h2_mm", r.h2 * 1000.0)
+        range("h2_mm", r.h2 * 1000.0).0
     };
-    let _ = h2_hi;
     (h2_lo > h1_hi / 2.0).then(|| {
         format!(
             "h2 ≥ {h2_lo} mm everywhere but h1/2 ≤ {} mm: h2 ≤ h1/2 cannot hold",
