@@ -139,7 +139,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(MergeReport, SweepSpec), S
     w.flush().map_err(|e| e.to_string())?;
     for f in ["source.toml", "overrides.txt", "study.toml"] {
         // What the merged folder was made from, so it can be merged again.
-        std::fs::copy(dirs[0].join(f), out.join(f)).map_err(|e| format!("cannot copy {f} into {}: {e}", out.display()))?;
+        std::fs::copy(dirs[0].join(f), out.join(f))
+            .map_err(|e| format!("cannot copy {f} into {}: {e}", out.display()))?;
     }
     Ok((report, spec))
 }
