@@ -63,23 +63,25 @@ impl Candidate {
     }
 }
 
-/// The scenario that `base` plus `variables = values` make, with h2 derived
+/// The variables' values at unit coordinates `unit`, and the scenario that
+/// `base` plus those values make, with h2 derived
 /// as (lm0 + ls0)/2 when `derive_h2`: the one place where the equality
 /// `2·h2 = lm0 + ls0` is made to hold, for searches and sweeps alike. It is
 /// computed in mm, as files are written, so it holds there to rounding.
 pub fn scenario_for(
     base: &[Setting],
     variables: &[Variable],
-    values: &[f64],
+    unit: &[f64],
     derive_h2: bool,
-) -> Scenario {
+) -> (Vec<f64>, Scenario) {
+    let values: Vec<f64> = variables.iter().zip(unit).map(|(v, &u)| v.at(u)).collect();
     let mut settings = base.to_vec();
-    for (v, &x) in variables.iter().zip(values) {
+    for (v, &x) in variables.iter().zip(&values) {
         settings.push(Setting::new(v.key, x, "a design variable"));
     }
     let scenario = Scenario::assemble(&settings);
     if !derive_h2 {
-        return scenario;
+        return (values, scenario);
     }
     let r = &scenario.model.robot;
     let h2 = (r.lm0 * 1000.0 + r.ls0 * 1000.0) / 2.0;
@@ -88,7 +90,7 @@ pub fn scenario_for(
         h2,
         "derived",
     ));
-    Scenario::assemble(&settings)
+    (values, Scenario::assemble(&settings))
 }
 
 /// Names of every constraint a study reports, in order.
@@ -111,13 +113,7 @@ impl DesignSpace {
 
     /// The candidate at `unit` on top of the study's base settings.
     pub fn candidate(&self, base: &[Setting], unit: &[f64]) -> Candidate {
-        let values: Vec<f64> = self
-            .variables
-            .iter()
-            .zip(unit)
-            .map(|(v, &u)| v.at(u))
-            .collect();
-        let scenario = scenario_for(base, &self.variables, &values, self.derive_h2);
+        let (values, scenario) = scenario_for(base, &self.variables, unit, self.derive_h2);
         let h2_mm = scenario.model.robot.h2 * 1000.0;
         let h1_mm = scenario.model.robot.h1 * 1000.0;
         let mut geometric = vec![("h2_minus_h1_half_mm", h2_mm - h1_mm / 2.0)];

@@ -337,18 +337,8 @@ impl SweepSpec {
     }
 
     fn design_at(&self, unit: &[f64]) -> SweepDesign {
-        let values: Vec<f64> = self
-            .variables
-            .iter()
-            .zip(unit)
-            .map(|(v, &u)| v.at(u))
-            .collect();
-        let scenario = crate::search::space::scenario_for(
-            &self.base,
-            &self.variables,
-            &values,
-            self.derive_h2,
-        );
+        let (values, scenario) =
+            crate::search::space::scenario_for(&self.base, &self.variables, unit, self.derive_h2);
         let r = &scenario.model.robot;
         SweepDesign {
             values,
