@@ -96,3 +96,28 @@ fn a_kernel_cut_short_by_the_driver_is_an_error_not_a_result() {
     let err = gpu.evaluate(&batch, &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("cut the shader short"), "{err}");
 }
+
+#[test]
+fn auto_falls_back_to_the_cpu_when_the_gpu_fails_mid_run() {
+    use pamsnake::backends::Fallback;
+    let Some(mut gpu) = common::gpu_or_skip(Precision::F32, "auto_falls_back") else {
+        return;
+    };
+    if !gpu.llvmpipe {
+        return;
+    }
+    // A GPU that fails on every batch: llvmpipe with its slice cap lifted.
+    gpu.llvmpipe = false;
+    gpu.slice_steps = 1_000_000;
+    let mut auto = Fallback::new(gpu, CpuEvaluator::new(Some(2)));
+    let batch = random_batch(3, 6, &[8], 0.3);
+    let out = auto.evaluate(&batch, &mut |_| {}).unwrap();
+    let reference = CpuEvaluator::new(Some(1))
+        .evaluate(&batch, &mut |_| {})
+        .unwrap();
+    assert!(
+        out.iter().zip(&reference).all(|(a, b)| same(a, b)),
+        "the rerun differs from the reference"
+    );
+    assert!(auto.describe().starts_with("cpu"), "{}", auto.describe());
+}

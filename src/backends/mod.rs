@@ -122,7 +122,8 @@ pub fn open(request: Request) -> Result<(Box<dyn Evaluator>, Option<String>), Ba
             match gpu::GpuEvaluator::new(request.precision.unwrap_or(Precision::F32), true) {
                 Ok(e) => {
                     let note = format!("backend auto: using {}", e.describe());
-                    Ok((Box::new(e), Some(note)))
+                    let fallback = Fallback::new(e, cpu::CpuEvaluator::new(request.threads));
+                    Ok((Box::new(fallback), Some(note)))
                 }
                 // The f64 reference is at least as precise as any requested precision.
                 Err(err) => Ok(cpu(Some(format!(
@@ -130,5 +131,72 @@ pub fn open(request: Request) -> Result<(Box<dyn Evaluator>, Option<String>), Ba
                 )))),
             }
         }
+    }
+}
+
+/// `auto`'s evaluator: the GPU while it works, the CPU reference from the
+/// first batch the GPU cannot run (a lost device, a kernel the driver cut
+/// short, more links than the kernels serve). The batch is then rerun on
+/// the CPU, so no result is lost, and one warning says so.
+pub struct Fallback {
+    gpu: Option<gpu::GpuEvaluator>,
+    cpu: cpu::CpuEvaluator,
+}
+
+impl Fallback {
+    pub fn new(gpu: gpu::GpuEvaluator, cpu: cpu::CpuEvaluator) -> Self {
+        Self {
+            gpu: Some(gpu),
+            cpu,
+        }
+    }
+
+    fn active(&self) -> &dyn Evaluator {
+        match &self.gpu {
+            Some(g) => g,
+            None => &self.cpu,
+        }
+    }
+}
+
+impl Evaluator for Fallback {
+    fn describe(&self) -> String {
+        self.active().describe()
+    }
+
+    fn kind(&self) -> BackendKind {
+        self.active().kind()
+    }
+
+    fn precision(&self) -> Precision {
+        self.active().precision()
+    }
+
+    fn device_name(&self) -> String {
+        self.active().device_name()
+    }
+
+    fn evaluate(
+        &mut self,
+        batch: &[Scenario],
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Vec<Outcome>, BackendError> {
+        if let Some(g) = self.gpu.as_mut() {
+            match g.evaluate(batch, progress) {
+                Ok(out) => return Ok(out),
+                Err(e @ (BackendError::DeviceLost(_) | BackendError::Shader(_))) => {
+                    eprintln!(
+                        "warning: the GPU failed ({e}); backend auto continues on the {}",
+                        self.cpu.describe()
+                    );
+                    self.gpu = None;
+                }
+                Err(BackendError::TooManyLinks { .. }) => {
+                    return self.cpu.evaluate(batch, progress)
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        self.cpu.evaluate(batch, progress)
     }
 }
