@@ -2,7 +2,7 @@
 //! designs from the paper's bounds (N = 2, 4 and 8; many saturate their
 //! muscles, and the batch holds designs with steps far beyond RK4's limit,
 //! some of which diverge). Tolerances are the README's, measured on
-//! lavapipe (`cargo run --release --example agreement -- 256 0.4`).
+//! lavapipe (`pamsnake check --backend gpu --precision f32 --designs 256 --duration-s 0.4`).
 
 mod common;
 

@@ -27,134 +27,75 @@ fn wgsl_layout(precision: Precision, name: &str) -> (Vec<(String, u32)>, u32) {
     (fields, layouter[handle].size)
 }
 
-macro_rules! offsets {
-    ($t:ty, $($f:ident),*) => { vec![$((stringify!($f).to_string(), std::mem::offset_of!($t, $f) as u32)),*] };
+/// Checks that `$f32` and `$f64` have the field offsets and size naga
+/// computes for the shader struct `$wgsl`, fields listed once.
+macro_rules! check_layout {
+    ($wgsl:literal, $f32:ty, $f64:ty, $($f:ident),*) => {
+        for (p, host, size) in [
+            (Precision::F32, vec![$((stringify!($f).to_string(), std::mem::offset_of!($f32, $f) as u32)),*], std::mem::size_of::<$f32>()),
+            (Precision::F64, vec![$((stringify!($f).to_string(), std::mem::offset_of!($f64, $f) as u32)),*], std::mem::size_of::<$f64>()),
+        ] {
+            let (wgsl, wsize) = wgsl_layout(p, $wgsl);
+            assert_eq!(host, wgsl, "{} {}", p.name(), $wgsl);
+            assert_eq!(size as u32, wsize, "{} {} size", p.name(), $wgsl);
+        }
+    };
 }
 
 #[test]
 fn design_layout_matches_the_shader() {
-    for (p, host, size) in [
-        (
-            Precision::F32,
-            offsets!(
-                DesignF32,
-                h1,
-                h2,
-                w,
-                lm0,
-                ls0,
-                k,
-                m,
-                inertia,
-                kappa,
-                mu_n,
-                mu_f,
-                mu_b,
-                eps,
-                g,
-                alpha,
-                omega,
-                beta,
-                kp,
-                kd,
-                dt,
-                links,
-                n_steps,
-                first_sample,
-                _pad
-            ),
-            std::mem::size_of::<DesignF32>(),
-        ),
-        (
-            Precision::F64,
-            offsets!(
-                DesignF64,
-                h1,
-                h2,
-                w,
-                lm0,
-                ls0,
-                k,
-                m,
-                inertia,
-                kappa,
-                mu_n,
-                mu_f,
-                mu_b,
-                eps,
-                g,
-                alpha,
-                omega,
-                beta,
-                kp,
-                kd,
-                dt,
-                links,
-                n_steps,
-                first_sample,
-                _pad
-            ),
-            std::mem::size_of::<DesignF64>(),
-        ),
-    ] {
-        let (wgsl, wsize) = wgsl_layout(p, "Design");
-        assert_eq!(host, wgsl, "{} Design", p.name());
-        assert_eq!(size as u32, wsize, "{} Design size", p.name());
-    }
+    check_layout!(
+        "Design",
+        DesignF32,
+        DesignF64,
+        h1,
+        h2,
+        w,
+        lm0,
+        ls0,
+        k,
+        m,
+        inertia,
+        kappa,
+        mu_n,
+        mu_f,
+        mu_b,
+        eps,
+        g,
+        alpha,
+        omega,
+        beta,
+        kp,
+        kd,
+        dt,
+        links,
+        n_steps,
+        first_sample,
+        _pad
+    );
 }
 
 #[test]
 fn state_layout_matches_the_shader() {
-    for (p, host, size) in [
-        (
-            Precision::F32,
-            offsets!(
-                StateF32,
-                y,
-                sum_vt,
-                sum_vn2,
-                work,
-                max_vt,
-                max_tension,
-                max_contraction,
-                first_x,
-                first_y,
-                last_x,
-                last_y,
-                diverged_at,
-                step,
-                samples,
-                saturated,
-                status
-            ),
-            std::mem::size_of::<StateF32>(),
-        ),
-        (
-            Precision::F64,
-            offsets!(
-                StateF64,
-                y,
-                sum_vt,
-                sum_vn2,
-                work,
-                max_vt,
-                max_tension,
-                max_contraction,
-                first_x,
-                first_y,
-                last_x,
-                last_y,
-                diverged_at,
-                step,
-                samples,
-                saturated,
-                status
-            ),
-            std::mem::size_of::<StateF64>(),
-        ),
-    ] {
-        let (wgsl, wsize) = wgsl_layout(p, "State");
-        assert_eq!(host, wgsl, "{} State", p.name());
-        assert_eq!(size as u32, wsize, "{} State size", p.name());
-    }
+    check_layout!(
+        "State",
+        StateF32,
+        StateF64,
+        y,
+        sum_vt,
+        sum_vn2,
+        work,
+        max_vt,
+        max_tension,
+        max_contraction,
+        first_x,
+        first_y,
+        last_x,
+        last_y,
+        diverged_at,
+        step,
+        samples,
+        saturated,
+        status
+    );
 }

@@ -78,15 +78,6 @@ pub struct Agreement {
     pub metrics: Vec<MetricDiff>,
 }
 
-impl Agreement {
-    pub fn metric(&self, name: &str) -> &MetricDiff {
-        self.metrics
-            .iter()
-            .find(|m| m.metric == name)
-            .expect("a known metric")
-    }
-}
-
 /// Scales below which a relative difference is measured against the floor
 /// instead, so metrics near zero do not inflate relative errors: 0.1 mm/s
 /// for speeds, except 1 mm/s for net_speed (a difference of two positions,
@@ -175,7 +166,7 @@ pub fn compare(candidate: &[Outcome], reference: &[Outcome]) -> Agreement {
 
 /// The largest relative difference (with the floors above) a backend may
 /// show against the reference, per metric. Measured on lavapipe with
-/// `cargo run --release --example agreement -- 256 0.4` (README, "Backends"):
+/// `pamsnake check --backend gpu --precision f32 --designs 256 --duration-s 0.4` (README, "Backends"):
 /// over two seeds the f64 kernel agrees to ≤ 1e-12; f32 to ≤ 8.1e-5
 /// (mean_vt ≤ 2.3e-5), net_speed to ≤ 2.1e-4 against 1 mm/s and the
 /// saturated share to ≤ 2.4e-4 absolute. The limits leave a 2.5–10× margin.

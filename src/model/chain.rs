@@ -35,12 +35,6 @@ impl ChainState {
             ChainState::Limit => "limit",
         }
     }
-
-    /// Stable numeric code (slack 0, passive 1, active 2, limit 3), shared
-    /// with the GPU kernels.
-    pub fn code(self) -> u32 {
-        self as u32
-    }
 }
 
 /// One chain at one instant.

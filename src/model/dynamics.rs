@@ -20,8 +20,6 @@ pub struct Probe {
     pub chains: Vec<[ChainSide; 2]>,
     /// Per link: body-frame velocity of its centre `(v_n, v_t)` (m/s).
     pub link_velocity: Vec<[f64; 2]>,
-    /// Velocity ṗ of the robot's centre of mass `p = (1/N) Σ c_i` (m/s).
-    pub com_velocity: [f64; 2],
     /// Heading `θ̄ = (1/N) Σ θi` (16) (rad).
     pub heading: f64,
     /// Tangential speed along the heading `v_t` (18) (m/s).
@@ -301,7 +299,6 @@ impl Dynamics {
         }
         let heading = self.theta.iter().sum::<f64>() / nl;
         let v = [v[0] / nl, v[1] / nl];
-        self.probe.com_velocity = v;
         self.probe.heading = heading;
         self.probe.vt = v[1] * heading.cos() - v[0] * heading.sin();
     }

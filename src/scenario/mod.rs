@@ -73,6 +73,22 @@ impl Setting {
     }
 }
 
+/// A finite TOML number (an integer or a float).
+pub fn number(v: &toml_edit::Value) -> Option<f64> {
+    match v {
+        toml_edit::Value::Integer(i) => Some(*i.value() as f64),
+        toml_edit::Value::Float(f) if f.value().is_finite() => Some(*f.value()),
+        _ => None,
+    }
+}
+
+/// `[a, b]`: exactly two finite numbers (bounds, a reference point).
+pub fn pair(v: &toml_edit::Value) -> Option<[f64; 2]> {
+    let a = v.as_array()?;
+    let xs: Option<Vec<f64>> = a.iter().map(number).collect();
+    <[f64; 2]>::try_from(xs?.as_slice()).ok()
+}
+
 /// The key a study or sweep names as a variable: `section.key`, or a key
 /// name that is unique across sections (`h1_mm`, `amplitude_deg`).
 pub fn key_by_name(name: &str) -> Option<&'static KeySpec> {
@@ -391,5 +407,19 @@ fn display(path: &str, s: &Scenario) -> String {
         Some(Value::Number(x)) => format!("{x}"),
         Some(Value::Auto) => "auto".into(),
         None => String::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pairs_are_exactly_two_finite_numbers() {
+        let v = |t: &str| t.parse::<toml_edit::Value>().unwrap();
+        assert_eq!(pair(&v("[1, 2.5]")), Some([1.0, 2.5]));
+        for bad in ["[1]", "[1, 2, 3]", "[\"x\", 1, 2]", "[1, nan]", "3"] {
+            assert_eq!(pair(&v(bad)), None, "{bad}");
+        }
     }
 }

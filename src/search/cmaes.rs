@@ -111,11 +111,6 @@ impl CmaEs {
         }
     }
 
-    /// The current population size λ.
-    pub fn lambda(&self) -> usize {
-        self.state.lambda
-    }
-
     fn restart(&mut self) {
         if self.restarts >= self.max_restarts {
             self.done = true;

@@ -33,10 +33,6 @@ impl PatternSearch {
             polled: Vec::new(),
         }
     }
-
-    pub fn incumbent(&self) -> (&[f64], &Fitness) {
-        (&self.incumbent, &self.fitness)
-    }
 }
 
 impl Optimizer for PatternSearch {

@@ -8,7 +8,7 @@ use toml_edit::{Item, Table, Value as TomlValue};
 
 use super::space::{DesignSpace, Variable};
 use crate::metrics::COLUMNS;
-use crate::scenario::{nearest, ConfigError, Scenario, Setting, Source, KEYS};
+use crate::scenario::{nearest, number, pair, ConfigError, Scenario, Setting, Source, KEYS};
 
 /// The paper's study (§IV, Table I), built in.
 pub const PAPER_STUDY: &str = include_str!("../../sweeps/paper-table1.toml");
@@ -202,11 +202,6 @@ impl Study {
                 )),
             }
         };
-        let number = |v: &TomlValue| match v {
-            TomlValue::Integer(i) => Some(*i.value() as f64),
-            TomlValue::Float(f) if f.value().is_finite() => Some(*f.value()),
-            _ => None,
-        };
 
         let algorithm = match value("algorithm") {
             None => Algorithm::Cmaes,
@@ -284,23 +279,20 @@ impl Study {
                 }
             },
         };
-        let hv_reference =
-            match value("hv_reference") {
-                None => None,
-                Some((v, o)) => {
-                    let pair: Option<Vec<f64>> =
-                        v.as_array().map(|a| a.iter().filter_map(number).collect());
-                    match pair {
-                        Some(p) if p.len() == 2 => Some([p[0], p[1]]),
-                        _ => return Err(fail(
-                            "hv_reference",
-                            &o,
-                            "`search.hv_reference` must be two numbers, in the objectives' units"
-                                .into(),
-                        )),
-                    }
+        let hv_reference = match value("hv_reference") {
+            None => None,
+            Some((v, o)) => match pair(&v) {
+                Some(p) => Some(p),
+                None => {
+                    return Err(fail(
+                        "hv_reference",
+                        &o,
+                        "`search.hv_reference` must be two numbers, in the objectives' units"
+                            .into(),
+                    ))
                 }
-            };
+            },
+        };
 
         // Variables.
         let mut variables = Vec::new();
@@ -320,15 +312,7 @@ impl Study {
                     let hint = nearest(name, names.iter().copied()).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
                     verr(format!("unknown variable `{name}`{hint}; variables are scenario keys such as h1_mm, w_mm, k_n_per_mm, amplitude_deg, kp_nm_per_rad"))
                 })?;
-                let bounds: Option<Vec<f64>> = item
-                    .as_value()
-                    .and_then(|v| v.as_array())
-                    .map(|a| a.iter().filter_map(number).collect());
-                let Some([lo, hi]) = bounds
-                    .as_deref()
-                    .map(|b| <[f64; 2]>::try_from(b).ok())
-                    .unwrap_or(None)
-                else {
+                let Some([lo, hi]) = item.as_value().and_then(pair) else {
                     return Err(verr(format!(
                         "variable `{name}` must be [lower, upper], two finite numbers"
                     )));

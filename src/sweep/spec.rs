@@ -8,7 +8,7 @@ use toml_edit::{Item, Table, Value as TomlValue};
 
 use super::sampler::Sampler;
 use crate::metrics::COLUMNS;
-use crate::scenario::{nearest, ConfigError, Scenario, Setting, Source, KEYS};
+use crate::scenario::{nearest, pair, ConfigError, Scenario, Setting, Source, KEYS};
 use crate::search::space::Variable;
 
 /// How a heatmap reduces the other swept variables.
@@ -74,14 +74,6 @@ const SWEEP_KEYS: [&str; 9] = [
     "variables",
     "heatmap",
 ];
-
-fn number(v: &TomlValue) -> Option<f64> {
-    match v {
-        TomlValue::Integer(i) => Some(*i.value() as f64),
-        TomlValue::Float(f) if f.value().is_finite() => Some(*f.value()),
-        _ => None,
-    }
-}
 
 impl SweepSpec {
     /// Loads a sweep file; `--set` overrides apply to the scenario.
@@ -224,9 +216,8 @@ impl SweepSpec {
                 )))
                 }
             };
-            let b: Vec<f64> = range.iter().filter_map(number).collect();
-            let [lo, hi] = <[f64; 2]>::try_from(b.as_slice())
-                .map_err(|_| verr(format!("`{name}` needs two finite bounds")))?;
+            let [lo, hi] = pair(&TomlValue::Array(range))
+                .ok_or_else(|| verr(format!("`{name}` needs two finite bounds")))?;
             if !(lo <= hi) {
                 return Err(verr(format!("`{name}` has inverted bounds [{lo}, {hi}]")));
             }
@@ -242,16 +233,14 @@ impl SweepSpec {
         if variables.is_empty() {
             return Err(err("variables", "[sweep.variables] is empty".into()));
         }
+        let count = |name: &str| match whole("count", 0, 1)? {
+            0 => Err(err("count", format!("the {name} sampler needs `count`"))),
+            c => Ok(c),
+        };
         let sampler = match get("sampler").map(|v| v.as_str()) {
             None | Some(Some("grid")) => Sampler::Grid { points },
             Some(Some("lhs")) => Sampler::Lhs {
-                count: whole("count", 0, 1).and_then(|c| {
-                    if c == 0 {
-                        Err(err("count", "the lhs sampler needs `count`".into()))
-                    } else {
-                        Ok(c)
-                    }
-                })?,
+                count: count("lhs")?,
                 seed,
             },
             Some(Some("sobol")) => {
@@ -262,13 +251,7 @@ impl SweepSpec {
                     ));
                 }
                 Sampler::Sobol {
-                    count: whole("count", 0, 1).and_then(|c| {
-                        if c == 0 {
-                            Err(err("count", "the sobol sampler needs `count`".into()))
-                        } else {
-                            Ok(c)
-                        }
-                    })?,
+                    count: count("sobol")?,
                     seed,
                 }
             }
