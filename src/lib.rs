@@ -15,6 +15,7 @@ pub mod integration;
 pub mod linalg;
 pub mod metrics;
 pub mod model;
+pub mod real;
 pub mod report;
 pub mod rng;
 pub mod scenario;

@@ -1,24 +1,28 @@
 //! Small dense linear algebra on flat row-major buffers, allocation-free for
-//! the integrator's inner loop.
+//! the integrator's inner loop, generic over the arithmetic.
+
+use crate::real::{Mask, Real};
 
 /// A matrix that could not be factorised (not positive definite or not finite).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct NotPositiveDefinite;
 
-/// Solves `A x = b` for symmetric positive definite `A` (n×n, row-major; only
-/// the lower triangle is read) by Cholesky. `A` is overwritten by its factor
-/// and `b` by the solution.
-pub fn cholesky_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> Result<(), NotPositiveDefinite> {
+/// Cholesky factorisation `A = L Lᵀ` in place (n×n, row-major; only the
+/// lower triangle is read and written). The mask is clear in lanes whose
+/// matrix is not positive definite or not finite; those lanes go on with a
+/// unit pivot, so they stay finite, and their results are to be discarded.
+pub fn cholesky_factor<R: Real>(a: &mut [R], n: usize) -> R::Mask {
+    let mut ok = R::Mask::splat(true);
+    let one = R::splat(1.0);
     for j in 0..n {
         let mut diag = a[j * n + j];
         for k in 0..j {
             diag -= a[j * n + k] * a[j * n + k];
         }
-        // `!(diag > 0)` also rejects NaN.
-        if !(diag > 0.0) || !diag.is_finite() {
-            return Err(NotPositiveDefinite);
-        }
-        let l_jj = diag.sqrt();
+        // `diag > 0` is false for NaN; `finite` rejects +inf.
+        let good = diag.gt(R::zero()) & diag.finite();
+        ok = ok & good;
+        let l_jj = R::select(good, diag, one).sqrt();
         a[j * n + j] = l_jj;
         for i in j + 1..n {
             let mut s = a[i * n + j];
@@ -28,21 +32,80 @@ pub fn cholesky_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> Result<(), NotP
             a[i * n + j] = s / l_jj;
         }
     }
+    ok
+}
+
+/// Solves `L Lᵀ x = b` with the factor of [`cholesky_factor`]; `b` becomes x.
+pub fn cholesky_solve_factored<R: Real>(l: &[R], n: usize, b: &mut [R]) {
     // Forward substitution L y = b, then back substitution Lᵀ x = y.
     for i in 0..n {
         let mut s = b[i];
         for k in 0..i {
-            s -= a[i * n + k] * b[k];
+            s -= l[i * n + k] * b[k];
         }
-        b[i] = s / a[i * n + i];
+        b[i] = s / l[i * n + i];
     }
     for i in (0..n).rev() {
         let mut s = b[i];
         for k in i + 1..n {
-            s -= a[k * n + i] * b[k];
+            s -= l[k * n + i] * b[k];
         }
-        b[i] = s / a[i * n + i];
+        b[i] = s / l[i * n + i];
     }
+}
+
+/// LU factorisation `A = L U` in place without pivoting (n×n, row-major,
+/// full; L has a unit diagonal). Meant for matrices dominated by a
+/// symmetric positive definite part, as the stiff integrator's
+/// `M/(hγ) + K + hγP` is; the mask is clear in lanes where a pivot is zero
+/// or not finite (those go on with a unit pivot and are to be discarded).
+pub fn lu_factor<R: Real>(a: &mut [R], n: usize) -> R::Mask {
+    let mut ok = R::Mask::splat(true);
+    let one = R::splat(1.0);
+    for k in 0..n {
+        let pivot = a[k * n + k];
+        let good = pivot.abs().gt(R::zero()) & pivot.finite();
+        ok = ok & good;
+        let pivot = R::select(good, pivot, one);
+        a[k * n + k] = pivot;
+        for i in k + 1..n {
+            let l = a[i * n + k] / pivot;
+            a[i * n + k] = l;
+            for j in k + 1..n {
+                let u = a[k * n + j];
+                a[i * n + j] -= l * u;
+            }
+        }
+    }
+    ok
+}
+
+/// Solves `L U x = b` with the factors of [`lu_factor`]; `b` becomes x.
+pub fn lu_solve<R: Real>(lu: &[R], n: usize, b: &mut [R]) {
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= lu[i * n + k] * b[k];
+        }
+        b[i] = s;
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= lu[i * n + k] * b[k];
+        }
+        b[i] = s / lu[i * n + i];
+    }
+}
+
+/// Solves `A x = b` for symmetric positive definite `A` (n×n, row-major; only
+/// the lower triangle is read) by Cholesky. `A` is overwritten by its factor
+/// and `b` by the solution.
+pub fn cholesky_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> Result<(), NotPositiveDefinite> {
+    if !cholesky_factor(a, n) {
+        return Err(NotPositiveDefinite);
+    }
+    cholesky_solve_factored(a, n, b);
     Ok(())
 }
 

@@ -1,6 +1,7 @@
 //! The measured quantities of MODEL.md §6, accumulated sample by sample.
 
-use crate::model::{Probe, Robot};
+use crate::model::{Params, Probe, Robot};
+use crate::real::Real;
 
 /// Every metric of MODEL.md §6, in SI units.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -12,7 +13,7 @@ pub struct Metrics {
     /// Distance between the first and last sampled centre of mass over the
     /// sampled time (m/s).
     pub net_speed: f64,
-    /// Root mean square of the sideways speed v_n over (sample, link) (m/s).
+    /// Root of the time mean of `(1/N) Σ_i v_n,i²`, the sideways slip (m/s).
     pub slip_rms: f64,
     /// Positive mechanical work of the activated chains (J).
     pub work: f64,
@@ -23,7 +24,7 @@ pub struct Metrics {
     pub max_tension: f64,
     /// Largest `(lm0 − lm)/lm0` over contracting chains (fraction).
     pub max_contraction: f64,
-    /// Share of (sample, joint) pairs whose active chain is at its limit.
+    /// Time share of joints whose active chain is at its limit (fraction).
     pub saturated_fraction: f64,
 }
 
@@ -83,71 +84,139 @@ impl Metrics {
     }
 }
 
-/// Running sums over the samples `n·dt ≥ t_settle`.
-#[derive(Clone, Debug, Default)]
-pub struct Accumulator {
-    pub samples: u64,
-    pub sum_vt: f64,
-    pub max_vt: f64,
-    /// Σ v_n² over (sample, link).
-    pub sum_vn2: f64,
-    pub work: f64,
-    pub max_tension: f64,
-    pub max_contraction: f64,
-    /// (sample, joint) pairs whose activated chain is at its limit.
-    pub saturated: u64,
-    pub first_com: Option<[f64; 2]>,
-    pub last_com: [f64; 2],
+/// The instantaneous quantities of one sample whose time means are metrics.
+#[derive(Clone, Copy, Debug)]
+pub struct Sample<R> {
+    pub vt: R,
+    /// `(1/N) Σ_i v_n,i²`.
+    pub vn2: R,
+    /// `Σ_j max(0, −T_a,j ∂d_a/∂φ φ̇j)`, the activated chains' power.
+    pub power: R,
+    /// Share of joints whose activated chain is at its limit.
+    pub saturated: R,
 }
 
-impl Accumulator {
-    /// Adds one sample: the probe of the evaluation at `(t_n, y_n)`, the joint
-    /// rates `φ̇j` and, for the first and last samples, the centre of mass.
-    pub fn add(&mut self, robot: &Robot, probe: &Probe, phi_dot: &[f64], dt: f64) {
-        self.sum_vt += probe.vt;
-        self.max_vt = if self.samples == 0 {
-            probe.vt
-        } else {
-            self.max_vt.max(probe.vt)
+/// Trapezoidal time integrals and maxima over the samples `t_k ≥ t_settle`
+/// (docs/model.md §6), lane by lane: each lane takes the samples its mask
+/// lets in, so designs in one pack may sample at different moments.
+#[derive(Clone, Debug)]
+pub struct Accumulator<R: Real> {
+    /// Samples taken.
+    pub samples: R,
+    /// `∫ a dt` of each sampled quantity.
+    pub integral: Sample<R>,
+    /// The last sample and its time.
+    pub last: Sample<R>,
+    pub last_t: R,
+    pub max_vt: R,
+    pub max_tension: R,
+    pub max_contraction: R,
+    pub first_com: [R; 2],
+    pub last_com: [R; 2],
+}
+
+impl<R: Real> Default for Accumulator<R> {
+    fn default() -> Self {
+        let z = R::zero();
+        let zero = Sample {
+            vt: z,
+            vn2: z,
+            power: z,
+            saturated: z,
         };
-        self.samples += 1;
+        Self {
+            samples: z,
+            integral: zero,
+            last: zero,
+            last_t: z,
+            max_vt: z,
+            max_tension: z,
+            max_contraction: z,
+            first_com: [z; 2],
+            last_com: [z; 2],
+        }
+    }
+}
+
+impl<R: Real> Accumulator<R> {
+    /// Adds the sample at time `t` in the lanes of `take`: the probe of the
+    /// evaluation at `(t, y(t))` and the joint rates `φ̇j`.
+    pub fn add(&mut self, t: R, p: &Params<R>, probe: &Probe<R>, phi_dot: &[R], take: R::Mask) {
+        let z = R::zero();
+        let links = R::splat(probe.link_velocity.len() as f64);
+        let joints = R::splat(probe.chains.len() as f64);
+        let mut now = Sample {
+            vt: probe.vt,
+            vn2: z,
+            power: z,
+            saturated: z,
+        };
         for v in &probe.link_velocity {
-            self.sum_vn2 += v[0] * v[0];
+            now.vn2 += v[0] * v[0];
         }
-        for (j, sides) in probe.chains.iter().enumerate() {
+        now.vn2 = now.vn2 / links;
+        let (mut max_tension, mut max_contraction) = (self.max_tension, self.max_contraction);
+        for (sides, &rate) in probe.chains.iter().zip(phi_dot) {
             for side in sides {
-                self.max_tension = self.max_tension.max(side.tension);
-                if let Some(c) = side.contraction(robot) {
-                    self.max_contraction = self.max_contraction.max(c);
-                }
-            }
-            if let Some(active) = sides.iter().find(|s| s.activated) {
-                let power = -active.tension * active.dd * phi_dot[j];
-                self.work += dt * power.max(0.0);
-                if active.state == crate::model::ChainState::Limit {
-                    self.saturated += 1;
-                }
+                max_tension = max_tension.max(side.tension);
+                max_contraction = max_contraction.max(side.contraction(p));
+                let power = (-(side.tension * side.dd * rate)).max(z);
+                now.power += R::select(side.activated, power, z);
+                now.saturated += R::select(side.activated & side.limit, R::splat(1.0), z);
             }
         }
+        now.saturated = now.saturated / joints;
+        let first = self.samples.le(z);
+        // Trapezoid over [last_t, t]; nothing before the first sample.
+        let dt = R::select(first, z, t - self.last_t);
+        let half = R::splat(0.5) * dt;
+        let step = |acc: R, a: R, b: R| acc + half * (a + b);
+        let integral = Sample {
+            vt: step(self.integral.vt, self.last.vt, now.vt),
+            vn2: step(self.integral.vn2, self.last.vn2, now.vn2),
+            power: step(self.integral.power, self.last.power, now.power),
+            saturated: step(self.integral.saturated, self.last.saturated, now.saturated),
+        };
+        let keep = |new: R, old: R| R::select(take, new, old);
+        self.integral = Sample {
+            vt: keep(integral.vt, self.integral.vt),
+            vn2: keep(integral.vn2, self.integral.vn2),
+            power: keep(integral.power, self.integral.power),
+            saturated: keep(integral.saturated, self.integral.saturated),
+        };
+        self.last = Sample {
+            vt: keep(now.vt, self.last.vt),
+            vn2: keep(now.vn2, self.last.vn2),
+            power: keep(now.power, self.last.power),
+            saturated: keep(now.saturated, self.last.saturated),
+        };
+        self.last_t = keep(t, self.last_t);
+        let peak = R::select(first, now.vt, self.max_vt.max(now.vt));
+        self.max_vt = keep(peak, self.max_vt);
+        self.max_tension = keep(max_tension, self.max_tension);
+        self.max_contraction = keep(max_contraction, self.max_contraction);
+        for c in 0..2 {
+            self.first_com[c] = keep(
+                R::select(first, probe.com[c], self.first_com[c]),
+                self.first_com[c],
+            );
+            self.last_com[c] = keep(probe.com[c], self.last_com[c]);
+        }
+        self.samples = keep(self.samples + R::splat(1.0), self.samples);
     }
+}
 
-    /// Records the centre of mass at a sample; the first call fixes the start.
-    pub fn add_com(&mut self, com: [f64; 2]) {
-        self.first_com.get_or_insert(com);
-        self.last_com = com;
-    }
-
+impl Accumulator<f64> {
     /// The metrics over `sampled_time = T − t_settle`.
     pub fn finish(&self, robot: &Robot, g: f64, sampled_time: f64) -> Metrics {
-        let n = self.samples.max(1) as f64;
         let links = robot.links as f64;
-        let mean_vt = self.sum_vt / n;
-        let first = self.first_com.unwrap_or(self.last_com);
-        let moved =
-            ((self.last_com[0] - first[0]).powi(2) + (self.last_com[1] - first[1]).powi(2)).sqrt();
+        let mean_vt = self.integral.vt / sampled_time;
+        let moved = ((self.last_com[0] - self.first_com[0]).powi(2)
+            + (self.last_com[1] - self.first_com[1]).powi(2))
+        .sqrt();
         let distance = mean_vt * sampled_time;
         let cost_of_transport = if distance > 1e-12 {
-            self.work / (links * robot.m * g * distance)
+            self.integral.power / (links * robot.m * g * distance)
         } else {
             f64::INFINITY
         };
@@ -155,12 +224,12 @@ impl Accumulator {
             mean_vt,
             peak_vt: self.max_vt,
             net_speed: moved / sampled_time,
-            slip_rms: (self.sum_vn2 / (n * links)).sqrt(),
-            work: self.work,
+            slip_rms: (self.integral.vn2 / sampled_time).sqrt(),
+            work: self.integral.power,
             cost_of_transport,
             max_tension: self.max_tension,
             max_contraction: self.max_contraction,
-            saturated_fraction: self.saturated as f64 / (n * (links - 1.0)),
+            saturated_fraction: self.integral.saturated / sampled_time,
         }
     }
 }

@@ -111,7 +111,10 @@ pub fn compare(candidate: &[Outcome], reference: &[Outcome]) -> Agreement {
     let mut unstable = 0;
     for (i, (a, b)) in candidate.iter().zip(reference).enumerate() {
         let ok = |o: &Outcome| matches!(o.status, Status::Ok);
-        if b.schedule.dt * b.schedule.lambda > RK4_STABILITY_LIMIT {
+        if b.stats
+            .rk4
+            .is_some_and(|s| s.dt * s.lambda > RK4_STABILITY_LIMIT)
+        {
             unstable += 1;
             if !ok(a) && !ok(b) {
                 diverged += 1;

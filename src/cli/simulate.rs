@@ -7,7 +7,11 @@ use anyhow::Context;
 
 use super::{create_file, BadInput};
 use crate::backends::{self, BackendKind, Precision, Request};
-use crate::integration::{simulate_from, Outcome, Schedule, Status};
+use crate::integration::{
+    simulate, simulate_rk4, simulate_stiff, Integrator, Outcome, SampleGrid, Schedule, StepRule,
+};
+use crate::metrics::COLUMNS;
+use crate::model::Dynamics;
 use crate::report::{json, plot, trajectory::TrajectoryWriter, Snapshot};
 use crate::scenario::Scenario;
 
@@ -21,7 +25,7 @@ pub struct Args {
     /// Write the trajectory to this CSV file.
     #[arg(long, value_name = "FILE.csv")]
     pub trajectory: Option<PathBuf>,
-    /// Record a trajectory row every K steps (default 100).
+    /// Record a trajectory row every K samples (stiff) or K steps (rk4) (default 100).
     #[arg(long, value_name = "K", default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
     pub every: u64,
     /// Draw a figure like the paper's Figure 5 to this PNG file.
@@ -30,6 +34,10 @@ pub struct Args {
     /// Print the metrics as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Rerun with rtol/100, sample_s/2 and ε/10 and print each metric's
+    /// relative change, flagging any above 1e-3.
+    #[arg(long)]
+    pub converge: bool,
     /// Where to simulate: the f64 CPU reference (default), a GPU kernel, or
     /// auto (a hardware GPU if there is one). Trajectories and plots need cpu.
     #[arg(long, value_enum, default_value = "cpu")]
@@ -45,12 +53,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eprintln!("warning: {w}");
     }
     let scenario = loaded.scenario;
-    let schedule = Schedule::new(&scenario.model, &scenario.sim);
-    for w in [schedule.stiffness_warning(), schedule.cost_warning()]
-        .into_iter()
-        .flatten()
-    {
+    for w in cost_warnings(&scenario) {
         eprintln!("warning: {w}");
+    }
+    if args.converge {
+        if args.backend != BackendKind::Cpu || args.trajectory.is_some() || args.plot.is_some() {
+            return Err(BadInput(
+                "--converge runs the f64 reference alone: leave out --backend, --trajectory and --plot".into(),
+            )
+            .into());
+        }
+        return converge(&args, &scenario);
     }
     if args.backend != BackendKind::Cpu || args.precision == Some(Precision::F32) {
         if args.trajectory.is_some() || args.plot.is_some() {
@@ -85,15 +98,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // Fail before a long simulation, not after it.
         create_file(p)?;
     }
+    let recording = writer.is_some() || args.plot.is_some();
     let mut snaps = Vec::new();
     let mut write_error = None;
-    let initial = vec![0.0; 2 * scenario.model.robot.dofs()];
-    let outcome = simulate_from(&scenario.model, &schedule, &initial, |n, t, y, dynamics| {
-        let record = n % args.every == 0 || n == schedule.n_steps;
-        if !record || (writer.is_none() && args.plot.is_none()) {
-            return;
-        }
-        let snap = Snapshot::capture(t, y, dynamics);
+    let robot = scenario.model.robot.clone();
+    let mut record = |t: f64, y: &[f64], dynamics: &Dynamics<f64>| {
+        let snap = Snapshot::capture(t, y, &robot, dynamics);
         if let Some(w) = writer.as_mut() {
             if let Err(e) = w.write(&snap) {
                 write_error.get_or_insert(e);
@@ -102,7 +112,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if args.plot.is_some() {
             snaps.push(snap);
         }
-    });
+    };
+    let outcome = match scenario.sim.integrator {
+        Integrator::Stiff => {
+            let grid = SampleGrid::new(&scenario.sim);
+            simulate_stiff(&scenario.model, &scenario.sim, recording, |t, y, d| {
+                let k = (t / grid.sample_s).round() as u64;
+                if recording && (k % args.every == 0 || k == grid.last) {
+                    record(t, y, d);
+                }
+            })
+        }
+        Integrator::Rk4 => {
+            let schedule = Schedule::new(&scenario.model, &scenario.sim);
+            let initial = vec![0.0; 2 * scenario.model.robot.dofs()];
+            simulate_rk4(&scenario.model, &schedule, &initial, |n, t, y, d| {
+                if recording && (n % args.every == 0 || n == schedule.n_steps) {
+                    record(t, y, d);
+                }
+            })
+        }
+    };
     if let (Some(e), Some(p)) = (write_error, &args.trajectory) {
         return Err(BadInput(format!("cannot write {}: {e}", p.display())).into());
     }
@@ -119,6 +149,108 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Warnings about a design's cost before it runs: RK4 beyond its stability
+/// limit or with very many steps.
+fn cost_warnings(s: &Scenario) -> Vec<String> {
+    match s.sim.integrator {
+        Integrator::Rk4 => {
+            let schedule = Schedule::new(&s.model, &s.sim);
+            [schedule.stiffness_warning(), schedule.cost_warning()]
+                .into_iter()
+                .flatten()
+                .collect()
+        }
+        Integrator::Stiff => Vec::new(),
+    }
+}
+
+/// The largest change of a metric under the tightened run that is still
+/// called converged.
+pub const CONVERGED: f64 = 1e-3;
+
+/// `--converge`: the design at its settings and again with rtol/100,
+/// sample_s/2 and ε/10; each metric's relative change (against a floor of
+/// 1e-3 mm/s for speeds), flagged above [`CONVERGED`].
+fn converge(args: &Args, s: &Scenario) -> anyhow::Result<()> {
+    let base = simulate(&s.model, &s.sim);
+    let mut tight = s.clone();
+    tight.sim.rtol /= 100.0;
+    tight.sim.atol /= 100.0;
+    tight.sim.sample_s /= 2.0;
+    tight.model.ground.eps /= 10.0;
+    if tight.sim.integrator == Integrator::Rk4 {
+        tight.sim.dt = match tight.sim.dt {
+            StepRule::Fixed(dt) => StepRule::Fixed(dt / 2.0),
+            StepRule::Auto => StepRule::Auto,
+        };
+    }
+    let fine = simulate(&tight.model, &tight.sim);
+    if !base.status.is_ok() || !fine.status.is_ok() {
+        println!(
+            "status: {} at the settings, {} tightened: no comparison",
+            base.status.name(),
+            fine.status.name()
+        );
+        return Err(anyhow::anyhow!("the design did not simulate to the end"));
+    }
+    let rows = convergence_rows(&base, &fine);
+    if args.json {
+        let v: Vec<_> = rows
+            .iter()
+            .map(|r| {
+                serde_json::json!({"metric": r.0, "value": json::finite(r.1), "tightened": json::finite(r.2),
+                "relative_change": json::finite(r.3), "flagged": r.3 > CONVERGED})
+            })
+            .collect();
+        println!("{}", serde_json::Value::Array(v));
+    } else {
+        println!(
+            "convergence: rtol {:e} → {:e}, sample_s {:e} → {:e} s, ε {:e} → {:e} mm/s",
+            s.sim.rtol,
+            tight.sim.rtol,
+            s.sim.sample_s,
+            tight.sim.sample_s,
+            s.model.ground.eps * 1e3,
+            tight.model.ground.eps * 1e3
+        );
+        println!(
+            "  {:<19} {:>14} {:>14} {:>10}",
+            "metric", "value", "tightened", "change"
+        );
+        for (name, a, b, rel) in &rows {
+            let flag = if *rel > CONVERGED {
+                "  > 1e-3: NOT CONVERGED"
+            } else {
+                ""
+            };
+            println!("  {name:<19} {a:>14.6e} {b:>14.6e} {rel:>10.2e}{flag}");
+        }
+    }
+    if rows.iter().any(|r| r.3 > CONVERGED) {
+        eprintln!("warning: some metrics changed by more than {CONVERGED:e} when the settings were tightened");
+    }
+    Ok(())
+}
+
+/// `(metric, value, tightened value, relative change)` in file units.
+pub fn convergence_rows(base: &Outcome, fine: &Outcome) -> Vec<(&'static str, f64, f64, f64)> {
+    COLUMNS
+        .iter()
+        .zip(base.metrics.values().into_iter().zip(fine.metrics.values()))
+        .map(|((name, _, k), (a, b))| {
+            let (a, b) = (a * k, b * k);
+            // Speeds in mm/s against 1e-3 mm/s; the rest against their size.
+            let floor = if *k == 1000.0 { 1e-3 } else { 1e-12 };
+            let rel = if a == b {
+                0.0
+            } else {
+                (a - b).abs() / b.abs().max(floor)
+            };
+            (*name, a, b, rel)
+        })
+        .collect()
+}
+
 fn report(args: &Args, scenario: &Scenario, outcome: &Outcome) {
     if args.json {
         println!("{}", json::outcome(outcome));
@@ -129,7 +261,6 @@ fn report(args: &Args, scenario: &Scenario, outcome: &Outcome) {
 
 fn print_summary(s: &Scenario, o: &Outcome) {
     let r = &s.model.robot;
-    let sch = &o.schedule;
     println!(
         "{}-link robot: h1 {} mm, h2 {} mm, w {} mm, lm0 {} mm, ls0 {} mm, k {} N/mm, m {} kg",
         r.links,
@@ -141,22 +272,38 @@ fn print_summary(s: &Scenario, o: &Outcome) {
         r.k / 1e3,
         r.m
     );
-    println!(
-        "RK4: dt = {:.4e} s ({} steps, dt·λ = {:.3}, λ = {:.0} 1/s), sampled from t = {} s to {} s",
-        sch.dt,
-        sch.n_steps,
-        sch.dt * sch.lambda,
-        sch.lambda,
-        s.sim.settle,
-        s.sim.duration
-    );
-    match o.status {
-        Status::Ok => println!("status: ok"),
-        Status::Diverged { at } => {
-            println!("status: DIVERGED at t = {at} s (no metrics)");
-            return;
-        }
+    let st = &o.stats;
+    match st.rk4 {
+        Some(sch) => println!(
+            "rk4: dt = {:.4e} s ({} steps, dt·λ = {:.3}, λ = {:.0} 1/s), sampled from t = {} s to {} s",
+            sch.dt,
+            sch.n_steps,
+            sch.dt * sch.lambda,
+            sch.lambda,
+            s.sim.settle,
+            s.sim.duration
+        ),
+        None => println!(
+            "stiff (ROS34PW2): rtol {:e}, atol {:e}: {} steps, {} rejected, {} right-hand sides; \
+             samples every {} s from t = {} s to {} s",
+            s.sim.rtol,
+            s.sim.atol,
+            st.steps,
+            st.rejected_steps,
+            st.rhs_evaluations,
+            s.sim.sample_s,
+            s.sim.settle,
+            s.sim.duration
+        ),
     }
+    if let Some(at) = o.status.at() {
+        println!(
+            "status: {} at t = {at} s (no metrics)",
+            o.status.name().to_uppercase()
+        );
+        return;
+    }
+    println!("status: ok");
     let m = &o.metrics;
     let rows = [
         ("mean_vt", m.mean_vt * 1e3, "mm/s"),
@@ -166,12 +313,8 @@ fn print_summary(s: &Scenario, o: &Outcome) {
         ("work", m.work, "J"),
         ("cost_of_transport", m.cost_of_transport, ""),
         ("max_tension", m.max_tension, "N"),
-        ("max_contraction", m.max_contraction * 100.0, "% of lm0"),
-        (
-            "saturated_fraction",
-            m.saturated_fraction * 100.0,
-            "% of samples",
-        ),
+        ("max_contraction", m.max_contraction, "fraction of lm0"),
+        ("saturated_fraction", m.saturated_fraction, "time share"),
     ];
     for (name, v, unit) in rows {
         println!("  {name:<19} {v:>12.5} {unit}");

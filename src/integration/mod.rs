@@ -1,8 +1,14 @@
-//! Time integration (MODEL.md §5): the step-size rule from each design's fast
-//! mode, and classical RK4 with the sampling of §6.
+//! Time integration (docs/model.md §5): the stiff adaptive default
+//! (ROS34PW2), classical RK4 with its step rule, and the sample grid of §6.
 
+pub mod outcome;
 pub mod rk4;
 pub mod schedule;
+pub mod settings;
+pub mod stiff;
 
-pub use rk4::{simulate, simulate_from, DivergedAt, Outcome, Rk4, Status};
-pub use schedule::{fast_mode, Schedule, SimSettings, StepRule, RK4_STABILITY_LIMIT};
+pub use outcome::{Outcome, Stats, Status};
+pub use rk4::{simulate, simulate_rk4, DivergedAt, Rk4};
+pub use schedule::{fast_mode, Schedule, RK4_STABILITY_LIMIT};
+pub use settings::{Integrator, SampleGrid, SimSettings, StepRule};
+pub use stiff::{simulate_stiff, Stiff, Tableau};

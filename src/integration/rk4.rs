@@ -1,38 +1,13 @@
-//! Classical fixed-step RK4 on `(q, q̇)` with the sampling of MODEL.md §6.
+//! Classical fixed-step RK4 on `(q, q̇)`, kept for comparisons and tests
+//! (`sim.integrator = "rk4"`); its samples are the step ends `t_n = n·dt`.
 
-use super::{Schedule, SimSettings};
+use super::{Integrator, Outcome, Schedule, SimSettings, Stats, Status};
 use crate::metrics::{Accumulator, Metrics};
 use crate::model::{Dynamics, Model};
 
-/// How a simulation ended.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Status {
-    /// It ran to the end.
-    Ok,
-    /// The state became non-finite, or the mass matrix could not be
-    /// factorised, at this time (s).
-    Diverged { at: f64 },
-}
-
-/// The result of one simulation.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Outcome {
-    pub status: Status,
-    /// The metrics, all NaN for a diverged design.
-    pub metrics: Metrics,
-    pub schedule: Schedule,
-}
-
-/// Simulates `model` from rest at the origin (MODEL.md §5).
-pub fn simulate(model: &Model, sim: &SimSettings) -> Outcome {
-    let schedule = Schedule::new(model, sim);
-    let initial = vec![0.0; 2 * model.robot.dofs()];
-    simulate_from(model, &schedule, &initial, |_, _, _, _| {})
-}
-
 /// Classical RK4 with its stage buffers, for one design.
 pub struct Rk4 {
-    pub dynamics: Dynamics,
+    pub dynamics: Dynamics<f64>,
     k: [Vec<f64>; 4],
     tmp: Vec<f64>,
 }
@@ -54,9 +29,11 @@ impl Rk4 {
     /// First stage: `k1 = f(t_n, y_n)`. Afterwards `self.dynamics.probe`
     /// describes `(t_n, y_n)`, which is how samples are taken for free.
     pub fn begin(&mut self, t: f64, y: &[f64]) -> Result<(), DivergedAt> {
-        self.dynamics
-            .derivative(t, y, &mut self.k[0])
-            .map_err(|_| DivergedAt(t))
+        if self.dynamics.derivative(t, y, &mut self.k[0]) {
+            Ok(())
+        } else {
+            Err(DivergedAt(t))
+        }
     }
 
     /// The remaining stages of the step begun by [`Rk4::begin`]: `y ← y_{n+1}`.
@@ -66,9 +43,12 @@ impl Rk4 {
             for ((tmp, y), k) in self.tmp.iter_mut().zip(y.iter()).zip(&self.k[from]) {
                 *tmp = y + h * k;
             }
-            self.dynamics
+            if !self
+                .dynamics
                 .derivative(t + h, &self.tmp, &mut self.k[i + 1])
-                .map_err(|_| DivergedAt(t + h))?;
+            {
+                return Err(DivergedAt(t + h));
+            }
         }
         let [k1, k2, k3, k4] = &self.k;
         let mut finite = true;
@@ -90,30 +70,35 @@ impl Rk4 {
     }
 }
 
-/// Simulates `model` on `schedule` from state `initial = [q, q̇]`, calling
-/// `observe(n, t_n, y_n, dynamics)` at every step end n = 0 … n_steps with
-/// the dynamics' probe evaluated at `(t_n, y_n)`.
-pub fn simulate_from(
+/// Simulates `model` with RK4 on `schedule` from state `initial = [q, q̇]`,
+/// calling `observe(n, t_n, y_n, dynamics)` at every step end n = 0 …
+/// n_steps with the dynamics' probe evaluated at `(t_n, y_n)`.
+pub fn simulate_rk4(
     model: &Model,
     schedule: &Schedule,
     initial: &[f64],
-    mut observe: impl FnMut(u64, f64, &[f64], &Dynamics),
+    mut observe: impl FnMut(u64, f64, &[f64], &Dynamics<f64>),
 ) -> Outcome {
-    let robot = &model.robot;
-    let n = robot.dofs();
+    let n = model.robot.dofs();
+    let links = model.robot.links;
     let dt = schedule.dt;
     let mut rk4 = Rk4::new(model);
+    let p = *rk4.dynamics.params();
     let mut y = initial.to_vec();
     let mut acc = Accumulator::default();
+    let stats = |steps: u64| Stats {
+        integrator: Integrator::Rk4,
+        steps,
+        rejected_steps: 0,
+        rhs_evaluations: 4 * steps + 1,
+        rk4: Some(*schedule),
+    };
     for step in 0..=schedule.n_steps {
         let t = step as f64 * dt;
         let result = rk4.begin(t, &y).and_then(|()| {
             if step >= schedule.first_sample {
                 let probe = &rk4.dynamics.probe;
-                acc.add(robot, probe, &y[n + 3..2 * n], dt);
-                if step == schedule.first_sample || step == schedule.n_steps {
-                    acc.add_com(rk4.dynamics.com(&y[..n]));
-                }
+                acc.add(t, &p, probe, &y[n + 3..n + 2 + links], true);
             }
             observe(step, t, &y, &rk4.dynamics);
             if step == schedule.n_steps {
@@ -126,13 +111,25 @@ pub fn simulate_from(
             return Outcome {
                 status: Status::Diverged { at },
                 metrics: Metrics::nan(),
-                schedule: *schedule,
+                stats: stats(step),
             };
         }
     }
     Outcome {
         status: Status::Ok,
-        metrics: acc.finish(robot, model.ground.g, schedule.sampled_time),
-        schedule: *schedule,
+        metrics: acc.finish(&model.robot, model.ground.g, schedule.sampled_time),
+        stats: stats(schedule.n_steps),
+    }
+}
+
+/// Simulates `model` from rest at the origin with the integrator `sim` names.
+pub fn simulate(model: &Model, sim: &SimSettings) -> Outcome {
+    match sim.integrator {
+        Integrator::Stiff => super::stiff::simulate_stiff(model, sim, false, |_, _, _| {}),
+        Integrator::Rk4 => {
+            let schedule = Schedule::new(model, sim);
+            let initial = vec![0.0; 2 * model.robot.dofs()];
+            simulate_rk4(model, &schedule, &initial, |_, _, _, _| {})
+        }
     }
 }

@@ -1,4 +1,4 @@
-//! The time grid of one simulation: step, step count and first sample.
+//! RK4's time grid: step, step count and first sample.
 //!
 //! With the paper's PD gains the system is stiff: kd on a link of inertia
 //! ~1e-4 kg·m² decays in tens of microseconds. Classical RK4 is stable only
@@ -7,45 +7,13 @@
 
 use nalgebra::DMatrix;
 
+use super::{SimSettings, StepRule};
 use crate::model::{Dynamics, Model};
 
 /// Largest `dt·λ` for which classical RK4 is stable on a decaying mode.
 pub const RK4_STABILITY_LIMIT: f64 = 2.785;
 /// The automatic rule's margin, `dt·λ ≤ 1.5`.
 pub const AUTO_DT_LAMBDA: f64 = 1.5;
-
-/// How the step is chosen.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum StepRule {
-    /// The largest `duration/n ≤ max_dt` with `dt·λ ≤ 1.5` (the default).
-    Auto,
-    /// Exactly this step (s), for convergence studies.
-    Fixed(f64),
-}
-
-/// Simulation settings of a scenario (`[sim]`).
-#[derive(Clone, Debug, PartialEq)]
-pub struct SimSettings {
-    /// Step rule (default auto).
-    pub dt: StepRule,
-    /// Largest automatic step (s, default 1e-4).
-    pub max_dt: f64,
-    /// Simulated duration T (s, default 10).
-    pub duration: f64,
-    /// Settling time before sampling starts (s, default 2).
-    pub settle: f64,
-}
-
-impl Default for SimSettings {
-    fn default() -> Self {
-        Self {
-            dt: StepRule::Auto,
-            max_dt: 1e-4,
-            duration: 10.0,
-            settle: 2.0,
-        }
-    }
-}
 
 /// The resolved time grid: steps end at `t_n = n·dt`, samples are
 /// `first_sample ..= n_steps`.
@@ -72,7 +40,13 @@ impl Schedule {
             StepRule::Auto => {
                 let bound = sim.max_dt.min(AUTO_DT_LAMBDA / lambda);
                 let mut n = (sim.duration / bound).ceil().max(1.0);
-                while sim.duration / n > sim.max_dt || sim.duration / n * lambda > AUTO_DT_LAMBDA {
+                // Rounding can leave `ceil` one short; a few steps settle it
+                // (bounded: a huge n no longer changes by adding 1).
+                for _ in 0..8 {
+                    if sim.duration / n <= sim.max_dt && sim.duration / n * lambda <= AUTO_DT_LAMBDA
+                    {
+                        break;
+                    }
                     n += 1.0;
                 }
                 sim.duration / n
@@ -80,11 +54,13 @@ impl Schedule {
         };
         let n_steps = (sim.duration / dt).round() as u64;
         let mut first = (sim.settle / dt).ceil() as u64;
-        while first > 0 && (first - 1) as f64 * dt >= sim.settle {
-            first -= 1;
-        }
-        while (first as f64) * dt < sim.settle {
-            first += 1;
+        for _ in 0..8 {
+            if first > 0 && (first - 1) as f64 * dt >= sim.settle {
+                first -= 1;
+            }
+            if (first as f64) * dt < sim.settle {
+                first += 1;
+            }
         }
         Self {
             dt,
@@ -130,7 +106,7 @@ pub fn fast_mode(model: &Model) -> f64 {
     let ground = &model.ground;
     let n = robot.dofs();
     let q = vec![0.0; n];
-    let mut dynamics = Dynamics::new(model);
+    let mut dynamics = Dynamics::<f64>::new(model);
     let mass = DMatrix::from_row_slice(n, n, &dynamics.mass_matrix(&q));
     let mut damping = DMatrix::<f64>::zeros(n, n);
     for j in 1..robot.links {

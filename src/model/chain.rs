@@ -1,12 +1,14 @@
-//! The antagonistic muscle–spring chain pair at each joint (MODEL.md §2).
+//! The antagonistic muscle–spring chain pair at each joint (docs/model.md §2).
 //!
 //! A chain is a PAM of rest length lm0 in series with a spring (ls0, k),
 //! anchored at `A = (s w, −h2)` on link j and `B = R(φ) (s w, h2)` on link
 //! j+1, in link j's frame with the joint at the origin; s = +1 is the right
-//! chain, s = −1 the left.
+//! chain, s = −1 the left. Twin: `chain_span` and `chain_resolve` in
+//! shaders/simulate.wgsl.
 
 use super::kinematics::to_world;
-use super::Robot;
+use super::{Params, Robot};
+use crate::real::{Mask, Real};
 
 /// Right (s = +1) and left (s = −1) sides, in that order everywhere.
 pub const SIDES: [f64; 2] = [1.0, -1.0];
@@ -38,98 +40,110 @@ impl ChainState {
 }
 
 /// One chain at one instant.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct ChainSide {
+#[derive(Clone, Copy, Debug)]
+pub struct ChainSide<R: Real> {
     /// Anchor span d (m).
-    pub d: f64,
+    pub d: R,
     /// ∂d/∂φ (m/rad).
-    pub dd: f64,
+    pub dd: R,
     /// Tension T ≥ 0 (N), the same in muscle and spring.
-    pub tension: f64,
-    /// The chain's state.
-    pub state: ChainState,
+    pub tension: R,
     /// Whether the controller activates this side's muscle.
-    pub activated: bool,
+    pub activated: R::Mask,
+    /// Whether the muscle contracts (state active or limit).
+    pub contracting: R::Mask,
+    /// Whether the muscle is at its contraction limit (state limit).
+    pub limit: R::Mask,
+}
+
+impl<R: Real> Default for ChainSide<R> {
+    fn default() -> Self {
+        let no = R::Mask::splat(false);
+        Self {
+            d: R::zero(),
+            dd: R::zero(),
+            tension: R::zero(),
+            activated: no,
+            contracting: no,
+            limit: no,
+        }
+    }
 }
 
 /// Anchor span `d_s(φ)` and its slope `∂d_s/∂φ` for side s.
-pub fn span(s: f64, sin_phi: f64, cos_phi: f64, w: f64, h2: f64) -> (f64, f64) {
-    let d2 = 2.0 * w * w * (1.0 - cos_phi)
-        + 2.0 * h2 * h2 * (1.0 + cos_phi)
-        + 4.0 * s * w * h2 * sin_phi;
+pub fn span<R: Real>(s: f64, sin_phi: R, cos_phi: R, w: R, h2: R) -> (R, R) {
+    let (one, two, s) = (R::splat(1.0), R::splat(2.0), R::splat(s));
+    let d2 = two * w * w * (one - cos_phi)
+        + two * h2 * h2 * (one + cos_phi)
+        + R::splat(4.0) * s * w * h2 * sin_phi;
     let d = d2.sqrt();
-    let dd = ((w * w - h2 * h2) * sin_phi + 2.0 * s * w * h2 * cos_phi) / d;
+    let dd = ((w * w - h2 * h2) * sin_phi + two * s * w * h2 * cos_phi) / d;
     (d, dd)
 }
 
 /// Tension of a chain whose muscle keeps its rest length, `k max(0, d − lm0 − ls0)`.
-pub fn passive_tension(robot: &Robot, d: f64) -> f64 {
-    robot.k * (d - robot.lm0 - robot.ls0).max(0.0)
+pub fn passive_tension<R: Real>(p: &Params<R>, d: R) -> R {
+    p.k * (d - p.lm0 - p.ls0).max(R::zero())
 }
 
 /// Largest tension an active chain can carry, with the muscle at
 /// `(1 − κ) lm0`: `k max(0, d − (1 − κ) lm0 − ls0)`.
-pub fn limit_tension(robot: &Robot, d: f64) -> f64 {
-    robot.k * (d - (1.0 - robot.contraction_limit) * robot.lm0 - robot.ls0).max(0.0)
+pub fn limit_tension<R: Real>(p: &Params<R>, d: R) -> R {
+    p.k * (d - (R::splat(1.0) - p.contraction_limit) * p.lm0 - p.ls0).max(R::zero())
 }
 
-/// Resolves one chain: passive when `command` is `None`, otherwise an active
-/// chain asked for tension `command`, clamped to `[T_passive, T_max]`.
-pub fn resolve(robot: &Robot, d: f64, dd: f64, command: Option<f64>) -> ChainSide {
-    let passive = passive_tension(robot, d);
-    let taut = |t: f64| {
-        if t > 0.0 {
+/// Resolves one chain: passive where `activated` is clear, otherwise an
+/// active chain asked for tension `command`, clamped to `[T_passive, T_max]`.
+pub fn resolve<R: Real>(
+    p: &Params<R>,
+    d: R,
+    dd: R,
+    activated: R::Mask,
+    command: R,
+) -> ChainSide<R> {
+    let passive = passive_tension(p, d);
+    let max = limit_tension(p, d);
+    let live = activated & max.gt(R::zero());
+    let limit = live & command.ge(max);
+    ChainSide {
+        d,
+        dd,
+        tension: R::select(activated, command.min(max).max(passive), passive),
+        activated,
+        contracting: limit | (live & command.gt(passive)),
+        limit,
+    }
+}
+
+impl<R: Real> ChainSide<R> {
+    /// Muscle and spring lengths `(lm, ls)` (paper's (7)–(10)): a contracting
+    /// muscle carries the tension, any other keeps its rest length.
+    pub fn lengths(&self, p: &Params<R>) -> (R, R) {
+        let ls_active = p.ls0 + self.tension / p.k;
+        let lm = R::select(self.contracting, self.d - ls_active, p.lm0);
+        let ls = R::select(self.contracting, ls_active, p.ls0.max(self.d - p.lm0));
+        (lm, ls)
+    }
+
+    /// Muscle contraction `(lm0 − lm)/lm0` of a contracting chain, 0 otherwise.
+    pub fn contraction(&self, p: &Params<R>) -> R {
+        let c = (p.lm0 - self.lengths(p).0) / p.lm0;
+        R::select(self.contracting, c, R::zero())
+    }
+}
+
+impl ChainSide<f64> {
+    /// The chain's state.
+    pub fn state(&self) -> ChainState {
+        if self.limit {
+            ChainState::Limit
+        } else if self.contracting {
+            ChainState::Active
+        } else if self.tension > 0.0 {
             ChainState::Passive
         } else {
             ChainState::Slack
         }
-    };
-    let (tension, state) = match command {
-        None => (passive, taut(passive)),
-        Some(cmd) => {
-            let max = limit_tension(robot, d);
-            let tension = cmd.min(max).max(passive);
-            let state = if max <= 0.0 {
-                ChainState::Slack
-            } else if cmd >= max {
-                ChainState::Limit
-            } else if cmd > passive {
-                ChainState::Active
-            } else {
-                taut(passive)
-            };
-            (tension, state)
-        }
-    };
-    ChainSide {
-        d,
-        dd,
-        tension,
-        state,
-        activated: command.is_some(),
-    }
-}
-
-impl ChainSide {
-    /// Whether the muscle is contracting (active or at its limit).
-    pub fn contracting(&self) -> bool {
-        matches!(self.state, ChainState::Active | ChainState::Limit)
-    }
-
-    /// Muscle and spring lengths `(lm, ls)` (paper's (7)–(10)).
-    pub fn lengths(&self, robot: &Robot) -> (f64, f64) {
-        if self.contracting() {
-            let ls = robot.ls0 + self.tension / robot.k;
-            (self.d - ls, ls)
-        } else {
-            (robot.lm0, robot.ls0.max(self.d - robot.lm0))
-        }
-    }
-
-    /// Muscle contraction `(lm0 − lm)/lm0`, for contracting chains only.
-    pub fn contraction(&self, robot: &Robot) -> Option<f64> {
-        self.contracting()
-            .then(|| (robot.lm0 - self.lengths(robot).0) / robot.lm0)
     }
 }
 

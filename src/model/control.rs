@@ -1,6 +1,7 @@
 //! PD joint-torque control with a travelling-wave target (MODEL.md §3, (25)–(28)).
 
-use super::{Control, Gait};
+use super::{Gait, Params};
+use crate::real::Real;
 
 /// Target angle and rate of joint `j` (1-based) at time t:
 /// `φj,d = α sin(ω t + (j−1) β)`, `φ̇j,d = α ω cos(ω t + (j−1) β)`.
@@ -13,31 +14,31 @@ pub fn target(gait: &Gait, j: usize, t: f64) -> (f64, f64) {
 /// precomputed, so one `sin_cos(ω t)` per evaluation serves every joint:
 /// `sin(ω t + (j−1) β) = sin ω t cos (j−1)β + cos ω t sin (j−1)β`.
 #[derive(Clone, Debug)]
-pub struct Wave {
-    amplitude: f64,
-    omega: f64,
+pub struct Wave<R> {
+    amplitude: R,
+    omega: R,
     /// `(sin, cos)` of `(j−1) β` for joint j at index j−1.
-    offsets: Vec<(f64, f64)>,
+    offsets: Vec<(R, R)>,
 }
 
-impl Wave {
-    pub fn new(gait: &Gait, joints: usize) -> Self {
+impl<R: Real> Wave<R> {
+    pub fn new(p: &Params<R>, joints: usize) -> Self {
         Self {
-            amplitude: gait.amplitude,
-            omega: gait.omega,
+            amplitude: p.amplitude,
+            omega: p.omega,
             offsets: (0..joints)
-                .map(|j| (j as f64 * gait.phase).sin_cos())
+                .map(|j| (R::splat(j as f64) * p.phase).sin_cos())
                 .collect(),
         }
     }
 
     /// `(sin ω t, cos ω t)`, shared by every joint at time t.
-    pub fn clock(&self, t: f64) -> (f64, f64) {
+    pub fn clock(&self, t: R) -> (R, R) {
         (self.omega * t).sin_cos()
     }
 
     /// Target angle and rate of joint `j` (1-based) from [`Wave::clock`].
-    pub fn target(&self, j: usize, clock: (f64, f64)) -> (f64, f64) {
+    pub fn target(&self, j: usize, clock: (R, R)) -> (R, R) {
         let (so, co) = self.offsets[j - 1];
         let (s, c) = clock;
         let sin = s * co + c * so;
@@ -47,29 +48,19 @@ impl Wave {
 }
 
 /// PD torque (25): `τ = kp (φd − φ) + kd (φ̇d − φ̇)`.
-pub fn torque(control: &Control, target: (f64, f64), phi: f64, phi_dot: f64) -> f64 {
-    control.kp * (target.0 - phi) + control.kd * (target.1 - phi_dot)
+pub fn torque<R: Real>(p: &Params<R>, target: (R, R), phi: R, phi_dot: R) -> R {
+    p.kp * (target.0 - phi) + p.kd * (target.1 - phi_dot)
 }
 
-/// The side a torque activates: τ < 0 the right muscle (index 0, s = +1),
-/// τ > 0 the left (index 1, s = −1), τ = 0 neither.
-pub fn active_side(tau: f64) -> Option<usize> {
-    if tau < 0.0 {
-        Some(0)
-    } else if tau > 0.0 {
-        Some(1)
-    } else {
-        None
-    }
+/// The sides a torque activates: τ < 0 the right muscle (s = +1), τ > 0 the
+/// left (s = −1), τ = 0 neither.
+pub fn active_sides<R: Real>(tau: R) -> [R::Mask; 2] {
+    [tau.lt(R::zero()), tau.gt(R::zero())]
 }
 
 /// Commanded tension (28): `|τ| / |∂d/∂φ|`, or 0 where the arm vanishes.
-pub fn command(tau: f64, dd: f64) -> f64 {
-    if dd.abs() < 1e-9 {
-        0.0
-    } else {
-        tau.abs() / dd.abs()
-    }
+pub fn command<R: Real>(tau: R, dd: R) -> R {
+    R::select(dd.abs().lt(R::splat(1e-9)), R::zero(), tau.abs() / dd.abs())
 }
 
 #[cfg(test)]
@@ -83,7 +74,9 @@ mod tests {
             omega: 2.5,
             phase: 1.1,
         };
-        let wave = Wave::new(&gait, 15);
+        let mut model = crate::model::Model::default();
+        model.gait = gait.clone();
+        let wave = Wave::new(&Params::<f64>::of(&model), 15);
         for t in [0.0, 0.37, 4.2, 9.99] {
             for j in 1..=15 {
                 let (a, b) = (target(&gait, j, t), wave.target(j, wave.clock(t)));

@@ -1,86 +1,135 @@
-//! The equations of motion `M(q) q̈ + b(q, q̇) = Q` (31) and the generalised
-//! forces of chains and friction, evaluated without allocation.
+//! The equations of motion `M(q) q̈ + b(q, q̇) = Q` (31), the generalised
+//! forces of chains and friction, and the Jacobian the stiff integrator
+//! needs, evaluated without allocation and generic over the arithmetic.
 //!
 //! State layout: `y = [q, q̇]`, `q = [x, y, θ1, φ1, …, φ(N−1)]`; coordinate
 //! index `2 + a` is the angle coordinate a (a = 0 is θ1, a = j is φj).
+//! Twin: `derivative` and the functions it calls in shaders/simulate.wgsl,
+//! in the same order.
 
 use super::chain::{self, ChainSide, SIDES};
 use super::kinematics::{along, right};
-use super::{control, friction, Model};
-use crate::linalg::{cholesky_solve, NotPositiveDefinite};
+use super::{control, friction, Model, Params};
+use crate::linalg::{cholesky_factor, cholesky_solve_factored};
+use crate::real::{Mask, Real};
 
 /// What one evaluation saw: everything the metrics and outputs read.
-#[derive(Clone, Debug, Default)]
-pub struct Probe {
+#[derive(Clone, Debug)]
+pub struct Probe<R: Real> {
     /// Per joint j = 1…N−1 (index j−1): target angle and rate.
-    pub target: Vec<(f64, f64)>,
+    pub target: Vec<(R, R)>,
     /// Per joint: PD torque τj (N·m).
-    pub tau: Vec<f64>,
+    pub tau: Vec<R>,
     /// Per joint: the right and left chains.
-    pub chains: Vec<[ChainSide; 2]>,
+    pub chains: Vec<[ChainSide<R>; 2]>,
     /// Per link: body-frame velocity of its centre `(v_n, v_t)` (m/s).
-    pub link_velocity: Vec<[f64; 2]>,
+    pub link_velocity: Vec<[R; 2]>,
     /// Heading `θ̄ = (1/N) Σ θi` (16) (rad).
-    pub heading: f64,
+    pub heading: R,
+    /// Centre of mass `p = (1/N) Σ c_i` (m).
+    pub com: [R; 2],
     /// Tangential speed along the heading `v_t` (18) (m/s).
-    pub vt: f64,
+    pub vt: R,
 }
 
-/// The model of one design with its evaluation buffers.
-pub struct Dynamics {
-    model: Model,
-    wave: control::Wave,
+/// The linearisation of the forces at one state, for the stiff integrator:
+/// `K = −∂Q/∂q̇` (analytic: kd on joints whose chain follows the command,
+/// friction's slope) and `P = −∂Q/∂q` (forward differences in the angles:
+/// kp, the chains' springs, and friction turning with the links — a link
+/// sliding along itself at v_t that rotates slides sideways at ∓v_t θ̇,
+/// against the stiff sideways friction, so P is not small and not
+/// symmetric; Q does not depend on x and y).
+#[derive(Clone, Debug)]
+pub struct Linearisation<R> {
+    /// K, row-major n×n, lower triangle filled.
+    pub damping: Vec<R>,
+    /// P, row-major n×n, full.
+    pub stiffness: Vec<R>,
+}
+
+/// The angle step of the forward differences in P (rad).
+pub const ANGLE_STEP: f64 = 1e-7;
+
+/// The model of one design (or one pack of designs with the same link
+/// count) with its evaluation buffers.
+pub struct Dynamics<R: Real> {
+    p: Params<R>,
+    wave: control::Wave<R>,
     links: usize,
     n: usize,
-    inertia: f64,
-    theta: Vec<f64>,
-    omega: Vec<f64>,
-    trig: Vec<(f64, f64)>,
+    theta: Vec<R>,
+    omega: Vec<R>,
+    trig: Vec<(R, R)>,
     /// `J_i` column by column: `jac[i * n + c]` is `∂c_i/∂q_c`.
-    jac: Vec<[f64; 2]>,
+    jac: Vec<[R; 2]>,
     /// Centre velocities ċ_i.
-    cdot: Vec<[f64; 2]>,
+    cdot: Vec<[R; 2]>,
     /// Mass matrix, row-major n×n (lower triangle filled).
-    mass: Vec<f64>,
+    mass: Vec<R>,
     /// Schur complement of the translational block, row-major N×N.
-    schur: Vec<f64>,
+    schur: Vec<R>,
     /// Right-hand side `Q − b`, then q̈.
-    rhs: Vec<f64>,
+    rhs: Vec<R>,
+    /// One row `g = rᵀ J_i` or `uᵀ J_i` while the damping is assembled.
+    row: Vec<R>,
+    /// Q at the linearisation point and a perturbed q, for P.
+    q_base: Vec<R>,
+    q_step: Vec<R>,
+    /// Filled by [`Dynamics::linearise`].
+    pub lin: Linearisation<R>,
     /// The last evaluation's observations.
-    pub probe: Probe,
+    pub probe: Probe<R>,
 }
 
-impl Dynamics {
+impl<R: Real> Dynamics<R> {
+    /// The dynamics of `model` in every lane.
     pub fn new(model: &Model) -> Self {
-        let links = model.robot.links;
+        Self::with_params(Params::splat(model), model.robot.links)
+    }
+
+    /// The dynamics of designs with these numbers and `links` links.
+    pub fn with_params(p: Params<R>, links: usize) -> Self {
         let n = links + 2;
         let joints = links - 1;
+        let z = R::zero();
         Self {
-            model: model.clone(),
-            wave: control::Wave::new(&model.gait, joints),
+            wave: control::Wave::new(&p, joints),
+            p,
             links,
             n,
-            inertia: model.robot.inertia(),
-            theta: vec![0.0; links],
-            omega: vec![0.0; links],
-            trig: vec![(0.0, 1.0); links],
-            jac: vec![[0.0; 2]; links * n],
-            cdot: vec![[0.0; 2]; links],
-            mass: vec![0.0; n * n],
-            schur: vec![0.0; links * links],
-            rhs: vec![0.0; n],
+            theta: vec![z; links],
+            omega: vec![z; links],
+            trig: vec![(z, R::splat(1.0)); links],
+            jac: vec![[z; 2]; links * n],
+            cdot: vec![[z; 2]; links],
+            mass: vec![z; n * n],
+            schur: vec![z; links * links],
+            rhs: vec![z; n],
+            row: vec![z; n],
+            q_base: vec![z; n],
+            q_step: vec![z; n],
+            lin: Linearisation {
+                damping: vec![z; n * n],
+                stiffness: vec![z; n * n],
+            },
             probe: Probe {
-                target: vec![(0.0, 0.0); joints],
-                tau: vec![0.0; joints],
+                target: vec![(z, z); joints],
+                tau: vec![z; joints],
                 chains: vec![[ChainSide::default(); 2]; joints],
-                link_velocity: vec![[0.0; 2]; links],
-                ..Probe::default()
+                link_velocity: vec![[z; 2]; links],
+                heading: z,
+                com: [z; 2],
+                vt: z,
             },
         }
     }
 
-    pub fn model(&self) -> &Model {
-        &self.model
+    pub fn params(&self) -> &Params<R> {
+        &self.p
+    }
+
+    pub fn links(&self) -> usize {
+        self.links
     }
 
     /// Number of generalised coordinates n = N + 2.
@@ -88,35 +137,78 @@ impl Dynamics {
         self.n
     }
 
+    /// The mass matrix of the last evaluation (row-major, lower triangle).
+    pub fn mass(&self) -> &[R] {
+        &self.mass
+    }
+
     /// The state derivative `dy = [q̇, q̈]` at time t, filling `self.probe`.
-    pub fn derivative(
-        &mut self,
-        t: f64,
-        y: &[f64],
-        dy: &mut [f64],
-    ) -> Result<(), NotPositiveDefinite> {
+    /// The mask is clear in lanes whose mass matrix could not be factorised.
+    pub fn derivative(&mut self, t: R, y: &[R], dy: &mut [R]) -> R::Mask {
+        self.evaluate(t, y, dy, false)
+    }
+
+    /// [`Dynamics::derivative`], and the linearisation `self.lin` at `(t, y)`;
+    /// `self.mass()` is M(q) afterwards.
+    pub fn linearise(&mut self, t: R, y: &[R], dy: &mut [R]) -> R::Mask {
+        self.evaluate(t, y, dy, true)
+    }
+
+    fn evaluate(&mut self, t: R, y: &[R], dy: &mut [R], linearise: bool) -> R::Mask {
         let n = self.n;
         let (q, qd) = y.split_at(n);
+        if linearise {
+            self.position_jacobian(t, q, qd);
+            self.lin.damping.fill(R::zero());
+        }
         self.kinematics(q, qd);
         self.assemble_mass();
         self.assemble_bias();
         for r in self.rhs.iter_mut() {
             *r = -*r;
         }
-        self.add_friction();
-        self.add_chains(t, q, qd);
-        self.observe_body();
+        self.add_friction(linearise);
+        self.add_chains(t, q, qd, linearise);
+        self.observe_body(q);
         dy[..n].copy_from_slice(qd);
-        self.solve_accelerations()?;
+        let ok = self.solve_accelerations();
         dy[n..].copy_from_slice(&self.rhs);
-        Ok(())
+        ok
+    }
+
+    /// `P = −∂Q/∂q` by forward differences in the angles (columns 2…n−1;
+    /// x and y move nothing). Overwrites the kinematics: call it first.
+    fn position_jacobian(&mut self, t: R, q: &[R], qd: &[R]) {
+        let n = self.n;
+        self.forces(t, q, qd);
+        self.q_base.copy_from_slice(&self.rhs);
+        self.lin.stiffness.fill(R::zero());
+        let step = R::splat(ANGLE_STEP);
+        for c in 2..n {
+            let mut qp = std::mem::take(&mut self.q_step);
+            qp.copy_from_slice(q);
+            qp[c] += step;
+            self.forces(t, &qp, qd);
+            self.q_step = qp;
+            for r in 0..n {
+                self.lin.stiffness[r * n + c] = (self.q_base[r] - self.rhs[r]) / step;
+            }
+        }
+    }
+
+    /// The generalised force Q(t, q, q̇) of friction and chains, into `rhs`.
+    fn forces(&mut self, t: R, q: &[R], qd: &[R]) {
+        self.kinematics(q, qd);
+        self.rhs.fill(R::zero());
+        self.add_friction(false);
+        self.add_chains(t, q, qd, false);
     }
 
     /// Solves `M q̈ = Q − b` in place of `rhs`. The translational block of M
     /// is always `N m I₂` (`Σ m J_iᵀ J_i` over identity columns), so (x, y)
     /// are eliminated first and only the N×N Schur complement
     /// `S = C − Bᵀ B / (N m)` of the angle block C is factorised.
-    fn solve_accelerations(&mut self) -> Result<(), NotPositiveDefinite> {
+    fn solve_accelerations(&mut self) -> R::Mask {
         let (n, links) = (self.n, self.links);
         let total = self.mass[0];
         let (rx, ry) = (self.rhs[0], self.rhs[1]);
@@ -129,7 +221,8 @@ impl Dynamics {
             }
             self.rhs[2 + a] -= (ba[0] * rx + ba[1] * ry) / total;
         }
-        cholesky_solve(&mut self.schur, links, &mut self.rhs[2..])?;
+        let ok = cholesky_factor(&mut self.schur, links);
+        cholesky_solve_factored(&self.schur, links, &mut self.rhs[2..]);
         let (mut sx, mut sy) = (rx, ry);
         for a in 0..links {
             sx -= self.mass[(2 + a) * n] * self.rhs[2 + a];
@@ -137,42 +230,14 @@ impl Dynamics {
         }
         self.rhs[0] = sx / total;
         self.rhs[1] = sy / total;
-        Ok(())
-    }
-
-    /// The full (symmetric) mass matrix M(q), row-major.
-    pub fn mass_matrix(&mut self, q: &[f64]) -> Vec<f64> {
-        let zeros = vec![0.0; self.n];
-        self.kinematics(q, &zeros);
-        self.assemble_mass();
-        let n = self.n;
-        let mut m = self.mass.clone();
-        for i in 0..n {
-            for j in i + 1..n {
-                m[i * n + j] = m[j * n + i];
-            }
-        }
-        m
-    }
-
-    /// The centre Jacobians `J_i = ∂c_i/∂q` at `q`, one column `[∂c_x, ∂c_y]`
-    /// per coordinate, for every link.
-    pub fn centre_jacobians(&mut self, q: &[f64]) -> Vec<Vec<[f64; 2]>> {
-        let zeros = vec![0.0; self.n];
-        self.kinematics(q, &zeros);
-        self.jac.chunks(self.n).map(<[_]>::to_vec).collect()
-    }
-
-    /// The velocity-dependent bias b(q, q̇) of (31).
-    pub fn bias(&mut self, q: &[f64], qd: &[f64]) -> Vec<f64> {
-        self.kinematics(q, qd);
-        self.assemble_bias();
-        self.rhs.clone()
+        ok
     }
 
     /// Link angles and rates (2), (14), the Jacobians `J_i` and velocities ċ_i.
-    fn kinematics(&mut self, q: &[f64], qd: &[f64]) {
-        let (n, h1) = (self.n, self.model.robot.h1);
+    fn kinematics(&mut self, q: &[R], qd: &[R]) {
+        let n = self.n;
+        let h1 = self.p.h1;
+        let half = R::splat(0.5) * h1;
         let (mut th, mut om) = (q[2], qd[2]);
         for i in 0..self.links {
             if i > 0 {
@@ -185,13 +250,14 @@ impl Dynamics {
         }
         // ∂c_i/∂(angle a) = Σ_{k=a}^{i−1} h1 u'(θk) + (h1/2) u'(θi) for a ≤ i,
         // with u'(θ) = (−cos θ, −sin θ); filled from a = i down to 0.
+        let (z, one) = (R::zero(), R::splat(1.0));
         for i in 0..self.links {
             let row = &mut self.jac[i * n..(i + 1) * n];
-            row.fill([0.0; 2]);
-            row[0] = [1.0, 0.0];
-            row[1] = [0.0, 1.0];
+            row.fill([z; 2]);
+            row[0] = [one, z];
+            row[1] = [z, one];
             let (s, c) = self.trig[i];
-            let mut acc = [-0.5 * h1 * c, -0.5 * h1 * s];
+            let mut acc = [-(half * c), -(half * s)];
             for a in (0..=i).rev() {
                 row[2 + a] = acc;
                 if a > 0 {
@@ -199,8 +265,8 @@ impl Dynamics {
                     acc = [acc[0] - h1 * c, acc[1] - h1 * s];
                 }
             }
-            let mut v = [0.0; 2];
-            for (col, qdc) in row[..3 + i].iter().zip(qd) {
+            let mut v = [z; 2];
+            for (col, &qdc) in row[..3 + i].iter().zip(qd) {
                 v[0] += col[0] * qdc;
                 v[1] += col[1] * qdc;
             }
@@ -210,8 +276,8 @@ impl Dynamics {
 
     /// `M = Σ_i (m J_iᵀ J_i + I j_iᵀ j_i)`, lower triangle.
     fn assemble_mass(&mut self) {
-        let (n, m, inertia) = (self.n, self.model.robot.m, self.inertia);
-        self.mass.fill(0.0);
+        let (n, m, inertia) = (self.n, self.p.m, self.p.inertia);
+        self.mass.fill(R::zero());
         for i in 0..self.links {
             let row = &self.jac[i * n..(i + 1) * n];
             let cols = 3 + i;
@@ -230,14 +296,15 @@ impl Dynamics {
     /// `b = Σ_i m J_iᵀ (J̇_i q̇)`, with
     /// `J̇_i q̇ = −Σ_{k<i} h1 u(θk) θ̇k² − (h1/2) u(θi) θ̇i²`, into `rhs`.
     fn assemble_bias(&mut self) {
-        let (n, m, h1) = (self.n, self.model.robot.m, self.model.robot.h1);
-        self.rhs.fill(0.0);
-        let mut acc = [0.0; 2];
+        let (n, m, h1) = (self.n, self.p.m, self.p.h1);
+        let half = R::splat(0.5) * h1;
+        self.rhs.fill(R::zero());
+        let mut acc = [R::zero(); 2];
         for i in 0..self.links {
             let (s, c) = self.trig[i];
             let u = along(s, c);
             let w2 = self.omega[i] * self.omega[i];
-            let a = [acc[0] - 0.5 * h1 * u[0] * w2, acc[1] - 0.5 * h1 * u[1] * w2];
+            let a = [acc[0] - half * u[0] * w2, acc[1] - half * u[1] * w2];
             let row = &self.jac[i * n..(i + 1) * n];
             for (r, col) in self.rhs.iter_mut().zip(&row[..3 + i]) {
                 *r += m * (col[0] * a[0] + col[1] * a[1]);
@@ -246,42 +313,72 @@ impl Dynamics {
         }
     }
 
-    /// Friction (22)–(24) at each centre: `Q += J_iᵀ R(θi) (f_n, f_t)`.
-    fn add_friction(&mut self) {
-        let (n, m) = (self.n, self.model.robot.m);
+    /// Friction (22)–(24) at each centre: `Q += J_iᵀ R(θi) (f_n, f_t)`; with
+    /// `linearise`, its damping `K += Σ_i (k_n g_nᵀ g_n + k_t g_tᵀ g_t)`,
+    /// `g_n = rᵀ J_i`, `g_t = uᵀ J_i` (the rows mapping q̇ to v_n and v_t).
+    fn add_friction(&mut self, linearise: bool) {
+        let n = self.n;
         for i in 0..self.links {
             let (s, c) = self.trig[i];
             let (r, u, v) = (right(s, c), along(s, c), self.cdot[i]);
             let vn = v[0] * r[0] + v[1] * r[1];
             let vt = v[0] * u[0] + v[1] * u[1];
             self.probe.link_velocity[i] = [vn, vt];
-            let f = friction::body_force(&self.model.ground, m, vn, vt);
+            let (f, slope) = friction::body_force(&self.p, vn, vt);
             let world = [f[0] * r[0] + f[1] * u[0], f[0] * r[1] + f[1] * u[1]];
             let row = &self.jac[i * n..(i + 1) * n];
-            for (q, col) in self.rhs.iter_mut().zip(&row[..3 + i]) {
+            let cols = 3 + i;
+            for (q, col) in self.rhs.iter_mut().zip(&row[..cols]) {
                 *q += col[0] * world[0] + col[1] * world[1];
+            }
+            if linearise {
+                damp_rows(
+                    &mut self.lin.damping,
+                    n,
+                    row[..cols].iter().map(|col| col[0] * r[0] + col[1] * r[1]),
+                    slope[0],
+                    &mut self.row,
+                );
+                damp_rows(
+                    &mut self.lin.damping,
+                    n,
+                    row[..cols].iter().map(|col| col[0] * u[0] + col[1] * u[1]),
+                    slope[1],
+                    &mut self.row,
+                );
             }
         }
     }
 
     /// PD control (25)–(28) and the chains it drives: `Q_φj += −T_s ∂d_s/∂φ`.
-    fn add_chains(&mut self, t: f64, q: &[f64], qd: &[f64]) {
-        let robot = &self.model.robot;
+    /// Linearised: an active (unclamped) chain makes `Q_φj = τj`, so kd
+    /// enters K.
+    fn add_chains(&mut self, t: R, q: &[R], qd: &[R], linearise: bool) {
+        let p = self.p;
         let clock = self.wave.clock(t);
+        let n = self.n;
         for j in 1..self.links {
             let (phi, phi_dot) = (q[2 + j], qd[2 + j]);
             let target = self.wave.target(j, clock);
-            let tau = control::torque(&self.model.control, target, phi, phi_dot);
-            let active = control::active_side(tau);
+            let tau = control::torque(&p, target, phi, phi_dot);
+            let active = control::active_sides(tau);
             // φj = θ(j+1) − θj: its sine and cosine from the links' (no new sin_cos).
             let ((s0, c0), (s1, c1)) = (self.trig[j - 1], self.trig[j]);
             let (sin_phi, cos_phi) = (s1 * c0 - c1 * s0, c1 * c0 + s1 * s0);
             let mut sides = [ChainSide::default(); 2];
             for (idx, side) in sides.iter_mut().enumerate() {
-                let (d, dd) = chain::span(SIDES[idx], sin_phi, cos_phi, robot.w, robot.h2);
-                let cmd = (active == Some(idx)).then(|| control::command(tau, dd));
-                *side = chain::resolve(robot, d, dd, cmd);
+                let (d, dd) = chain::span(SIDES[idx], sin_phi, cos_phi, p.w, p.h2);
+                let cmd = control::command(tau, dd);
+                *side = chain::resolve(&p, d, dd, active[idx], cmd);
                 self.rhs[2 + j] -= side.tension * dd;
+            }
+            if linearise {
+                // An active, unclamped chain makes Q_φj = τj: kd damps the joint.
+                let follows = sides
+                    .iter()
+                    .fold(R::Mask::splat(false), |m, s| m | (s.contracting & !s.limit));
+                let c = 2 + j;
+                self.lin.damping[c * n + c] += R::select(follows, p.kd, R::zero());
             }
             self.probe.target[j - 1] = target;
             self.probe.tau[j - 1] = tau;
@@ -289,26 +386,102 @@ impl Dynamics {
         }
     }
 
-    /// Centre of mass, heading and forward speed (16)–(18).
-    fn observe_body(&mut self) {
-        let nl = self.links as f64;
-        let mut v = [0.0; 2];
-        for c in &self.cdot {
-            v[0] += c[0];
-            v[1] += c[1];
+    /// Heading, centre of mass and forward speed (16)–(18).
+    fn observe_body(&mut self, q: &[R]) {
+        let nl = R::splat(self.links as f64);
+        let half = R::splat(0.5) * self.p.h1;
+        let (mut v, mut c, mut heading) = ([R::zero(); 2], [R::zero(); 2], R::zero());
+        let mut joint = [q[0], q[1]];
+        for i in 0..self.links {
+            v[0] += self.cdot[i][0];
+            v[1] += self.cdot[i][1];
+            heading += self.theta[i];
+            let (s, co) = self.trig[i];
+            let u = along(s, co);
+            c[0] += joint[0] + half * u[0];
+            c[1] += joint[1] + half * u[1];
+            joint = [joint[0] + self.p.h1 * u[0], joint[1] + self.p.h1 * u[1]];
         }
-        let heading = self.theta.iter().sum::<f64>() / nl;
+        let heading = heading / nl;
         let v = [v[0] / nl, v[1] / nl];
+        let (sh, ch) = heading.sin_cos();
         self.probe.heading = heading;
-        self.probe.vt = v[1] * heading.cos() - v[0] * heading.sin();
+        self.probe.com = [c[0] / nl, c[1] / nl];
+        self.probe.vt = v[1] * ch - v[0] * sh;
+    }
+}
+
+/// `K += k gᵀ g` for the row `g` (lower triangle), `g` staged in `buf`.
+fn damp_rows<R: Real>(
+    damping: &mut [R],
+    n: usize,
+    g: impl Iterator<Item = R>,
+    k: R,
+    buf: &mut [R],
+) {
+    let mut cols = 0;
+    for (slot, x) in buf.iter_mut().zip(g) {
+        *slot = x;
+        cols += 1;
+    }
+    for a in 0..cols {
+        let ka = k * buf[a];
+        for b in 0..=a {
+            damping[a * n + b] += ka * buf[b];
+        }
+    }
+}
+
+impl Dynamics<f64> {
+    /// The full (symmetric) mass matrix M(q), row-major.
+    pub fn mass_matrix(&mut self, q: &[f64]) -> Vec<f64> {
+        let zeros = vec![0.0; self.n];
+        self.kinematics(q, &zeros);
+        self.assemble_mass();
+        symmetric(&self.mass, self.n)
     }
 
-    /// Centre of mass `p = (1/N) Σ c_i` at `q` (kept out of the derivative,
-    /// which never needs it).
-    pub fn com(&self, q: &[f64]) -> [f64; 2] {
-        let cs = super::kinematics::centres(q, self.links, self.model.robot.h1);
-        let nl = self.links as f64;
-        let s = cs.iter().fold([0.0; 2], |a, c| [a[0] + c[0], a[1] + c[1]]);
-        [s[0] / nl, s[1] / nl]
+    /// The centre Jacobians `J_i = ∂c_i/∂q` at `q`, one column `[∂c_x, ∂c_y]`
+    /// per coordinate, for every link.
+    pub fn centre_jacobians(&mut self, q: &[f64]) -> Vec<Vec<[f64; 2]>> {
+        let zeros = vec![0.0; self.n];
+        self.kinematics(q, &zeros);
+        self.jac.chunks(self.n).map(<[_]>::to_vec).collect()
     }
+
+    /// The velocity-dependent bias b(q, q̇) of (31).
+    pub fn bias(&mut self, q: &[f64], qd: &[f64]) -> Vec<f64> {
+        self.kinematics(q, qd);
+        self.assemble_bias();
+        self.rhs.clone()
+    }
+
+    /// The generalised force Q(t, q, q̇) alone (friction and chains), for
+    /// checking the linearisation against finite differences.
+    pub fn generalised_force(&mut self, t: f64, y: &[f64]) -> Vec<f64> {
+        let (q, qd) = y.split_at(self.n);
+        self.forces(t, q, qd);
+        self.rhs.clone()
+    }
+
+    /// `K = −∂Q/∂q̇` and `P = −∂Q/∂q`, both full, at `(t, y)`.
+    pub fn linearisation(&mut self, t: f64, y: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let mut dy = vec![0.0; 2 * self.n];
+        self.linearise(t, y, &mut dy);
+        (
+            symmetric(&self.lin.damping, self.n),
+            self.lin.stiffness.clone(),
+        )
+    }
+}
+
+/// A full symmetric matrix from its lower triangle (row-major n×n).
+pub fn symmetric(lower: &[f64], n: usize) -> Vec<f64> {
+    let mut m = lower.to_vec();
+    for i in 0..n {
+        for j in i + 1..n {
+            m[i * n + j] = m[j * n + i];
+        }
+    }
+    m
 }

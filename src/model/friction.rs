@@ -1,20 +1,27 @@
-//! Regularised anisotropic Coulomb friction at each link's centre (MODEL.md §4).
+//! Regularised anisotropic Coulomb friction at each link's centre
+//! (docs/model.md §4), and its slope, which the stiff integrator treats
+//! implicitly. Twin: `friction` in shaders/simulate.wgsl.
 
-use super::Ground;
+use super::Params;
+use crate::real::Real;
 
-/// `sgn_ε(v) = tanh(v/ε)`: the paper's sign function made smooth.
-pub fn sgn(v: f64, eps: f64) -> f64 {
-    (v / eps).tanh()
-}
-
-/// Body-frame friction force `(f_n, f_t)` on a link of mass m moving at
-/// `(v_n, v_t)` (sideways, along the link) (22)–(24).
-pub fn body_force(ground: &Ground, m: f64, v_n: f64, v_t: f64) -> [f64; 2] {
-    let weight = m * ground.g;
-    let s_t = sgn(v_t, ground.eps);
-    let mu_t = 0.5 * (ground.mu_f + ground.mu_b) + 0.5 * (ground.mu_f - ground.mu_b) * s_t;
-    [
-        -ground.mu_n * weight * sgn(v_n, ground.eps),
-        -mu_t * weight * s_t,
-    ]
+/// Body-frame friction force `(f_n, f_t)` on a link moving at `(v_n, v_t)`
+/// (sideways, along the link) (22)–(24), with `sgn_ε(v) = tanh(v/ε)`, and the
+/// damping it adds, `(−∂f_n/∂v_n, −∂f_t/∂v_t)`, the latter clipped at 0 so
+/// the damping matrix stays positive semidefinite (it is negative only where
+/// `μb > 3 μf` and the slope is tiny anyway; an approximate Jacobian costs a
+/// W-method steps, never accuracy).
+pub fn body_force<R: Real>(p: &Params<R>, v_n: R, v_t: R) -> ([R; 2], [R; 2]) {
+    let (half, one) = (R::splat(0.5), R::splat(1.0));
+    let weight = p.m * p.g;
+    let s_n = (v_n / p.eps).tanh();
+    let s_t = (v_t / p.eps).tanh();
+    let mean = half * (p.mu_f + p.mu_b);
+    let skew = half * (p.mu_f - p.mu_b);
+    let mu_t = mean + skew * s_t;
+    let force = [-p.mu_n * weight * s_n, -mu_t * weight * s_t];
+    // d tanh(v/ε)/dv = (1 − tanh²)/ε; d(μt s)/ds = mean + 2 skew s.
+    let slope_n = p.mu_n * weight * (one - s_n * s_n) / p.eps;
+    let slope_t = weight * (mean + R::splat(2.0) * skew * s_t) * (one - s_t * s_t) / p.eps;
+    (force, [slope_n, slope_t.max(R::zero())])
 }

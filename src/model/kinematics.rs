@@ -5,13 +5,15 @@
 //! link at world angle θ points along `u(θ) = (−sin θ, cos θ)` and its right
 //! side is `r(θ) = (cos θ, sin θ)`.
 
+use crate::real::Real;
+
 /// World direction of a link at angle θ, `u(θ) = (−sin θ, cos θ)`.
-pub fn along(sin: f64, cos: f64) -> [f64; 2] {
+pub fn along<R: Real>(sin: R, cos: R) -> [R; 2] {
     [-sin, cos]
 }
 
 /// World direction of a link's right side (body +x), `(cos θ, sin θ)`.
-pub fn right(sin: f64, cos: f64) -> [f64; 2] {
+pub fn right<R: Real>(sin: R, cos: R) -> [R; 2] {
     [cos, sin]
 }
 

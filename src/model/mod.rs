@@ -12,5 +12,5 @@ pub mod kinematics;
 pub mod params;
 
 pub use chain::{ChainSide, ChainState};
-pub use dynamics::{Dynamics, Probe};
-pub use params::{Control, Gait, Ground, Model, Robot};
+pub use dynamics::{Dynamics, Linearisation, Probe};
+pub use params::{Control, Gait, Ground, Model, Params, Robot};

@@ -2,6 +2,8 @@
 
 use std::f64::consts::PI;
 
+use crate::real::Real;
+
 /// The robot's morphology: N identical links and the chain pair at each joint.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Robot {
@@ -68,7 +70,9 @@ pub struct Ground {
     pub mu_f: f64,
     /// Backward tangential coefficient μb (default 0.15).
     pub mu_b: f64,
-    /// Regularisation speed ε of `tanh(v/ε)` (m/s, default 1e-3).
+    /// Regularisation speed ε of `tanh(v/ε)` (m/s, default 1e-6: small next
+    /// to the module's ~1 mm/s sliding speed, so results are within 5e-4 of
+    /// the Coulomb limit; docs/model.md §4).
     pub eps: f64,
     /// Gravitational acceleration g (m/s², default 9.81).
     pub g: f64,
@@ -80,7 +84,7 @@ impl Default for Ground {
             mu_n: 0.5,
             mu_f: 0.05,
             mu_b: 0.15,
-            eps: 1e-3,
+            eps: 1e-6,
             g: 9.81,
         }
     }
@@ -141,5 +145,104 @@ impl Default for Model {
             ground: Ground::default(),
             control: Control::default(),
         }
+    }
+}
+
+impl Model {
+    /// The defaults with `links` links; the gait's phase lag follows N.
+    pub fn with_links(links: usize) -> Self {
+        let mut m = Model::default();
+        m.robot.links = links;
+        m.gait = Gait::for_links(links);
+        m
+    }
+}
+
+/// The per-design numbers the equations read, SI, in the arithmetic of the
+/// integrator. One vocabulary for the Rust model and the WGSL kernel: the
+/// shader's `Design` struct has these fields, in this order
+/// (twin: `struct Design` in shaders/simulate.wgsl).
+#[derive(Clone, Copy, Debug)]
+pub struct Params<R> {
+    pub h1: R,
+    pub h2: R,
+    pub w: R,
+    pub lm0: R,
+    pub ls0: R,
+    pub k: R,
+    pub m: R,
+    pub inertia: R,
+    pub contraction_limit: R,
+    pub mu_n: R,
+    pub mu_f: R,
+    pub mu_b: R,
+    pub eps: R,
+    pub g: R,
+    pub amplitude: R,
+    pub omega: R,
+    pub phase: R,
+    pub kp: R,
+    pub kd: R,
+}
+
+impl Params<f64> {
+    /// The numbers of `model`.
+    pub fn of(model: &Model) -> Self {
+        let (r, g, w, c) = (&model.robot, &model.ground, &model.gait, &model.control);
+        Params {
+            h1: r.h1,
+            h2: r.h2,
+            w: r.w,
+            lm0: r.lm0,
+            ls0: r.ls0,
+            k: r.k,
+            m: r.m,
+            inertia: r.inertia(),
+            contraction_limit: r.contraction_limit,
+            mu_n: g.mu_n,
+            mu_f: g.mu_f,
+            mu_b: g.mu_b,
+            eps: g.eps,
+            g: g.g,
+            amplitude: w.amplitude,
+            omega: w.omega,
+            phase: w.phase,
+            kp: c.kp,
+            kd: c.kd,
+        }
+    }
+}
+
+impl<T: Copy> Params<T> {
+    /// Every field through `f` (a precision change, a splat into lanes).
+    pub fn map<U>(&self, f: impl Fn(T) -> U) -> Params<U> {
+        Params {
+            h1: f(self.h1),
+            h2: f(self.h2),
+            w: f(self.w),
+            lm0: f(self.lm0),
+            ls0: f(self.ls0),
+            k: f(self.k),
+            m: f(self.m),
+            inertia: f(self.inertia),
+            contraction_limit: f(self.contraction_limit),
+            mu_n: f(self.mu_n),
+            mu_f: f(self.mu_f),
+            mu_b: f(self.mu_b),
+            eps: f(self.eps),
+            g: f(self.g),
+            amplitude: f(self.amplitude),
+            omega: f(self.omega),
+            phase: f(self.phase),
+            kp: f(self.kp),
+            kd: f(self.kd),
+        }
+    }
+}
+
+impl<R: Real> Params<R> {
+    /// The numbers of `model` in every lane.
+    pub fn splat(model: &Model) -> Self {
+        Params::of(model).map(R::splat)
     }
 }

@@ -2,7 +2,7 @@
 
 use serde_json::{json, Value};
 
-use crate::integration::{Outcome, Status};
+use crate::integration::Outcome;
 use crate::metrics::COLUMNS;
 
 /// A JSON number, or null where the value is not finite.
@@ -16,11 +16,15 @@ pub fn finite(x: f64) -> Value {
 
 /// The object printed by `pamsnake simulate --json`.
 pub fn outcome(o: &Outcome) -> Value {
-    let (status, at) = match o.status {
-        Status::Ok => ("ok", Value::Null),
-        Status::Diverged { at } => ("diverged", json!(at)),
-    };
-    let mut v = json!({ "status": status, "diverged_at_s": at });
+    let st = &o.stats;
+    let mut v = json!({
+        "status": o.status.name(),
+        "failed_at_s": o.status.at(),
+        "integrator": st.integrator.name(),
+        "steps": st.steps,
+        "rejected_steps": st.rejected_steps,
+        "rhs_evaluations": st.rhs_evaluations,
+    });
     for ((_, column, k), x) in COLUMNS.iter().zip(o.metrics.values()) {
         v[*column] = finite(x * k);
     }

@@ -8,7 +8,7 @@ pub mod trajectory;
 
 pub use snapshot::Snapshot;
 
-use crate::integration::{Outcome, Status};
+use crate::integration::Outcome;
 use crate::metrics::COLUMNS;
 
 /// A number for CSV: the shortest text that reads back as the same f64,
@@ -23,11 +23,22 @@ pub fn cell(x: f64) -> String {
     }
 }
 
+/// What every per-design CSV ends with after the metrics: how the
+/// simulation ended and what it cost.
+pub const OUTCOME_COLUMNS: [&str; 6] = [
+    "status",
+    "failed_at_s",
+    "integrator",
+    "steps",
+    "rejected_steps",
+    "rhs_evaluations",
+];
+
 /// The columns every per-design CSV ends with: each metric with its unit,
-/// then status, diverged_at_s and dt_s.
+/// then [`OUTCOME_COLUMNS`] (`failed_at_s`: when a design that did not end ok stopped).
 pub fn outcome_header() -> Vec<String> {
     let mut h: Vec<String> = COLUMNS.iter().map(|c| c.1.to_string()).collect();
-    h.extend(["status", "diverged_at_s", "dt_s"].map(String::from));
+    h.extend(OUTCOME_COLUMNS.map(String::from));
     h
 }
 
@@ -41,16 +52,21 @@ pub fn outcome_cells(outcome: Option<&Outcome>, absent: &str) -> Vec<String> {
                 .zip(o.metrics.values())
                 .map(|((_, _, k), v)| cell(v * k))
                 .collect();
-            let (status, at) = match o.status {
-                Status::Ok => ("ok", String::new()),
-                Status::Diverged { at } => ("diverged", cell(at)),
-            };
-            r.extend([status.to_string(), at, cell(o.schedule.dt)]);
+            let st = &o.stats;
+            r.extend([
+                o.status.name().to_string(),
+                o.status.at().map(cell).unwrap_or_default(),
+                st.integrator.name().to_string(),
+                st.steps.to_string(),
+                st.rejected_steps.to_string(),
+                st.rhs_evaluations.to_string(),
+            ]);
             r
         }
         None => {
             let mut r: Vec<String> = COLUMNS.iter().map(|_| String::new()).collect();
-            r.extend([absent.to_string(), String::new(), String::new()]);
+            r.push(absent.to_string());
+            r.extend((1..OUTCOME_COLUMNS.len()).map(|_| String::new()));
             r
         }
     }

@@ -2,7 +2,7 @@
 
 use crate::model::chain::{self, SIDES};
 use crate::model::kinematics::{joints, link_angles};
-use crate::model::{ChainState, Dynamics};
+use crate::model::{ChainState, Dynamics, Robot};
 
 /// One chain at one instant, with its lengths and junction point.
 #[derive(Clone, Copy, Debug)]
@@ -35,8 +35,7 @@ pub struct Snapshot {
 
 impl Snapshot {
     /// Captures the instant whose evaluation `dynamics.probe` holds.
-    pub fn capture(t: f64, y: &[f64], dynamics: &Dynamics) -> Self {
-        let robot = &dynamics.model().robot;
+    pub fn capture(t: f64, y: &[f64], robot: &Robot, dynamics: &Dynamics<f64>) -> Self {
         let n = robot.dofs();
         let q = &y[..n];
         let theta = link_angles(q, robot.links);
@@ -49,7 +48,7 @@ impl Snapshot {
             .map(|(j, sides)| {
                 let mut out = [None; 2];
                 for (idx, side) in sides.iter().enumerate() {
-                    let (lm, ls) = side.lengths(robot);
+                    let (lm, ls) = side.lengths(dynamics.params());
                     // Joint j + 1 (1-based) is the tip of link j + 1: joints[j + 1], between links j and j + 1 (0-based).
                     let (a, b) =
                         chain::anchors(robot, SIDES[idx], joint[j + 1], theta[j], theta[j + 1]);
@@ -58,7 +57,7 @@ impl Snapshot {
                         lm,
                         ls,
                         tension: side.tension,
-                        state: side.state,
+                        state: side.state(),
                         p3: chain::junction(a, b, lm),
                     });
                 }
@@ -71,7 +70,7 @@ impl Snapshot {
             phi_des: probe.target.iter().map(|t| t.0).collect(),
             tau: probe.tau.clone(),
             chains,
-            com: dynamics.com(q),
+            com: probe.com,
             heading: probe.heading,
             vt: probe.vt,
         }

@@ -12,7 +12,7 @@ pub use error::{nearest, ConfigError};
 pub use schema::{KeySpec, Kind, Value, KEYS, SECTIONS};
 pub use source::Source;
 
-use crate::integration::{SimSettings, StepRule};
+use crate::integration::{Integrator, SimSettings, StepRule};
 use crate::model::{Gait, Model};
 
 /// A model with its simulation settings: one complete design to simulate.
@@ -138,11 +138,34 @@ fn convert(key: &KeySpec, value: &toml_edit::Value) -> Result<Value, String> {
         toml_edit::Value::String(s) if key.kind == Kind::RealOrAuto && s.value() == "auto" => {
             return Ok(Value::Auto)
         }
+        toml_edit::Value::String(s) if matches!(key.kind, Kind::Name(_)) => {
+            let Kind::Name(names) = key.kind else {
+                unreachable!()
+            };
+            return match names.iter().find(|n| **n == s.value()) {
+                Some(n) => Ok(Value::Name(n)),
+                None => {
+                    let hint = nearest(s.value(), names.iter().copied())
+                        .map(|n| format!(" (did you mean \"{n}\"?)"))
+                        .unwrap_or_default();
+                    Err(format!(
+                        "`{path}` must be one of {}, not \"{}\"{hint}",
+                        names
+                            .iter()
+                            .map(|n| format!("\"{n}\""))
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                        s.value()
+                    ))
+                }
+            };
+        }
         other => {
             let expected = match key.kind {
                 Kind::Real => "a number",
                 Kind::Count => "a whole number",
                 Kind::RealOrAuto => "a number or \"auto\"",
+                Kind::Name(_) => "a name",
             };
             return Err(format!(
                 "`{path}` must be {expected}, not {}",
@@ -361,6 +384,20 @@ impl Scenario {
                 ),
             ));
         }
+        for (path, x) in [("sim.rtol", sim.rtol), ("sim.atol", sim.atol)] {
+            if !(x > 0.0 && x < 1.0) {
+                return Err((path, format!("`{path}` must lie in (0, 1), not {x}")));
+            }
+        }
+        if sim.max_steps == 0 {
+            return Err((
+                "sim.max_steps",
+                "`sim.max_steps` must be at least 1, not 0".to_string(),
+            ));
+        }
+        if sim.integrator == Integrator::Stiff {
+            sample_grid_rule(sim)?;
+        }
         let mut warnings = Vec::new();
         let residual = r.equality_residual();
         if residual != 0.0 {
@@ -390,6 +427,7 @@ impl Scenario {
             {
                 let v = match value {
                     Value::Auto => "\"auto\"".to_string(),
+                    Value::Name(n) => format!("\"{n}\""),
                     Value::Number(x) if key.kind == Kind::Count => format!("{}", x as i64),
                     Value::Number(x) => format!("{x:?}"),
                 };
@@ -401,11 +439,57 @@ impl Scenario {
     }
 }
 
+/// The largest number of samples one design may take (a bound on the work
+/// per design, and what fits the GPU kernel's counters).
+pub const MAX_SAMPLES: f64 = 1e9;
+
+/// The sample grid must divide the window: `T` and `t_settle` whole
+/// multiples of `sample_s` (to 1e-6 of a sample), at least two samples in
+/// the window, and no more than [`MAX_SAMPLES`].
+fn sample_grid_rule(sim: &SimSettings) -> Result<(), (&'static str, String)> {
+    let s = sim.sample_s;
+    let path = "sim.sample_s";
+    if !(s > 0.0) {
+        return Err((path, format!("`{path}` must be positive, not {s}")));
+    }
+    let whole = |x: f64| (x / s - (x / s).round()).abs() <= 1e-6;
+    if sim.duration / s > MAX_SAMPLES {
+        return Err((
+            path,
+            format!(
+                "`{path}` = {s} s gives {:.3e} samples over {} s, more than {MAX_SAMPLES:e}",
+                sim.duration / s,
+                sim.duration
+            ),
+        ));
+    }
+    if !whole(sim.duration) || !whole(sim.settle) {
+        return Err((
+            path,
+            format!(
+                "`{path}` = {s} s must divide `sim.duration_s` = {} s and `sim.settle_s` = {} s into whole numbers of samples",
+                sim.duration, sim.settle
+            ),
+        ));
+    }
+    if (sim.duration - sim.settle) / s < 2.0 - 1e-6 {
+        return Err((
+            path,
+            format!(
+                "`{path}` = {s} s leaves fewer than 3 samples in the window [{}, {}] s",
+                sim.settle, sim.duration
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn display(path: &str, s: &Scenario) -> String {
     let (section, name) = path.split_once('.').unwrap_or((path, ""));
     match schema::find(section, name).map(|k| (k.read)(s)) {
         Some(Value::Number(x)) => format!("{x}"),
         Some(Value::Auto) => "auto".into(),
+        Some(Value::Name(n)) => n.into(),
         None => String::new(),
     }
 }

@@ -4,7 +4,7 @@
 use std::f64::consts::PI;
 
 use super::Scenario;
-use crate::integration::StepRule;
+use crate::integration::{Integrator, StepRule};
 
 /// What a key accepts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -15,6 +15,8 @@ pub enum Kind {
     Count,
     /// A finite real number, or the string "auto".
     RealOrAuto,
+    /// One of these names (a string).
+    Name(&'static [&'static str]),
 }
 
 /// A value as written in a file, in the file's units.
@@ -22,6 +24,7 @@ pub enum Kind {
 pub enum Value {
     Number(f64),
     Auto,
+    Name(&'static str),
 }
 
 /// One settable key.
@@ -53,7 +56,7 @@ impl KeySpec {
 fn num(v: Value) -> f64 {
     match v {
         Value::Number(x) => x,
-        Value::Auto => f64::NAN,
+        Value::Auto | Value::Name(_) => f64::NAN,
     }
 }
 
@@ -179,7 +182,7 @@ pub static KEYS: &[KeySpec] = &[
         "ground",
         "eps_mm_s",
         Real,
-        "friction regularisation speed ε (mm/s, default 1.0)",
+        "friction regularisation speed ε of tanh(v/ε) (mm/s, default 0.001)",
         |s, x| s.model.ground.eps = x / 1000.0,
         |s| s.model.ground.eps * 1000.0
     ),
@@ -233,12 +236,56 @@ pub static KEYS: &[KeySpec] = &[
     ),
     KeySpec {
         section: "sim",
+        name: "integrator",
+        kind: Kind::Name(&Integrator::NAMES),
+        help: "\"stiff\" (adaptive L-stable Rosenbrock–W, ROS34PW2; the default) or \"rk4\" (classical fixed step)",
+        apply: |s, v| {
+            if let Value::Name(name) = v {
+                s.sim.integrator = Integrator::from_name(name).unwrap_or(Integrator::Stiff);
+            }
+        },
+        read: |s| Value::Name(s.sim.integrator.name()),
+    },
+    key!(
+        "sim",
+        "rtol",
+        Real,
+        "relative tolerance of the stiff integrator, in (0, 1) (default 1e-6)",
+        |s, x| s.sim.rtol = x,
+        |s| s.sim.rtol
+    ),
+    key!(
+        "sim",
+        "atol",
+        Real,
+        "absolute tolerance of the stiff integrator in units of each component's scale (h1 for x, y; 1 rad for angles; per second for rates), in (0, 1) (default 1e-6)",
+        |s, x| s.sim.atol = x,
+        |s| s.sim.atol
+    ),
+    key!(
+        "sim",
+        "sample_s",
+        Real,
+        "spacing of the samples the metrics are time means over (s, default 1e-3; stiff only, rk4 samples its steps)",
+        |s, x| s.sim.sample_s = x,
+        |s| s.sim.sample_s
+    ),
+    key!(
+        "sim",
+        "max_steps",
+        Count,
+        "most step attempts of the stiff integrator per design, then status step_limit (default 10000000)",
+        |s, x| s.sim.max_steps = x as u64,
+        |s| s.sim.max_steps as f64
+    ),
+    KeySpec {
+        section: "sim",
         name: "dt_s",
         kind: Kind::RealOrAuto,
-        help: "RK4 step (s), or \"auto\" to choose it from the fast mode (default \"auto\")",
+        help: "RK4's step (s), or \"auto\" to choose it from the fast mode (default \"auto\"; rk4 only)",
         apply: |s, v| {
             s.sim.dt = match v {
-                Value::Auto => StepRule::Auto,
+                Value::Auto | Value::Name(_) => StepRule::Auto,
                 Value::Number(x) => StepRule::Fixed(x),
             }
         },
@@ -251,7 +298,7 @@ pub static KEYS: &[KeySpec] = &[
         "sim",
         "max_dt_s",
         Real,
-        "largest automatic step (s, default 1e-4)",
+        "largest automatic RK4 step (s, default 1e-4; rk4 only)",
         |s, x| s.sim.max_dt = x,
         |s| s.sim.max_dt
     ),

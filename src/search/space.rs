@@ -2,7 +2,7 @@
 //! derived h2 that makes `2·h2 = lm0 + ls0` hold exactly, and the
 //! inequality constraints, as values `g ≤ 0`.
 
-use crate::integration::{Outcome, Status};
+use crate::integration::Outcome;
 use crate::scenario::{schema, KeySpec, Scenario, Setting};
 
 /// One free variable: a scenario key and its bounds, in the key's unit.
@@ -137,7 +137,7 @@ impl DesignSpace {
             .iter()
             .map(|v| match (v.key.read)(scenario) {
                 crate::scenario::Value::Number(x) => v.unit(x),
-                crate::scenario::Value::Auto => 0.5,
+                crate::scenario::Value::Auto | crate::scenario::Value::Name(_) => 0.5,
             })
             .collect()
     }
@@ -165,7 +165,7 @@ impl DesignSpace {
                     g.push(s);
                     violation += s.max(0.0);
                 }
-                if matches!(o.status, Status::Diverged { .. }) {
+                if !o.status.is_ok() {
                     violation = f64::INFINITY;
                 }
             }

@@ -9,7 +9,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use super::checkpoint::{self, Checkpoint};
 use super::spec::SweepSpec;
 use crate::backends::{BackendError, Evaluator};
-use crate::integration::Status;
 use crate::report::{cell, outcome_cells, outcome_header};
 
 /// A deterministic share of the indices: those with `index % count == index_of_shard`.
@@ -205,7 +204,7 @@ pub fn run(
             }
             match o {
                 None => cp.skipped += 1,
-                Some(o) if matches!(o.status, Status::Diverged { .. }) => cp.diverged += 1,
+                Some(o) if !o.status.is_ok() => cp.diverged += 1,
                 Some(_) => {}
             }
             r.extend(outcome_cells(o.as_ref(), "skipped"));

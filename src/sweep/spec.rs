@@ -186,6 +186,9 @@ impl SweepSpec {
                 let hint = nearest(name, names.iter().copied()).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
                 verr(format!("unknown variable `{name}`{hint}; any scenario key can be swept (h1_mm, links, mu_b, dt_s, …)"))
             })?;
+            if matches!(key.kind, crate::scenario::Kind::Name(_)) {
+                return Err(verr(format!("`{name}` takes a name, not a number, so it cannot be swept: set it in the scenario or with --set")));
+            }
             let (range, p) = match item.as_value() {
                 Some(TomlValue::Array(a)) => (a.clone(), default_points),
                 Some(TomlValue::InlineTable(t)) => {

@@ -252,9 +252,9 @@ fn outcome(
         STATUS_DONE => Ok(Outcome {
             status: Status::Ok,
             metrics: state.acc.finish(&scenario.model.robot, scenario.model.ground.g, schedule.sampled_time),
-            schedule: *schedule,
+            stats: crate::integration::Stats { integrator: crate::integration::Integrator::Rk4, steps: 0, rejected_steps: 0, rhs_evaluations: 0, rk4: Some(*schedule) },
         }),
-        STATUS_DIVERGED => Ok(Outcome { status: Status::Diverged { at: state.diverged_at }, metrics: Metrics::nan(), schedule: *schedule }),
+        STATUS_DIVERGED => Ok(Outcome { status: Status::Diverged { at: state.diverged_at }, metrics: Metrics::nan(), stats: crate::integration::Stats { integrator: crate::integration::Integrator::Rk4, steps: 0, rejected_steps: 0, rhs_evaluations: 0, rk4: Some(*schedule) } }),
         _ => Err(BackendError::DeviceLost(format!(
             "the kernel could not finish a design (at step {} of {}): the driver cut the shader short \
              (try a smaller slice with fewer steps per dispatch)",

@@ -70,7 +70,7 @@ pub struct StateHost {
     pub status: u32,
     pub diverged_at: f64,
     pub step: u32,
-    pub acc: Accumulator,
+    pub acc: Accumulator<f64>,
 }
 
 macro_rules! gpu_layout {
@@ -166,18 +166,7 @@ macro_rules! gpu_layout {
                     status: s.status,
                     diverged_at: f(s.diverged_at),
                     step: s.step,
-                    acc: Accumulator {
-                        samples: s.samples as u64,
-                        sum_vt: f(s.sum_vt),
-                        max_vt: f(s.max_vt),
-                        sum_vn2: f(s.sum_vn2),
-                        work: f(s.work),
-                        max_tension: f(s.max_tension),
-                        max_contraction: f(s.max_contraction),
-                        saturated: s.saturated as u64,
-                        first_com: Some([f(s.first_x), f(s.first_y)]),
-                        last_com: [f(s.last_x), f(s.last_y)],
-                    },
+                    acc: Accumulator::default(),
                 }
             }
         }

@@ -1,0 +1,69 @@
+//! What one simulation returns: how it ended, its metrics and its cost.
+
+use super::{Integrator, Schedule};
+use crate::metrics::Metrics;
+
+/// How a simulation ended.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Status {
+    /// It ran to the end.
+    Ok,
+    /// The state became non-finite, or a linear system could not be
+    /// factorised, at this time (s).
+    Diverged { at: f64 },
+    /// The stiff integrator used `sim.max_steps` attempts before the end;
+    /// it had reached this time (s).
+    StepLimit { at: f64 },
+    /// The stiff integrator's step fell below what the time can resolve at
+    /// this time (s): the error test could not be met.
+    StepUnderflow { at: f64 },
+}
+
+impl Status {
+    /// The name in output files.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::Diverged { .. } => "diverged",
+            Status::StepLimit { .. } => "step_limit",
+            Status::StepUnderflow { .. } => "step_underflow",
+        }
+    }
+
+    /// When a failed simulation stopped.
+    pub fn at(&self) -> Option<f64> {
+        match *self {
+            Status::Ok => None,
+            Status::Diverged { at } | Status::StepLimit { at } | Status::StepUnderflow { at } => {
+                Some(at)
+            }
+        }
+    }
+
+    pub fn is_ok(&self) -> bool {
+        matches!(self, Status::Ok)
+    }
+}
+
+/// What the integration cost.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stats {
+    pub integrator: Integrator,
+    /// Accepted steps.
+    pub steps: u64,
+    /// Rejected step attempts (0 for RK4).
+    pub rejected_steps: u64,
+    /// Right-hand-side evaluations, samples included.
+    pub rhs_evaluations: u64,
+    /// RK4's time grid (None for the stiff integrator).
+    pub rk4: Option<Schedule>,
+}
+
+/// The result of one simulation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Outcome {
+    pub status: Status,
+    /// The metrics, all NaN unless the status is ok.
+    pub metrics: Metrics,
+    pub stats: Stats,
+}
