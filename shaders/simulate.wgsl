@@ -1,10 +1,14 @@
-// One invocation simulates one design: MODEL.md §1–§6, classical RK4, the
-// samples of §6. Mirrors the f64 CPU reference (src/model/, src/integration/,
-// src/metrics.rs), section by section; equation numbers are the paper's.
+// One invocation simulates one design: the model of docs/model.md §1–§6
+// with the stiff integrator (Kværnø's ESDIRK 3(2), simplified Newton, steps
+// landing on the sample grid) and the trapezoidal time means. The twin of
+// the f64 CPU reference: every function here is named after its Rust twin
+// and comes in the same order (a `twin:` line names it); symbols are the
+// Rust ones (`Params` fields, `damping` K, `stiffness` P, `w` W).
 //
 // Prepended at load time (src/backends/gpu/shader.rs):
 //   - real_f32.wgsl or real_f64.wgsl: `alias Real`, REAL_BIG, r_sin, r_cos, r_tanh;
-//   - `const MAX_LINKS: u32 = …;`, the largest N this pipeline variant serves.
+//   - `MAX_LINKS`, the tableau and the controller's constants, generated
+//     from src/integration/stiff.rs (one source for both twins).
 //
 // State layout: y = [q, q̇], q = [x, y, θ1, φ1 … φ(N−1)], n = N + 2.
 
@@ -12,39 +16,58 @@ const MAX_DOFS: u32 = MAX_LINKS + 2u;
 const MAX_STATE: u32 = 2u * MAX_DOFS;
 const MAX_PACKED: u32 = MAX_DOFS * (MAX_DOFS + 1u) / 2u;
 const MAX_SCHUR: u32 = MAX_LINKS * (MAX_LINKS + 1u) / 2u;
+const MAX_SQUARE: u32 = MAX_DOFS * MAX_DOFS;
 
 const STATUS_RUNNING: u32 = 0u;
 const STATUS_DONE: u32 = 1u;
 const STATUS_DIVERGED: u32 = 2u;
+const STATUS_STEP_LIMIT: u32 = 3u;
+const STATUS_UNDERFLOW: u32 = 4u;
 // The driver stopped running the shader's loops (llvmpipe does after about
 // 65 535 iterations per invocation): the state is garbage, never a result.
-const STATUS_FAULT: u32 = 3u;
+const STATUS_FAULT: u32 = 5u;
 
-// One design, SI. Must be kept in sync with `DesignGpu` in
-// src/backends/gpu/layout.rs (a test compares the layouts).
+// What `evaluate` computes.
+const MODE_DERIVATIVE: u32 = 0u;  // dy = f(t, ys) and the probe
+const MODE_LINEARISE: u32 = 1u;   // the same, and K into `damping`
+const MODE_FORCES: u32 = 2u;      // Q(t, ys) alone into `rhs`
+
+// One design, SI. twin: `Params` (src/model/params.rs) and the stiff
+// integrator's `Control`; host twin `DesignF32`/`DesignF64` in
+// src/backends/gpu/layout.rs (tests/gpu_layout.rs compares them via naga).
 struct Design {
     h1: Real, h2: Real, w: Real, lm0: Real, ls0: Real, k: Real, m: Real, inertia: Real,
-    kappa: Real, mu_n: Real, mu_f: Real, mu_b: Real, eps: Real, g: Real,
-    alpha: Real, omega: Real, beta: Real, kp: Real, kd: Real, dt: Real,
-    links: u32, n_steps: u32, first_sample: u32, _pad: u32,
+    contraction_limit: Real, mu_n: Real, mu_f: Real, mu_b: Real, eps: Real, g: Real,
+    amplitude: Real, omega: Real, phase: Real, kp: Real, kd: Real,
+    rtol: Real, atol: Real, sample_s: Real,
+    links: u32, first: u32, last: u32, max_steps: u32,
 }
 
-// Where a design's integration stands between dispatches. Must be kept in
-// sync with `StateF32`/`StateF64` in src/backends/gpu/layout.rs.
+// Where a design's integration stands between dispatches. twin: the locals
+// of `Stiff::run` and `Accumulator` (src/metrics.rs); host twin
+// `StateF32`/`StateF64`.
 struct State {
     y: array<Real, 36>,
-    sum_vt: Real,
-    sum_vn2: Real,
-    work: Real,
+    t: Real,
+    h: Real,
+    at: Real,
+    acc_samples: Real,
+    acc_vt: Real, acc_vn2: Real, acc_power: Real, acc_saturated: Real,
+    last_vt: Real, last_vn2: Real, last_power: Real, last_saturated: Real,
+    last_t: Real,
     max_vt: Real, max_tension: Real, max_contraction: Real,
     first_x: Real, first_y: Real, last_x: Real, last_y: Real,
-    diverged_at: Real,
-    step: u32, samples: u32, saturated: u32, status: u32,
+    k: u32,
+    steps: u32,
+    rejected: u32,
+    rhs: u32,
+    grew: u32,
+    status: u32,
 }
 
 struct Slice {
     count: u32,
-    steps: u32,
+    attempts: u32,
     _pad0: u32,
     _pad1: u32,
 }
@@ -52,71 +75,109 @@ struct Slice {
 @group(0) @binding(0) var<storage, read> designs: array<Design>;
 @group(0) @binding(1) var<storage, read_write> states: array<State>;
 @group(0) @binding(2) var<uniform> slice: Slice;
+@group(0) @binding(3) var<storage, read_write> running: atomic<u32>;
 
 // ---- per-invocation workspace ----
 var<private> d: Design;
-var<private> ys: array<Real, MAX_STATE>;     // the stage's state
+var<private> st: State;
+var<private> ys: array<Real, MAX_STATE>;     // the state `evaluate` reads
 var<private> dy: array<Real, MAX_STATE>;     // its derivative
-// y_n = base + inc: the state at the dispatch's start plus what this
-// dispatch has added. The increment stays small, so in f32 the steps'
-// rounding errors do not pile up in positions and angles: the state is
-// rounded once per dispatch, not once per step. (Kahan compensation would
-// do the same, but shader compilers fold `(a + b) − a` to `b`; measured on
-// lavapipe, it changed nothing.)
-var<private> y: array<Real, MAX_STATE>;
-var<private> base: array<Real, MAX_STATE>;
-var<private> inc: array<Real, MAX_STATE>;
-var<private> kacc: array<Real, MAX_STATE>;   // k1 + 2 k2 + 2 k3 + k4
-var<private> sin_t: array<Real, MAX_LINKS>;  // sin θi
-var<private> cos_t: array<Real, MAX_LINKS>;  // cos θi
+var<private> y: array<Real, MAX_STATE>;      // y_n, the linearisation point
+var<private> f: array<Real, MAX_STATE>;      // f(t_n, y_n)
+var<private> y1: array<Real, MAX_STATE>;     // the step's result
+var<private> base: array<Real, MAX_STATE>;   // y + h Σ a_ij F_j
+var<private> weight: array<Real, MAX_STATE>; // 1 / (atol·scale + rtol·|y|)
+var<private> u: array<array<Real, MAX_STATE>, 4>;  // stage derivatives F_i
+var<private> sin_t: array<Real, MAX_LINKS>;
+var<private> cos_t: array<Real, MAX_LINKS>;
 var<private> off_s: array<Real, MAX_LINKS>;  // sin (j−1)β
 var<private> off_c: array<Real, MAX_LINKS>;  // cos (j−1)β
 var<private> col: array<vec2<Real>, MAX_DOFS>; // columns of J_i: x, y, then angles
-var<private> mass: array<Real, MAX_PACKED>;  // M, packed lower triangle
-var<private> schur: array<Real, MAX_SCHUR>;  // its Schur complement
-var<private> rhs: array<Real, MAX_DOFS>;     // Q − b, then q̈
-// The probe: what the evaluation at a sample instant reports.
+var<private> mass: array<Real, MAX_PACKED>;  // M of the last evaluation, packed lower
+var<private> schur: array<Real, MAX_SCHUR>;
+var<private> rhs: array<Real, MAX_DOFS>;     // Q − b, then q̈ (or Q alone)
+var<private> damping: array<Real, MAX_PACKED>;   // K being assembled, packed lower
+// The linearisation at (t_n, y_n): M, K (packed lower) and P (full).
+var<private> lin_mass: array<Real, MAX_PACKED>;
+var<private> lin_damping: array<Real, MAX_PACKED>;
+var<private> stiffness: array<Real, MAX_SQUARE>;
+var<private> w: array<Real, MAX_SQUARE>;     // W = M/(hγ) + K + hγP, then its LU
+var<private> q_base: array<Real, MAX_DOFS>;
+var<private> sol: array<Real, MAX_DOFS>;
+// The probe: what the last evaluation saw, for the metrics.
 var<private> p_vt: Real;
 var<private> p_vn2: Real;
-var<private> p_work: Real;
+var<private> p_power: Real;
+var<private> p_saturated: Real;
 var<private> p_max_tension: Real;
 var<private> p_max_contraction: Real;
-var<private> p_saturated: u32;
+var<private> p_com: vec2<Real>;
 
 fn packed(a: u32, b: u32) -> u32 { return a * (a + 1u) / 2u + b; }
+// Element (a, b) of a symmetric matrix stored as a packed lower triangle.
+fn sym(a: u32, b: u32) -> u32 { if (b <= a) { return packed(a, b); } return packed(b, a); }
 
-
-// ---- MODEL.md §2: one chain's tension, state and contributions ----
-// Returns (tension, ∂d/∂φ); adds to the probe's work, saturation and maxima.
-fn chain(s: Real, sin_phi: Real, cos_phi: Real, tau: Real, activated: bool, phi_dot: Real) -> vec2<Real> {
+// ---- §2: the chain at one joint ----
+// twin: `chain::span` — anchor span d and ∂d/∂φ for side s.
+fn chain_span(s: Real, sin_phi: Real, cos_phi: Real) -> vec2<Real> {
     let d2 = 2.0 * d.w * d.w * (1.0 - cos_phi) + 2.0 * d.h2 * d.h2 * (1.0 + cos_phi) + 4.0 * s * d.w * d.h2 * sin_phi;
     let span = sqrt(d2);
-    let slope = ((d.w * d.w - d.h2 * d.h2) * sin_phi + 2.0 * s * d.w * d.h2 * cos_phi) / span;
-    let t_passive = d.k * max(0.0, span - d.lm0 - d.ls0);
-    if (!activated) {
-        p_max_tension = max(p_max_tension, t_passive);
-        return vec2<Real>(t_passive, slope);
-    }
-    let t_max = d.k * max(0.0, span - (1.0 - d.kappa) * d.lm0 - d.ls0);
-    var cmd: Real = 0.0;
-    if (abs(slope) >= 1e-9) { cmd = abs(tau) / abs(slope); }          // (28)
-    let tension = max(min(cmd, t_max), t_passive);
-    p_max_tension = max(p_max_tension, tension);
-    if (t_max > 0.0 && (cmd >= t_max || cmd > t_passive)) {           // active or limit
-        let lm = span - (d.ls0 + tension / d.k);
-        p_max_contraction = max(p_max_contraction, (d.lm0 - lm) / d.lm0);
-        if (cmd >= t_max) { p_saturated += 1u; }
-    }
-    p_work += max(0.0, -tension * slope * phi_dot);
-    return vec2<Real>(tension, slope);
+    return vec2<Real>(span, ((d.w * d.w - d.h2 * d.h2) * sin_phi + 2.0 * s * d.w * d.h2 * cos_phi) / span);
 }
 
-// ---- the derivative dy = f(t, ys); false if M cannot be factorised ----
-fn evaluate(t: Real, sample: bool) -> bool {
+// twin: `chain::resolve` (with `control::command` and the metrics'
+// per-chain terms of `Accumulator::add`). Returns (tension, follows), where
+// follows is 1 for an active, unclamped chain (Q_φ = τ, so kd damps).
+fn chain_resolve(sd: vec2<Real>, tau: Real, activated: bool, phi_dot: Real) -> vec2<Real> {
+    let span = sd.x;
+    let slope = sd.y;
+    let passive = d.k * max(0.0, span - d.lm0 - d.ls0);
+    let limit_t = d.k * max(0.0, span - (1.0 - d.contraction_limit) * d.lm0 - d.ls0);
+    var cmd: Real = 0.0;
+    if (abs(slope) >= 1e-9) { cmd = abs(tau) / abs(slope); }          // (28)
+    var tension = passive;
+    if (activated) { tension = max(min(cmd, limit_t), passive); }
+    let live = activated && limit_t > 0.0;
+    let limit = live && cmd >= limit_t;
+    let contracting = limit || (live && cmd > passive);
+    p_max_tension = max(p_max_tension, tension);
+    if (contracting) {
+        let lm = span - (d.ls0 + tension / d.k);
+        p_max_contraction = max(p_max_contraction, (d.lm0 - lm) / d.lm0);
+    }
+    if (activated) {
+        p_power += max(0.0, -(tension * slope * phi_dot));
+        if (limit) { p_saturated += 1.0; }
+    }
+    return vec2<Real>(tension, select(Real(0.0), Real(1.0), contracting && !limit));
+}
+
+// ---- §4: friction ----
+// twin: `friction::body_force` — the body-frame force (f_n, f_t) and the
+// damping it adds, (−∂f_n/∂v_n, max(0, −∂f_t/∂v_t)).
+fn friction(vn: Real, vt: Real) -> vec4<Real> {
+    let weight_n = d.m * d.g;
+    let s_n = r_tanh(vn / d.eps);
+    let s_t = r_tanh(vt / d.eps);
+    let mean = 0.5 * (d.mu_f + d.mu_b);
+    let skew = 0.5 * (d.mu_f - d.mu_b);
+    let mu_t = mean + skew * s_t;
+    let slope_n = d.mu_n * weight_n * (1.0 - s_n * s_n) / d.eps;
+    let slope_t = weight_n * (mean + 2.0 * skew * s_t) * (1.0 - s_t * s_t) / d.eps;
+    return vec4<Real>(-d.mu_n * weight_n * s_n, -mu_t * weight_n * s_t, slope_n, max(slope_t, 0.0));
+}
+
+// ---- §1–§4: the equations of motion ----
+// twin: `Dynamics::evaluate` (kinematics, assemble_mass, assemble_bias,
+// add_friction, add_chains, observe_body, solve_accelerations), on `ys`.
+// Returns false if M cannot be factorised.
+fn evaluate(t: Real, mode: u32) -> bool {
     let nl = d.links;
     let n = nl + 2u;
     let half = 0.5 * d.h1;
-    // Link angles (2) and their trigonometry.
+    let forces_only = mode == MODE_FORCES;
+    let linearise = mode == MODE_LINEARISE;
+    // kinematics: link angles (2) and their trigonometry.
     var th = ys[2];
     var heading: Real = 0.0;
     for (var i = 0u; i < nl; i++) {
@@ -126,21 +187,24 @@ fn evaluate(t: Real, sample: bool) -> bool {
         heading += th;
     }
     for (var c = 0u; c < n * (n + 1u) / 2u; c++) { mass[c] = 0.0; }
+    if (linearise) { for (var c = 0u; c < n * (n + 1u) / 2u; c++) { damping[c] = 0.0; } }
     for (var c = 0u; c < n; c++) { rhs[c] = 0.0; }
     p_vn2 = 0.0;
-    p_work = 0.0;
+    p_power = 0.0;
+    p_saturated = 0.0;
     p_max_tension = 0.0;
     p_max_contraction = 0.0;
-    p_saturated = 0u;
 
-    // §1 and §4, link by link. col[c] is ∂c_i/∂q_c: the identity for x and
-    // y; for angle a (c = 2 + a), updated from link i−1:
+    // Link by link: J_i, ċ_i, M, the bias and friction. col[c] is ∂c_i/∂q_c:
+    // the identity for x and y; for angle a (c = 2 + a), from link i−1:
     // col[2+a] += (h1/2)(u'(θ(i−1)) + u'(θi)) for a < i, col[2+i] =
     // (h1/2) u'(θi), u' = (−cos, −sin).
     col[0] = vec2<Real>(1.0, 0.0);
     col[1] = vec2<Real>(0.0, 1.0);
     var acc_b = vec2<Real>(0.0, 0.0);  // Σ_{k<i} −h1 u(θk) θ̇k²
     var vsum = vec2<Real>(0.0, 0.0);   // Σ ċ_i
+    var csum = vec2<Real>(0.0, 0.0);   // Σ c_i
+    var joint = vec2<Real>(ys[0], ys[1]);
     var omega: Real = ys[n + 2u];
     var e_prev = vec2<Real>(0.0, 0.0);
     for (var i = 0u; i < nl; i++) {
@@ -152,37 +216,45 @@ fn evaluate(t: Real, sample: bool) -> bool {
         col[2u + i] = e_half;
         e_prev = e_half;
         let cols = 3u + i;
-        // Centre velocity ċ_i = J_i q̇.
         var v = vec2<Real>(ys[n], ys[n + 1u]);
         for (var a = 0u; a <= i; a++) { v += col[2u + a] * ys[n + 2u + a]; }
-        // Mass matrix M += m J_iᵀ J_i + I j_iᵀ j_i (31).
-        for (var a = 0u; a < cols; a++) {
-            for (var b = 0u; b <= a; b++) {
-                let inertia = select(0.0, d.inertia, b >= 2u);
-                mass[packed(a, b)] += d.m * dot(col[a], col[b]) + inertia;
+        let uu = vec2<Real>(-s, c);
+        let r = vec2<Real>(c, s);
+        var net = vec2<Real>(0.0, 0.0);
+        if (!forces_only) {
+            // assemble_mass: M += m J_iᵀ J_i + I j_iᵀ j_i (31).
+            for (var a = 0u; a < cols; a++) {
+                for (var b = 0u; b <= a; b++) {
+                    let inertia = select(0.0, d.inertia, b >= 2u);
+                    mass[packed(a, b)] += d.m * dot(col[a], col[b]) + inertia;
+                }
+            }
+            // assemble_bias: J̇_i q̇ = acc_b − (h1/2) u(θi) θ̇i².
+            let w2 = omega * omega;
+            net = -d.m * (acc_b - half * w2 * uu);
+            acc_b -= d.h1 * w2 * uu;
+        }
+        // add_friction (22)–(24) in the body frame, applied at c_i.
+        let vn = dot(v, r);
+        let vt = dot(v, uu);
+        let fr = friction(vn, vt);
+        net += fr.x * r + fr.y * uu;
+        for (var a = 0u; a < cols; a++) { rhs[a] += dot(col[a], net); }
+        if (linearise) {
+            // K += k_n g_nᵀ g_n + k_t g_tᵀ g_t, g_n = rᵀ J_i, g_t = uᵀ J_i.
+            for (var a = 0u; a < cols; a++) {
+                for (var b = 0u; b <= a; b++) {
+                    damping[packed(a, b)] += fr.z * dot(col[a], r) * dot(col[b], r) + fr.w * dot(col[a], uu) * dot(col[b], uu);
+                }
             }
         }
-        // Bias acceleration J̇_i q̇ = acc_b − (h1/2) u(θi) θ̇i².
-        let u = vec2<Real>(-s, c);
-        let r = vec2<Real>(c, s);
-        let w2 = omega * omega;
-        let acc_i = acc_b - half * w2 * u;
-        acc_b -= d.h1 * w2 * u;
-        // Friction (22)–(24) in the body frame, applied at c_i.
-        let vn = dot(v, r);
-        let vt = dot(v, u);
-        let weight = d.m * d.g;
-        let sgn_t = r_tanh(vt / d.eps);
-        let mu_t = 0.5 * (d.mu_f + d.mu_b) + 0.5 * (d.mu_f - d.mu_b) * sgn_t;
-        let force = -d.mu_n * weight * r_tanh(vn / d.eps) * r - mu_t * weight * sgn_t * u;
-        // rhs += J_iᵀ (F_i − m J̇_i q̇).
-        let net = force - d.m * acc_i;
-        for (var a = 0u; a < cols; a++) { rhs[a] += dot(col[a], net); }
         p_vn2 += vn * vn;
         vsum += v;
+        csum += joint + half * uu;
+        joint += d.h1 * uu;
     }
 
-    // §3 control and §2 chains, joint by joint.
+    // add_chains: §3 control and §2 chains, joint by joint.
     let wt = d.omega * t;
     let clock_s = r_sin(wt);
     let clock_c = r_cos(wt);
@@ -191,23 +263,31 @@ fn evaluate(t: Real, sample: bool) -> bool {
         let phi_dot = ys[n + 2u + j];
         let sw = clock_s * off_c[j - 1u] + clock_c * off_s[j - 1u];   // sin(ωt + (j−1)β)
         let cw = clock_c * off_c[j - 1u] - clock_s * off_s[j - 1u];   // cos(ωt + (j−1)β)
-        let tau = d.kp * (d.alpha * sw - phi) + d.kd * (d.alpha * d.omega * cw - phi_dot);  // (25)
+        let tau = d.kp * (d.amplitude * sw - phi) + d.kd * (d.amplitude * d.omega * cw - phi_dot);  // (25)
         // φj = θ(j+1) − θj.
         let sin_phi = sin_t[j] * cos_t[j - 1u] - cos_t[j] * sin_t[j - 1u];
         let cos_phi = cos_t[j] * cos_t[j - 1u] + sin_t[j] * sin_t[j - 1u];
-        let right = chain(1.0, sin_phi, cos_phi, tau, tau < 0.0, phi_dot);
-        let left = chain(-1.0, sin_phi, cos_phi, tau, tau > 0.0, phi_dot);
-        rhs[2u + j] -= right.x * right.y + left.x * left.y;
+        let sd_r = chain_span(1.0, sin_phi, cos_phi);
+        let sd_l = chain_span(-1.0, sin_phi, cos_phi);
+        let right = chain_resolve(sd_r, tau, tau < 0.0, phi_dot);
+        let left = chain_resolve(sd_l, tau, tau > 0.0, phi_dot);
+        rhs[2u + j] -= right.x * sd_r.y + left.x * sd_l.y;
+        if (linearise && (right.y + left.y) > 0.0) {
+            damping[packed(2u + j, 2u + j)] += d.kd;
+        }
     }
+    if (forces_only) { return true; }
 
-    if (sample) {
-        let mean_heading = heading / Real(nl);
-        let pv = vsum / Real(nl);
-        p_vt = pv.y * r_cos(mean_heading) - pv.x * r_sin(mean_heading);   // (18)
-    }
+    // observe_body: heading, centre of mass and forward speed (16)–(18).
+    let mean_heading = heading / Real(nl);
+    let pv = vsum / Real(nl);
+    p_com = csum / Real(nl);
+    p_vt = pv.y * r_cos(mean_heading) - pv.x * r_sin(mean_heading);
+    p_vn2 = p_vn2 / Real(nl);
+    p_saturated = p_saturated / Real(nl - 1u);
 
-    // Solve M q̈ = Q − b: eliminate (x, y), whose block is N m I₂, then
-    // Cholesky on the N×N Schur complement S = C − Bᵀ B / (N m).
+    // solve_accelerations: M q̈ = Q − b with (x, y) eliminated first (their
+    // block is N m I₂), then Cholesky on the N×N Schur complement.
     let total = mass[0];
     let rx = rhs[0];
     let ry = rhs[1];
@@ -250,7 +330,6 @@ fn evaluate(t: Real, sample: bool) -> bool {
     }
     rhs[0] = sx / total;
     rhs[1] = sy / total;
-
     for (var c = 0u; c < n; c++) {
         dy[c] = ys[n + c];
         dy[n + c] = rhs[c];
@@ -258,103 +337,255 @@ fn evaluate(t: Real, sample: bool) -> bool {
     return true;
 }
 
-// Centre of mass of the robot at ys: (1/N) Σ c_i (11).
-fn centre_of_mass() -> vec2<Real> {
-    var p = vec2<Real>(ys[0], ys[1]);
-    var sum = vec2<Real>(0.0, 0.0);
-    var th: Real = ys[2];
-    for (var i = 0u; i < d.links; i++) {
-        if (i > 0u) { th += ys[2u + i]; }
-        let u = vec2<Real>(-r_sin(th), r_cos(th));
-        sum += p + 0.5 * d.h1 * u;
-        p += d.h1 * u;
+// twin: `Dynamics::linearise` — P = −∂Q/∂q by forward differences in the
+// angles (into `stiffness`), then f, K and M at (t, ys) (into `dy`,
+// `damping`, `mass`).
+fn linearise(t: Real) -> bool {
+    let n = d.links + 2u;
+    evaluate(t, MODE_FORCES);
+    for (var r = 0u; r < n; r++) { q_base[r] = rhs[r]; }
+    for (var c = 0u; c < n * n; c++) { stiffness[c] = 0.0; }
+    for (var c = 2u; c < n; c++) {
+        let keep = ys[c];
+        ys[c] = keep + ANGLE_STEP;
+        // The step actually taken, exact in the kernel's precision.
+        let taken = ys[c] - keep;
+        evaluate(t, MODE_FORCES);
+        ys[c] = keep;
+        for (var r = 0u; r < n; r++) { stiffness[r * n + c] = (q_base[r] - rhs[r]) / taken; }
     }
-    return sum / Real(d.links);
+    return evaluate(t, MODE_LINEARISE);
+}
+
+// twin: `Stiff::keep_linearisation` — the new linearisation point.
+fn keep_linearisation() {
+    let n = d.links + 2u;
+    for (var c = 0u; c < n * (n + 1u) / 2u; c++) {
+        lin_mass[c] = mass[c];
+        lin_damping[c] = damping[c];
+    }
+}
+
+// twin: `Accumulator::add` — the sample at t_k from the probe.
+fn accumulate(tk: Real) {
+    let first = st.acc_samples <= 0.0;
+    if (!first) {
+        let half_dt = 0.5 * (tk - st.last_t);
+        st.acc_vt += half_dt * (st.last_vt + p_vt);
+        st.acc_vn2 += half_dt * (st.last_vn2 + p_vn2);
+        st.acc_power += half_dt * (st.last_power + p_power);
+        st.acc_saturated += half_dt * (st.last_saturated + p_saturated);
+        st.max_vt = max(st.max_vt, p_vt);
+    } else {
+        st.max_vt = p_vt;
+        st.first_x = p_com.x;
+        st.first_y = p_com.y;
+    }
+    st.last_vt = p_vt;
+    st.last_vn2 = p_vn2;
+    st.last_power = p_power;
+    st.last_saturated = p_saturated;
+    st.last_t = tk;
+    st.max_tension = max(st.max_tension, p_max_tension);
+    st.max_contraction = max(st.max_contraction, p_max_contraction);
+    st.last_x = p_com.x;
+    st.last_y = p_com.y;
+    st.acc_samples += 1.0;
+}
+
+// twin: `Stiff::attempt` — one step of size h from (t, y) into y1: returns
+// (scaled error norm, factorised, converged) and counts right-hand sides.
+fn stiff_attempt(t: Real, h: Real) -> vec3<Real> {
+    let n = d.links + 2u;
+    let dim = 2u * n;
+    let hg = h * GAMMA;
+    let inv_hg = 1.0 / hg;
+    for (var a = 0u; a < n; a++) {
+        for (var b = 0u; b < n; b++) {
+            w[a * n + b] = lin_mass[sym(a, b)] * inv_hg + lin_damping[sym(a, b)] + hg * stiffness[a * n + b];
+        }
+    }
+    // lu_factor, no pivoting.
+    var ok = true;
+    for (var k = 0u; k < n; k++) {
+        var pivot = w[k * n + k];
+        if (!(abs(pivot) > 0.0) || !(abs(pivot) <= REAL_BIG)) { ok = false; pivot = 1.0; }
+        w[k * n + k] = pivot;
+        for (var i = k + 1u; i < n; i++) {
+            let l = w[i * n + k] / pivot;
+            w[i * n + k] = l;
+            for (var j = k + 1u; j < n; j++) { w[i * n + j] -= l * w[k * n + j]; }
+        }
+    }
+    var converged = true;
+    for (var c = 0u; c < dim; c++) {
+        var scale: Real = 1.0;
+        if (c % n < 2u) { scale = d.h1; }
+        weight[c] = 1.0 / (d.atol * scale + d.rtol * abs(y[c]));
+        u[0][c] = f[c];
+    }
+    for (var i = 1u; i < 4u; i++) {
+        for (var c = 0u; c < dim; c++) {
+            var b = y[c];
+            for (var j = 0u; j < i; j++) { b += h * tab_a[i][j] * u[j][c]; }
+            base[c] = b;
+            ys[c] = b + hg * u[i - 1u][c];
+        }
+        let ti = t + tab_c[i] * h;
+        var done = false;
+        var last: Real = REAL_BIG;
+        for (var it = 0u; it < NEWTON_ITERATIONS; it++) {
+            if (!(converged && ok && !done)) { break; }
+            ok = ok && evaluate(ti, MODE_DERIVATIVE);
+            st.rhs += 1u;
+            for (var c = 0u; c < dim; c++) { dy[c] = base[c] + hg * dy[c] - ys[c]; }
+            for (var a = 0u; a < n; a++) {
+                var mv: Real = 0.0;
+                var pq: Real = 0.0;
+                for (var b = 0u; b < n; b++) {
+                    mv += lin_mass[sym(a, b)] * dy[n + b];
+                    pq += stiffness[a * n + b] * dy[b];
+                }
+                sol[a] = (mv - hg * pq) * inv_hg;
+            }
+            // lu_solve.
+            for (var a = 0u; a < n; a++) {
+                var s = sol[a];
+                for (var k = 0u; k < a; k++) { s -= w[a * n + k] * sol[k]; }
+                sol[a] = s;
+            }
+            for (var aa = 0u; aa < n; aa++) {
+                let a = n - 1u - aa;
+                var s = sol[a];
+                for (var k = a + 1u; k < n; k++) { s -= w[a * n + k] * sol[k]; }
+                sol[a] = s / w[a * n + a];
+            }
+            var sum: Real = 0.0;
+            for (var a = 0u; a < n; a++) {
+                let dv = sol[a];
+                let dq = dy[a] + hg * dv;
+                ys[a] += dq;
+                ys[n + a] += dv;
+                let rq = dq * weight[a];
+                let rv = dv * weight[n + a];
+                sum += rq * rq;
+                sum += rv * rv;
+            }
+            let norm = sqrt(sum / Real(dim));
+            let known = last < REAL_BIG;
+            let rate = norm / last;
+            var left = norm;
+            if (known && rate < 1.0) { left = rate / (1.0 - rate) * norm; }
+            if (known && rate >= NEWTON_RATE) { converged = false; }
+            if (norm <= 1e-3 * NEWTON_TOL || left <= NEWTON_TOL) { done = true; }
+            last = norm;
+        }
+        converged = converged && done;
+        for (var c = 0u; c < dim; c++) { u[i][c] = (ys[c] - base[c]) * inv_hg; }
+        if (i == 2u) { for (var c = 0u; c < dim; c++) { y1[c] = ys[c]; } }
+    }
+    var sum: Real = 0.0;
+    for (var c = 0u; c < dim; c++) {
+        let r = (ys[c] - y1[c]) * weight[c];
+        sum += r * r;
+        y1[c] = ys[c];
+    }
+    return vec3<Real>(sqrt(sum / Real(dim)), select(Real(0.0), Real(1.0), ok), select(Real(0.0), Real(1.0), converged));
+}
+
+// twin: `Stiff::sample_at` — the probe of the last evaluation is the sample
+// at grid point k.
+fn stiff_sample(tk: Real, k: u32) {
+    if (k >= d.first) { accumulate(tk); }
 }
 
 // Whether loops still run: a loop the compiler cannot fold must run
 // `links` times. Checked before any status is reported, because a driver
-// that cuts loops short first corrupts the state (a skipped zeroing loop
-// looks like a divergence).
+// that cuts loops short first corrupts the state.
 fn loops_still_run() -> bool {
     var k = 0u;
     for (var i = 0u; i < d.links; i++) { k += 1u; }
     return k == d.links;
 }
 
+// twin: `Stiff::run`, resumable: up to `slice.attempts` step attempts per
+// dispatch, the integration's place kept in `states`.
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let idx = gid.x;
     if (idx >= slice.count) { return; }
-    var st = states[idx];
+    st = states[idx];
     if (st.status != STATUS_RUNNING) { return; }
     d = designs[idx];
     let n = d.links + 2u;
     let dim = 2u * n;
     for (var j = 0u; j + 1u < d.links; j++) {
-        off_s[j] = r_sin(Real(j) * d.beta);
-        off_c[j] = r_cos(Real(j) * d.beta);
+        off_s[j] = r_sin(Real(j) * d.phase);
+        off_c[j] = r_cos(Real(j) * d.phase);
     }
-    for (var c = 0u; c < dim; c++) {
-        y[c] = st.y[c];
-        base[c] = st.y[c];
-        inc[c] = 0.0;
-    }
-    // Sums over this dispatch's samples, added to the totals once at the
-    // end (blocked summation, for the same reason as base + inc).
-    var part_vt: Real = 0.0;
-    var part_vn2: Real = 0.0;
-    var part_work: Real = 0.0;
-    let dt = d.dt;
-    let last = min(st.step + slice.steps, d.n_steps + 1u);
-    var step = st.step;
+    var t = st.t;
+    var h = st.h;
+    // The linearisation point (t, y): recomputed at each dispatch's start
+    // (the same inputs give the same numbers), counted once by the CPU twin.
+    for (var c = 0u; c < dim; c++) { y[c] = st.y[c]; ys[c] = y[c]; }
+    if (!linearise(t)) { st.status = STATUS_DIVERGED; st.at = t; }
+    for (var c = 0u; c < dim; c++) { f[c] = dy[c]; }
+    keep_linearisation();
+    let fresh = st.steps == 0u && st.rejected == 0u && st.k == 1u && st.acc_samples <= 0.0;
+    if (st.status == STATUS_RUNNING && fresh) { stiff_sample(t, 0u); }
+    var attempts = 0u;
     loop {
-        if (step >= last) { break; }
-        let t = Real(step) * dt;
-        let sampled = step >= d.first_sample;
-        // Stage 1 at (t_n, y_n) is also the sample of step n.
-        for (var c = 0u; c < dim; c++) { ys[c] = y[c]; }
-        if (!evaluate(t, sampled)) { st.status = STATUS_DIVERGED; st.diverged_at = t; break; }
-        if (sampled) {
-            part_vt += p_vt;
-            part_vn2 += p_vn2;
-            part_work += dt * p_work;
-            if (st.samples == 0u) { st.max_vt = p_vt; } else { st.max_vt = max(st.max_vt, p_vt); }
-            st.max_tension = max(st.max_tension, p_max_tension);
-            st.max_contraction = max(st.max_contraction, p_max_contraction);
-            st.saturated += p_saturated;
-            st.samples += 1u;
-            if (step == d.first_sample || step == d.n_steps) {
-                let p = centre_of_mass();
-                if (step == d.first_sample) { st.first_x = p.x; st.first_y = p.y; }
-                st.last_x = p.x;
-                st.last_y = p.y;
+        if (st.status != STATUS_RUNNING || attempts >= slice.attempts) { break; }
+        if (st.steps + st.rejected >= d.max_steps) { st.status = STATUS_STEP_LIMIT; st.at = t; break; }
+        attempts += 1u;
+        let t_land = Real(st.k) * d.sample_s;
+        let lands = 1.1 * h >= t_land - t;
+        var h_try = h;
+        if (lands) { h_try = t_land - t; }
+        let res = stiff_attempt(t, h_try);
+        let ok = res.y > 0.5;
+        let converged = res.z > 0.5;
+        var t1 = t + h_try;
+        if (lands) { t1 = t_land; }
+        let accept = ok && converged && res.x <= 1.0;
+        if (!ok) { st.status = STATUS_DIVERGED; st.at = t; }
+        var moved = false;
+        if (accept) {
+            for (var c = 0u; c < dim; c++) { ys[c] = y1[c]; }
+            let ok1 = linearise(t1);
+            st.rhs += 1u;
+            if (!ok1) { st.status = STATUS_DIVERGED; st.at = t1; }
+            moved = ok1;
+            if (moved) {
+                for (var c = 0u; c < dim; c++) { y[c] = y1[c]; f[c] = dy[c]; }
+                keep_linearisation();
+                if (lands) {
+                    stiff_sample(t1, st.k);
+                    st.k += 1u;
+                }
             }
         }
-        if (step == d.n_steps) { st.status = STATUS_DONE; break; }
-        for (var c = 0u; c < dim; c++) { kacc[c] = dy[c]; ys[c] = y[c] + 0.5 * dt * dy[c]; }
-        if (!evaluate(t + 0.5 * dt, false)) { st.status = STATUS_DIVERGED; st.diverged_at = t + 0.5 * dt; break; }
-        for (var c = 0u; c < dim; c++) { kacc[c] += 2.0 * dy[c]; ys[c] = y[c] + 0.5 * dt * dy[c]; }
-        if (!evaluate(t + 0.5 * dt, false)) { st.status = STATUS_DIVERGED; st.diverged_at = t + 0.5 * dt; break; }
-        for (var c = 0u; c < dim; c++) { kacc[c] += 2.0 * dy[c]; ys[c] = y[c] + dt * dy[c]; }
-        if (!evaluate(t + dt, false)) { st.status = STATUS_DIVERGED; st.diverged_at = t + dt; break; }
-        var finite = true;
-        for (var c = 0u; c < dim; c++) {
-            // y += dt/6 (k1 + 2 k2 + 2 k3 + k4), as base + inc.
-            inc[c] += dt / 6.0 * (kacc[c] + dy[c]);
-            y[c] = base[c] + inc[c];
-            finite = finite && abs(y[c]) <= REAL_BIG;
-        }
-        if (!finite) { st.status = STATUS_DIVERGED; st.diverged_at = Real(step + 1u) * dt; break; }
-        step += 1u;
+        if (moved) { t = t1; st.steps += 1u; }
+        if (ok && !accept) { st.rejected += 1u; }
+        let done = moved && lands && st.k > d.last;
+        if (done) { st.status = STATUS_DONE; }
+        // The error test's proposal; a step cut short to land keeps h.
+        var err = res.x;
+        if (!(err <= REAL_BIG)) { err = 1e30; }
+        var proposal = SAFETY / sqrt(sqrt(max(err, 1e-30)));
+        if (!converged) { proposal = NEWTON_SHRINK; }
+        var cap: Real = 1.0;
+        if (st.grew != 0u) { cap = GROW; }
+        var next = h_try * min(max(proposal, SHRINK), cap);
+        if (moved && lands) { next = max(next, h); }
+        h = next;
+        st.grew = select(0u, 1u, accept);
+        if (st.status == STATUS_RUNNING && h < UNDERFLOW * max(abs(t), 1.0)) { st.status = STATUS_UNDERFLOW; st.at = t; }
     }
     if (!loops_still_run()) { st.status = STATUS_FAULT; }
-    if (st.status == STATUS_RUNNING) { st.step = step; }
-    for (var c = 0u; c < dim; c++) {
-        st.y[c] = y[c];
-    }
-    st.sum_vt += part_vt;
-    st.sum_vn2 += part_vn2;
-    st.work += part_work;
+    st.t = t;
+    st.h = h;
+    for (var c = 0u; c < dim; c++) { st.y[c] = y[c]; }
+    if (st.status == STATUS_RUNNING) { atomicAdd(&running, 1u); }
     states[idx] = st;
 }

@@ -1,7 +1,7 @@
 //! Agreement between a backend and the f64 reference on a random batch:
 //! what `pamsnake check` prints and what the GPU tests assert.
 
-use crate::integration::{Outcome, Status, StepRule, RK4_STABILITY_LIMIT};
+use crate::integration::Outcome;
 use crate::model::Gait;
 use crate::rng::Rng;
 use crate::scenario::Scenario;
@@ -18,9 +18,9 @@ const BOUNDS: [(f64, f64); 6] = [
 ];
 
 /// A random batch of `count` designs from the paper's bounds, cycling
-/// through `links`, over `duration` seconds (settling for a fifth of it).
-/// Every 16th design takes a fixed step far beyond RK4's stability limit, so
-/// the batch always holds designs that diverge.
+/// through `links`, over `duration` seconds (settling for a fifth of it, on
+/// a 1 ms grid). Every 16th design may take only 20 steps, so the batch
+/// always holds designs that end early (status step_limit) beside others.
 pub fn random_batch(seed: u64, count: usize, links: &[usize], duration: f64) -> Vec<Scenario> {
     let mut rng = Rng::new(seed);
     (0..count)
@@ -41,9 +41,9 @@ pub fn random_batch(seed: u64, count: usize, links: &[usize], duration: f64) -> 
             s.model.gait = Gait::for_links(n);
             s.model.gait.amplitude = rng.range(5.0, 30.0).to_radians();
             s.sim.duration = duration;
-            s.sim.settle = duration / 5.0;
+            s.sim.settle = (duration / 5.0 / s.sim.sample_s).round() * s.sim.sample_s;
             if i % 16 == 15 {
-                s.sim.dt = StepRule::Fixed(0.05 * duration);
+                s.sim.max_steps = 20;
             }
             s
         })
@@ -66,38 +66,40 @@ pub struct MetricDiff {
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Agreement {
     pub designs: usize,
-    /// Designs that diverged on both sides.
-    pub diverged: usize,
-    /// Designs whose step is beyond RK4's stability limit (`dt·λ > 2.785`):
-    /// their results are not to be trusted on any backend, so they are
-    /// left out of the comparison (they are in the batch to show that a
-    /// diverging design never disturbs its neighbours).
-    pub unstable: usize,
-    /// Stable designs whose status differs (ok on one side, diverged on the other).
+    /// Designs that ended early (not ok) on both sides with the same status.
+    pub failed_both: usize,
+    /// Designs whose status differs between the sides.
     pub status_mismatches: Vec<usize>,
+    /// Designs ok on both sides that took exactly the same steps (accepted,
+    /// rejected and right-hand sides): the same step sequence, so their
+    /// metrics differ by rounding alone.
+    pub same_steps: usize,
+    /// Differences over the designs with the same step sequence.
     pub metrics: Vec<MetricDiff>,
+    /// Differences over the designs whose step sequences parted (rounding
+    /// flipped an accept/reject or a Newton test somewhere): each side is
+    /// then an independent solution within the integrator's tolerance.
+    pub metrics_other: Vec<MetricDiff>,
 }
 
 /// Scales below which a relative difference is measured against the floor
-/// instead, so metrics near zero do not inflate relative errors: 0.1 mm/s
-/// for speeds, except 1 mm/s for net_speed (a difference of two positions,
-/// whose error is absolute); 1 for the saturated share (a fraction, so its
-/// difference is absolute).
+/// instead, so metrics near zero do not inflate relative errors: 1e-3 mm/s
+/// for speeds (as the accuracy tests), 1 for the saturated share (a
+/// fraction, so its difference is absolute).
 const FLOORS: [(&str, f64); 9] = [
-    ("mean_vt", 1e-4),
-    ("peak_vt", 1e-4),
-    ("net_speed", 1e-3),
-    ("slip_rms", 1e-4),
-    ("work", 1e-4),
-    ("cost_of_transport", 1e-2),
+    ("mean_vt", 1e-6),
+    ("peak_vt", 1e-6),
+    ("net_speed", 1e-6),
+    ("slip_rms", 1e-6),
+    ("work", 1e-6),
+    ("cost_of_transport", 1e-3),
     ("max_tension", 1e-3),
     ("max_contraction", 1e-3),
     ("saturated_fraction", 1.0),
 ];
 
-/// Compares `candidate` against `reference`, design by design.
-pub fn compare(candidate: &[Outcome], reference: &[Outcome]) -> Agreement {
-    let mut metrics: Vec<MetricDiff> = FLOORS
+fn diffs() -> Vec<MetricDiff> {
+    FLOORS
         .iter()
         .map(|(m, _)| MetricDiff {
             metric: m,
@@ -105,100 +107,93 @@ pub fn compare(candidate: &[Outcome], reference: &[Outcome]) -> Agreement {
             max_abs: 0.0,
             worst: 0,
         })
-        .collect();
+        .collect()
+}
+
+fn record(metrics: &mut [MetricDiff], i: usize, a: &Outcome, b: &Outcome) {
+    let pairs = a.metrics.values().into_iter().zip(b.metrics.values());
+    for ((x, y), (diff, (_, floor))) in pairs.zip(metrics.iter_mut().zip(FLOORS)) {
+        if x == y {
+            continue; // also equal infinities
+        }
+        let abs = (x - y).abs();
+        let rel = if abs.is_finite() {
+            abs / y.abs().max(floor)
+        } else {
+            f64::INFINITY
+        };
+        diff.max_abs = diff.max_abs.max(abs);
+        if rel > diff.max_rel {
+            diff.max_rel = rel;
+            diff.worst = i;
+        }
+    }
+}
+
+/// Compares `candidate` against `reference`, design by design.
+pub fn compare(candidate: &[Outcome], reference: &[Outcome]) -> Agreement {
+    let (mut metrics, mut metrics_other) = (diffs(), diffs());
     let mut mismatches = Vec::new();
-    let mut diverged = 0;
-    let mut unstable = 0;
+    let (mut failed_both, mut same_steps) = (0, 0);
     for (i, (a, b)) in candidate.iter().zip(reference).enumerate() {
-        let ok = |o: &Outcome| matches!(o.status, Status::Ok);
-        if b.stats
-            .rk4
-            .is_some_and(|s| s.dt * s.lambda > RK4_STABILITY_LIMIT)
-        {
-            unstable += 1;
-            if !ok(a) && !ok(b) {
-                diverged += 1;
-            }
-            continue;
-        }
-        if ok(a) != ok(b) {
+        if a.status.name() != b.status.name() {
             mismatches.push(i);
-            continue;
-        }
-        if !ok(b) {
-            diverged += 1;
-            continue;
-        }
-        let (ma, mb) = (&a.metrics, &b.metrics);
-        let values = [
-            (ma.mean_vt, mb.mean_vt),
-            (ma.peak_vt, mb.peak_vt),
-            (ma.net_speed, mb.net_speed),
-            (ma.slip_rms, mb.slip_rms),
-            (ma.work, mb.work),
-            (ma.cost_of_transport, mb.cost_of_transport),
-            (ma.max_tension, mb.max_tension),
-            (ma.max_contraction, mb.max_contraction),
-            (ma.saturated_fraction, mb.saturated_fraction),
-        ];
-        for ((x, y), (diff, (_, floor))) in values.into_iter().zip(metrics.iter_mut().zip(FLOORS)) {
-            if x == y {
-                continue; // also equal infinities
-            }
-            let abs = (x - y).abs();
-            let rel = if abs.is_finite() {
-                abs / y.abs().max(floor)
-            } else {
-                f64::INFINITY
-            };
-            diff.max_abs = diff.max_abs.max(abs);
-            if rel > diff.max_rel {
-                diff.max_rel = rel;
-                diff.worst = i;
-            }
+        } else if !b.status.is_ok() {
+            failed_both += 1;
+        } else if a.stats.steps == b.stats.steps
+            && a.stats.rejected_steps == b.stats.rejected_steps
+            && a.stats.rhs_evaluations == b.stats.rhs_evaluations
+        {
+            same_steps += 1;
+            record(&mut metrics, i, a, b);
+        } else {
+            record(&mut metrics_other, i, a, b);
         }
     }
     Agreement {
         designs: candidate.len(),
-        diverged,
-        unstable,
+        failed_both,
         status_mismatches: mismatches,
+        same_steps,
         metrics,
+        metrics_other,
     }
 }
 
 /// The largest relative difference (with the floors above) a backend may
-/// show against the reference, per metric. Measured on lavapipe with
-/// `pamsnake check --backend gpu --precision f32 --designs 256 --duration-s 0.4` (README, "Backends"):
-/// over two seeds the f64 kernel agrees to ≤ 1e-12; f32 to ≤ 8.1e-5
-/// (mean_vt ≤ 2.3e-5), net_speed to ≤ 2.1e-4 against 1 mm/s and the
-/// saturated share to ≤ 2.4e-4 absolute. The limits leave a 2.5–10× margin.
-pub fn tolerance(precision: crate::backends::Precision, metric: &str) -> f64 {
-    match (precision, metric) {
-        (crate::backends::Precision::F64, _) => 1e-9,
-        (_, "net_speed") => 2e-3,
-        (_, "saturated_fraction") => 1e-3,
-        _ => 2e-4,
+/// show against the reference, per metric, for designs with the same step
+/// sequence (`same_steps`) or not. Measured on lavapipe (README,
+/// "Backends"); the limits leave a margin over what was measured.
+pub fn tolerance(precision: crate::backends::Precision, metric: &str, same_steps: bool) -> f64 {
+    use crate::backends::Precision::*;
+    match (precision, same_steps, metric) {
+        (F64, true, _) => 1e-6,
+        (F64, false, "saturated_fraction") => 2e-3,
+        (F64, false, _) => 1e-3,
+        (F32, _, "saturated_fraction") => 5e-3,
+        (F32, _, _) => 2e-3,
     }
 }
 
 impl Agreement {
     /// Metrics beyond their tolerance, and status mismatches, as messages.
     pub fn failures(&self, precision: crate::backends::Precision) -> Vec<String> {
-        let mut out: Vec<String> = self
-            .metrics
-            .iter()
-            .filter(|m| !(m.max_rel <= tolerance(precision, m.metric)))
-            .map(|m| {
-                format!(
-                    "{}: relative difference {:.3e} > {:.0e} (design {})",
-                    m.metric,
-                    m.max_rel,
-                    tolerance(precision, m.metric),
-                    m.worst
-                )
-            })
-            .collect();
+        let mut out = Vec::new();
+        for (group, same) in [(&self.metrics, true), (&self.metrics_other, false)] {
+            for m in group {
+                let tol = tolerance(precision, m.metric, same);
+                if !(m.max_rel <= tol) {
+                    out.push(format!(
+                        "{}: relative difference {:.3e} > {:.0e} (design {}, {} step sequence)",
+                        m.metric,
+                        m.max_rel,
+                        tol,
+                        m.worst,
+                        if same { "same" } else { "another" }
+                    ));
+                }
+            }
+        }
         if !self.status_mismatches.is_empty() {
             out.push(format!(
                 "status differs for designs {:?}",

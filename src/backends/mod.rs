@@ -61,6 +61,12 @@ pub enum BackendError {
     #[error("the GPU kernels support at most {max} links; this batch has a design with {links} (use --backend cpu)")]
     TooManyLinks { links: usize, max: usize },
     #[error(
+        "the GPU kernels run the stiff integrator; sim.integrator = \"rk4\" runs on --backend cpu"
+    )]
+    Rk4OnGpu,
+    #[error("the f32 kernel serves ε ≥ {min:e} m/s (ground.eps_mm_s ≥ {}), not ε = {eps:e} m/s: f32 cannot resolve velocities that small beside the links' own; use --precision f64", min * 1000.0)]
+    F32Eps { eps: f64, min: f64 },
+    #[error(
         "the CPU backend is the f64 reference; it has no f32 mode (use --backend gpu for f32)"
     )]
     CpuIsF64,
@@ -93,7 +99,7 @@ pub trait Evaluator {
 #[derive(Clone, Copy, Debug)]
 pub struct Request {
     pub backend: BackendKind,
-    /// None: f64 on the CPU, f32 on a GPU.
+    /// None: f64 (the stiff integrator's tolerances need it; f32 is opt-in).
     pub precision: Option<Precision>,
     /// CPU worker threads (None: all cores).
     pub threads: Option<usize>,
@@ -115,11 +121,11 @@ pub fn open(request: Request) -> Result<(Box<dyn Evaluator>, Option<String>), Ba
         }
         BackendKind::Cpu => Ok(cpu(None)),
         BackendKind::Gpu => {
-            let e = gpu::GpuEvaluator::new(request.precision.unwrap_or(Precision::F32), false)?;
+            let e = gpu::GpuEvaluator::new(request.precision.unwrap_or(Precision::F64), false)?;
             Ok((Box::new(e), None))
         }
         BackendKind::Auto => {
-            match gpu::GpuEvaluator::new(request.precision.unwrap_or(Precision::F32), true) {
+            match gpu::GpuEvaluator::new(request.precision.unwrap_or(Precision::F64), true) {
                 Ok(e) => {
                     let note = format!("backend auto: using {}", e.describe());
                     let fallback = Fallback::new(e, cpu::CpuEvaluator::new(request.threads));
@@ -191,7 +197,7 @@ impl Evaluator for Fallback {
                     );
                     self.gpu = None;
                 }
-                Err(BackendError::TooManyLinks { .. }) => {
+                Err(BackendError::TooManyLinks { .. } | BackendError::Rk4OnGpu) => {
                     return self.cpu.evaluate(batch, progress)
                 }
                 Err(e) => return Err(e),

@@ -10,7 +10,7 @@ pub struct BackendArgs {
     /// reference (cpu).
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: BackendKind,
-    /// GPU kernel arithmetic (default: f32 on a GPU, f64 on the CPU).
+    /// GPU kernel arithmetic (default f64; f32 serves ε ≥ 0.01 mm/s).
     #[arg(long, value_enum)]
     pub precision: Option<Precision>,
     /// CPU worker threads (default: all cores).

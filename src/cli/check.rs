@@ -28,7 +28,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return Err(super::BadInput("--designs and --duration-s must be positive".into()).into());
     }
     let mut candidate = args.backend.open()?;
-    let batch = random_batch(args.seed, args.designs, &[2, 4, 8], args.duration_s);
+    let mut batch = random_batch(args.seed, args.designs, &[2, 4, 8], args.duration_s);
+    if candidate.precision() == crate::backends::Precision::F32 {
+        // The f32 kernel serves ε ≥ F32_MIN_EPS only: check it there.
+        let eps = crate::backends::gpu::F32_MIN_EPS;
+        eprintln!(
+            "f32: the batch uses ε = {} mm/s, the smallest the f32 kernel serves",
+            eps * 1e3
+        );
+        for s in &mut batch {
+            s.model.ground.eps = s.model.ground.eps.max(eps);
+        }
+    }
     eprintln!(
         "simulating {} designs on {} and on the f64 reference …",
         batch.len(),
@@ -52,20 +63,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("{} vs the f64 CPU reference: {} designs ({} with a step beyond RK4's limit, left out; {} diverged on both)", candidate.describe(), agreement.designs, agreement.unstable, agreement.diverged);
         println!(
-            "  {:<20} {:>12} {:>12} {:>10}  worst design",
-            "metric", "max rel", "max abs (SI)", "tolerance"
+            "{} vs the f64 CPU reference: {} designs, {} with the same step sequence on both, {} ended early on both",
+            candidate.describe(),
+            agreement.designs,
+            agreement.same_steps,
+            agreement.failed_both
         );
-        for m in &agreement.metrics {
+        for (title, group, same) in [
+            ("same step sequence", &agreement.metrics, true),
+            ("step sequences parted", &agreement.metrics_other, false),
+        ] {
             println!(
-                "  {:<20} {:>12.3e} {:>12.3e} {:>10.0e}  {}",
-                m.metric,
-                m.max_rel,
-                m.max_abs,
-                tolerance(precision, m.metric),
-                m.worst
+                "  {:<20} {:>12} {:>12} {:>10}  worst design   ({title})",
+                "metric", "max rel", "max abs (SI)", "tolerance"
             );
+            for m in group {
+                println!(
+                    "  {:<20} {:>12.3e} {:>12.3e} {:>10.0e}  {}",
+                    m.metric,
+                    m.max_rel,
+                    m.max_abs,
+                    tolerance(precision, m.metric, same),
+                    m.worst
+                );
+            }
         }
         println!(
             "  wall time: {t_candidate:.2} s on the backend, {t_reference:.2} s on the reference"

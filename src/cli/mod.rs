@@ -72,7 +72,12 @@ pub fn run(cli: Cli) -> ExitCode {
                 || e.downcast_ref::<BadInput>().is_some()
                 || matches!(
                     e.downcast_ref::<BackendError>(),
-                    Some(BackendError::CpuIsF64 | BackendError::TooManyLinks { .. })
+                    Some(
+                        BackendError::CpuIsF64
+                            | BackendError::TooManyLinks { .. }
+                            | BackendError::Rk4OnGpu
+                            | BackendError::F32Eps { .. }
+                    )
                 );
             eprintln!("error: {e:#}");
             ExitCode::from(if bad_input { 2 } else { 1 })

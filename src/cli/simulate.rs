@@ -42,7 +42,7 @@ pub struct Args {
     /// auto (a hardware GPU if there is one). Trajectories and plots need cpu.
     #[arg(long, value_enum, default_value = "cpu")]
     pub backend: BackendKind,
-    /// GPU kernel arithmetic (default f32 on a GPU).
+    /// GPU kernel arithmetic (default f64; f32 serves ε ≥ 0.01 mm/s).
     #[arg(long, value_enum)]
     pub precision: Option<Precision>,
 }

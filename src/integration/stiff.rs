@@ -97,6 +97,12 @@ pub const SHRINK: f64 = 0.2;
 pub const GROW: f64 = 5.0;
 /// The step after Newton failed to converge, as a share of the one tried.
 pub const NEWTON_SHRINK: f64 = 0.25;
+/// The angle step of the forward differences in P for f32 kernels (rad):
+/// f64's [`crate::model::dynamics::ANGLE_STEP`] is near f32's resolution
+/// (the divisor is the step actually taken, so roundoff of the angle does
+/// not matter; a longer step would carry the velocities it changes, about
+/// h1·θ̇·δ, out of friction's linear range |v| < ε).
+pub const ANGLE_STEP_F32: f64 = 1e-6;
 /// The first step (s); the controller takes it from there.
 pub const FIRST_STEP: f64 = 1e-5;
 /// A step shorter than this fraction of `max(t, 1 s)` cannot move time
@@ -305,7 +311,8 @@ impl<R: Real> Stiff<R> {
             let next = sel(moved & lands, next.max(h), next);
             h = sel(running, next, h);
             grew = accept | !running;
-            let tiny = running & !done & h.lt(R::splat(UNDERFLOW) * t.abs().max(one));
+            let still = code.le(R::splat(RUNNING));
+            let tiny = still & h.lt(R::splat(UNDERFLOW) * t.abs().max(one));
             code = sel(tiny, R::splat(UNDERFLOWED), code);
             at = sel(tiny, t, at);
         }

@@ -188,10 +188,12 @@ impl<R: Real> Dynamics<R> {
             let mut qp = std::mem::take(&mut self.q_step);
             qp.copy_from_slice(q);
             qp[c] += step;
+            // The step actually taken, exact in the arithmetic at hand.
+            let taken = qp[c] - q[c];
             self.forces(t, &qp, qd);
             self.q_step = qp;
             for r in 0..n {
-                self.lin.stiffness[r * n + c] = (self.q_base[r] - self.rhs[r]) / step;
+                self.lin.stiffness[r * n + c] = (self.q_base[r] - self.rhs[r]) / taken;
             }
         }
     }

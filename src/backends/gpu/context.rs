@@ -157,6 +157,7 @@ impl GpuContext {
             entries: &[
                 storage(0, true),
                 storage(1, false),
+                storage(3, false),
                 wgpu::BindGroupLayoutEntry {
                     binding: 2,
                     visibility: wgpu::ShaderStages::COMPUTE,

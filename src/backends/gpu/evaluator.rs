@@ -1,17 +1,18 @@
 //! Batches on the GPU: designs grouped by link capacity, chunked to the
-//! device's buffer limits, integrated in time slices (several dispatches,
-//! state kept on the device) so that no dispatch runs for seconds.
+//! device's buffer limits, integrated in slices of a few adaptive steps per
+//! dispatch (state kept on the device, each design at its own pace) until a
+//! counter says none is running, so that no dispatch runs for seconds.
 
 use bytemuck::{Pod, Zeroable};
-use rayon::prelude::*;
 
 use super::context::GpuContext;
 use super::layout::{
-    DesignF32, DesignF64, DesignParams, StateF32, StateF64, StateHost, STATUS_DIVERGED, STATUS_DONE,
+    DesignF32, DesignF64, DesignParams, GpuState, StateF32, StateF64, StateHost, STATUS_DIVERGED,
+    STATUS_DONE, STATUS_STEP_LIMIT, STATUS_UNDERFLOW,
 };
 use super::{LINK_BUCKETS, MAX_LINKS};
 use crate::backends::{BackendError, BackendKind, Evaluator, Precision, Progress};
-use crate::integration::{Outcome, Schedule, Status};
+use crate::integration::{Integrator, Outcome, SampleGrid, Stats, Status};
 use crate::metrics::Metrics;
 use crate::scenario::Scenario;
 
@@ -23,24 +24,43 @@ const WORKGROUP: u32 = 64;
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct SliceGpu {
     count: u32,
-    steps: u32,
+    attempts: u32,
     _pad: [u32; 2],
 }
 
-/// Steps per dispatch on llvmpipe, by link bucket. llvmpipe silently stops
-/// executing a shader's loops after about 65 535 iterations per invocation
-/// (gallivm's loop limiter), which here means after 118, 52, 17 and 4 RK4
-/// steps at N = 2, 4, 8, 16 (measured with `cargo run --example
-/// llvmpipe_loop_limit`); these slices stay at 40% of that.
-pub const LLVMPIPE_SLICE_STEPS: [(usize, u32); 4] = [(2, 48), (4, 20), (8, 6), (16, 1)];
+/// Step attempts per dispatch on llvmpipe, by link bucket. llvmpipe
+/// silently stops executing a shader's loops after about 65 535 iterations
+/// per invocation (gallivm's loop limiter); one stiff step with its Newton
+/// iterations and linearisation costs roughly 1 500 (N = 2), 3 500 (N = 4)
+/// and 11 000 (N = 8) loop iterations, so these stay near 40% of the limit
+/// (`cargo run --release --example llvmpipe_loop_limit` measures it). At
+/// N = 16 one step alone exceeds it: such designs fault on llvmpipe (the
+/// canary turns that into an error) and run on the CPU or a real GPU.
+pub const LLVMPIPE_SLICE_ATTEMPTS: [(usize, u32); 4] = [(2, 8), (4, 3), (8, 1), (16, 1)];
+
+/// Step attempts per dispatch on hardware GPUs.
+pub const SLICE_ATTEMPTS: u32 = 64;
+
+/// The smallest rtol and atol an f32 kernel runs with: below them f32's
+/// 6e-8 resolution is coarser than the Newton iteration's stopping test
+/// (3% of the tolerance), which then stalls.
+pub const F32_TOLERANCE_FLOOR: f64 = 1e-5;
+
+/// The smallest friction regularisation ε (m/s) the f32 kernel serves. At
+/// the default 1e-6 m/s its Newton iteration and error test drown in f32
+/// roundoff of the link velocities (sums of terms ~100× larger than ε):
+/// measured on lavapipe, the module's 0.4 s took 41 600 steps and 23 400
+/// rejections against the reference's 464 and 6, and slip_rms came out
+/// 700× too large; at 1e-5 m/s it takes the reference's 419 steps.
+pub const F32_MIN_EPS: f64 = 1e-5;
 
 /// The GPU backend.
 pub struct GpuEvaluator {
     ctx: GpuContext,
     precision: Precision,
-    /// RK4 steps per dispatch (default 1000; on llvmpipe see
-    /// [`LLVMPIPE_SLICE_STEPS`]).
-    pub slice_steps: u32,
+    /// Step attempts per design per dispatch (default [`SLICE_ATTEMPTS`];
+    /// on llvmpipe see [`LLVMPIPE_SLICE_ATTEMPTS`]).
+    pub slice_attempts: u32,
     /// Dispatches encoded per submission (default 8, 64 on llvmpipe);
     /// progress is reported per submission.
     pub dispatches_per_submit: usize,
@@ -60,23 +80,31 @@ impl GpuEvaluator {
         Ok(Self {
             ctx,
             precision,
-            slice_steps: 1000,
+            slice_attempts: SLICE_ATTEMPTS,
             dispatches_per_submit: if llvmpipe { 64 } else { 8 },
             max_chunk: 1 << 18,
             llvmpipe,
         })
     }
 
-    /// Steps per dispatch for designs of link bucket `bucket`.
-    pub fn slice_steps_for(&self, bucket: usize) -> u32 {
-        let cap = LLVMPIPE_SLICE_STEPS
+    /// Attempts per dispatch for designs of link bucket `bucket`.
+    pub fn slice_attempts_for(&self, bucket: usize) -> u32 {
+        let cap = LLVMPIPE_SLICE_ATTEMPTS
             .iter()
             .find(|(b, _)| *b >= bucket)
             .map_or(1, |(_, s)| *s);
         if self.llvmpipe {
-            self.slice_steps.min(cap)
+            self.slice_attempts.min(cap)
         } else {
-            self.slice_steps
+            self.slice_attempts
+        }
+    }
+
+    /// The rtol/atol floor of this evaluator's precision.
+    pub fn tolerance_floor(&self) -> f64 {
+        match self.precision {
+            Precision::F32 => F32_TOLERANCE_FLOOR,
+            Precision::F64 => 0.0,
         }
     }
 
@@ -97,7 +125,8 @@ impl GpuEvaluator {
             .max(1) as usize
     }
 
-    /// Runs one chunk of designs of one link bucket to the end.
+    /// Runs one chunk of designs of one link bucket to the end: submissions
+    /// of several dispatches each, until no design is running.
     fn run_chunk<D, S>(
         &mut self,
         bucket: usize,
@@ -106,30 +135,26 @@ impl GpuEvaluator {
     ) -> Result<Vec<StateHost>, BackendError>
     where
         D: Pod + for<'a> From<&'a DesignParams>,
-        S: Pod,
+        S: GpuState,
         StateHost: for<'a> From<&'a S>,
     {
         use wgpu::util::DeviceExt;
         let precision = self.precision;
-        let slice_steps = self.slice_steps_for(bucket).max(1);
+        let attempts = self.slice_attempts_for(bucket).max(1);
         self.ctx.pipeline(precision, bucket)?;
         let ctx = &self.ctx;
         let pipeline = ctx.pipeline_ref(precision, bucket);
         let designs: Vec<D> = params.iter().map(D::from).collect();
-        let states = vec![S::zeroed(); params.len()];
+        let states: Vec<S> = params.iter().map(S::initial).collect();
         let state_bytes = std::mem::size_of_val(states.as_slice()) as u64;
-        let longest = params
-            .iter()
-            .map(|p| p.n_steps as u64 + 1)
-            .max()
-            .unwrap_or(1);
-        let slices = longest.div_ceil(slice_steps as u64) as usize;
         let per_submit = self.dispatches_per_submit.max(1);
-        let submits = slices.div_ceil(per_submit);
+        // Every dispatch makes at least one attempt for every running
+        // design, and a design makes at most max_steps attempts.
+        let most_attempts = params.iter().map(|p| p.max_steps as u64).max().unwrap_or(1);
+        let max_submits = most_attempts.div_ceil(attempts as u64 * per_submit as u64) + 2;
         let fail = |e: String| BackendError::DeviceLost(e);
-        // The design buffer is only bound; holding it keeps it alive until readback.
-        let (_design_buf, state_buf, slice_buf, staging, bind_group) = ctx
-            .scoped(|| {
+        let (_design_buf, state_buf, slice_buf, running_buf, staging, count_staging, bind_group) =
+            ctx.scoped(|| {
                 let design_buf = ctx
                     .device
                     .create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -150,10 +175,25 @@ impl GpuEvaluator {
                     usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
                     mapped_at_creation: false,
                 });
-                // Readback goes through a staging buffer the CPU may map.
+                // How many designs are still running after the last dispatch.
+                let running_buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("running"),
+                    size: 4,
+                    usage: wgpu::BufferUsages::STORAGE
+                        | wgpu::BufferUsages::COPY_SRC
+                        | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                // Readback goes through staging buffers the CPU may map.
                 let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                     label: Some("staging"),
                     size: state_bytes,
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                let count_staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("running staging"),
+                    size: 4,
                     usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                     mapped_at_creation: false,
                 });
@@ -173,94 +213,145 @@ impl GpuEvaluator {
                             binding: 2,
                             resource: slice_buf.as_entire_binding(),
                         },
+                        wgpu::BindGroupEntry {
+                            binding: 3,
+                            resource: running_buf.as_entire_binding(),
+                        },
                     ],
                 });
-                (design_buf, state_buf, slice_buf, staging, bind_group)
+                (
+                    design_buf,
+                    state_buf,
+                    slice_buf,
+                    running_buf,
+                    staging,
+                    count_staging,
+                    bind_group,
+                )
             })
             .map_err(fail)?;
         let groups = (params.len() as u32).div_ceil(WORKGROUP);
         let uniform = SliceGpu {
             count: params.len() as u32,
-            steps: slice_steps,
+            attempts,
             _pad: [0; 2],
         };
         ctx.queue
             .write_buffer(&slice_buf, 0, bytemuck::bytes_of(&uniform));
-        for submit in 0..submits {
-            let first = submit * per_submit;
-            let count = per_submit.min(slices - first);
+        let mut submits = 0u64;
+        loop {
             ctx.scoped(|| {
                 let mut encoder = ctx.device.create_command_encoder(&Default::default());
-                {
-                    // Each dispatch advances every design by one slice; the
-                    // kernel keeps its place in the state buffer.
+                for i in 0..per_submit {
+                    // Count the designs still running after the last dispatch only.
+                    if i + 1 == per_submit {
+                        encoder.clear_buffer(&running_buf, 0, None);
+                    }
+                    // Each dispatch advances every running design by up to
+                    // `attempts` steps; the kernel keeps its place in `states`.
                     let mut pass = encoder.begin_compute_pass(&Default::default());
                     pass.set_pipeline(pipeline);
                     pass.set_bind_group(0, &bind_group, &[]);
-                    for _ in 0..count {
-                        pass.dispatch_workgroups(groups, 1, 1);
-                    }
+                    pass.dispatch_workgroups(groups, 1, 1);
                 }
-                if submit + 1 == submits {
-                    encoder.copy_buffer_to_buffer(&state_buf, 0, &staging, 0, state_bytes);
-                }
+                encoder.copy_buffer_to_buffer(&running_buf, 0, &count_staging, 0, 4);
                 ctx.queue.submit([encoder.finish()]);
             })
             .map_err(fail)?;
-            // Wait for the submission, so progress is real and no queue grows unbounded.
-            ctx.device
-                .poll(wgpu::PollType::wait_indefinitely())
-                .map_err(|e| fail(e.to_string()))?;
+            submits += 1;
+            let running = read_back(ctx, &count_staging, |bytes| {
+                u32::from_le_bytes(bytes[..4].try_into().expect("4 bytes"))
+            })
+            .map_err(fail)?;
             if let Some(lost) = ctx.lost() {
                 return Err(fail(lost));
             }
-            progress(first + count, slices);
+            progress(params.len() - running as usize, params.len());
+            if running == 0 || submits >= max_submits {
+                break;
+            }
         }
-        // Map the staging buffer, wait for the map, read, unmap.
-        let (tx, rx) = std::sync::mpsc::channel();
-        staging.map_async(wgpu::MapMode::Read, .., move |r| {
-            let _ = tx.send(r);
-        });
-        ctx.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| fail(e.to_string()))?;
-        rx.recv()
-            .map_err(|e| fail(e.to_string()))?
-            .map_err(|e| fail(e.to_string()))?;
-        let out = {
-            let view = staging
-                .get_mapped_range(..)
-                .map_err(|e| fail(e.to_string()))?;
-            let states: &[S] = bytemuck::cast_slice(&view);
+        ctx.scoped(|| {
+            let mut encoder = ctx.device.create_command_encoder(&Default::default());
+            encoder.copy_buffer_to_buffer(&state_buf, 0, &staging, 0, state_bytes);
+            ctx.queue.submit([encoder.finish()]);
+        })
+        .map_err(fail)?;
+        read_back(ctx, &staging, |bytes| {
+            let states: &[S] = bytemuck::cast_slice(bytes);
             states.iter().map(StateHost::from).collect()
-        };
-        staging.unmap();
-        Ok(out)
+        })
+        .map_err(fail)
     }
+}
+
+/// Maps `buffer` for reading once the queue has finished with it, reads it
+/// through `read`, and unmaps it.
+fn read_back<T>(
+    ctx: &GpuContext,
+    buffer: &wgpu::Buffer,
+    read: impl FnOnce(&[u8]) -> T,
+) -> Result<T, String> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    buffer.map_async(wgpu::MapMode::Read, .., move |r| {
+        let _ = tx.send(r);
+    });
+    // Wait for the queue and the map, so progress is real and no queue grows unbounded.
+    ctx.device
+        .poll(wgpu::PollType::wait_indefinitely())
+        .map_err(|e| e.to_string())?;
+    rx.recv()
+        .map_err(|e| e.to_string())?
+        .map_err(|e| e.to_string())?;
+    let out = {
+        let view = buffer.get_mapped_range(..).map_err(|e| e.to_string())?;
+        read(&view)
+    };
+    buffer.unmap();
+    Ok(out)
 }
 
 /// The final metrics from a state read back, by the reference's formulas.
 /// A design the kernel flagged as faulted, or one still running after every
-/// slice, means the driver cut the kernel short (as llvmpipe's loop limiter
-/// does): an error, never a result.
-fn outcome(
-    state: &StateHost,
-    scenario: &Scenario,
-    schedule: &Schedule,
-) -> Result<Outcome, BackendError> {
-    match state.status {
-        STATUS_DONE => Ok(Outcome {
-            status: Status::Ok,
-            metrics: state.acc.finish(&scenario.model.robot, scenario.model.ground.g, schedule.sampled_time),
-            stats: crate::integration::Stats { integrator: crate::integration::Integrator::Rk4, steps: 0, rejected_steps: 0, rhs_evaluations: 0, rk4: Some(*schedule) },
-        }),
-        STATUS_DIVERGED => Ok(Outcome { status: Status::Diverged { at: state.diverged_at }, metrics: Metrics::nan(), stats: crate::integration::Stats { integrator: crate::integration::Integrator::Rk4, steps: 0, rejected_steps: 0, rhs_evaluations: 0, rk4: Some(*schedule) } }),
-        _ => Err(BackendError::DeviceLost(format!(
-            "the kernel could not finish a design (at step {} of {}): the driver cut the shader short \
-             (try a smaller slice with fewer steps per dispatch)",
-            state.step, schedule.n_steps
-        ))),
-    }
+/// submission, means the driver cut the kernel short (as llvmpipe's loop
+/// limiter does): an error, never a result.
+fn outcome(state: &StateHost, scenario: &Scenario) -> Result<Outcome, BackendError> {
+    let stats = Stats {
+        integrator: Integrator::Stiff,
+        steps: state.steps as u64,
+        rejected_steps: state.rejected as u64,
+        rhs_evaluations: state.rhs as u64,
+        rk4: None,
+    };
+    let at = state.at;
+    let status = match state.status {
+        STATUS_DONE => Status::Ok,
+        STATUS_DIVERGED => Status::Diverged { at },
+        STATUS_STEP_LIMIT => Status::StepLimit { at },
+        STATUS_UNDERFLOW => Status::StepUnderflow { at },
+        _ => {
+            return Err(BackendError::DeviceLost(format!(
+                "the kernel could not finish a design (stopped at t = {} s after {} steps): \
+                 the driver cut the shader short (try fewer step attempts per dispatch)",
+                state.t, state.steps
+            )))
+        }
+    };
+    let metrics = if status.is_ok() {
+        let grid = SampleGrid::new(&scenario.sim);
+        state.acc.finish(
+            &scenario.model.robot,
+            scenario.model.ground.g,
+            grid.sampled_time,
+        )
+    } else {
+        Metrics::nan()
+    };
+    Ok(Outcome {
+        status,
+        metrics,
+        stats,
+    })
 }
 
 impl Evaluator for GpuEvaluator {
@@ -298,18 +389,17 @@ impl Evaluator for GpuEvaluator {
                 max: MAX_LINKS,
             });
         }
-        let schedules: Vec<Schedule> = batch
-            .par_iter()
-            .map(|s| Schedule::new(&s.model, &s.sim))
-            .collect();
-        if let Some((i, _)) = schedules
-            .iter()
-            .enumerate()
-            .find(|(_, s)| s.n_steps >= u32::MAX as u64)
-        {
-            return Err(BackendError::Shader(format!(
-                "design {i} needs more than 2^32 steps"
-            )));
+        if batch.iter().any(|s| s.sim.integrator != Integrator::Stiff) {
+            return Err(BackendError::Rk4OnGpu);
+        }
+        let floor = self.tolerance_floor();
+        if self.precision == Precision::F32 {
+            if let Some(s) = batch.iter().find(|s| s.model.ground.eps < F32_MIN_EPS) {
+                return Err(BackendError::F32Eps {
+                    eps: s.model.ground.eps,
+                    min: F32_MIN_EPS,
+                });
+            }
         }
         let mut states: Vec<Option<StateHost>> = vec![None; batch.len()];
         let mut done = 0;
@@ -330,7 +420,7 @@ impl Evaluator for GpuEvaluator {
             for chunk in members.chunks(limit) {
                 let params: Vec<DesignParams> = chunk
                     .iter()
-                    .map(|&i| DesignParams::new(&batch[i], &schedules[i]))
+                    .map(|&i| DesignParams::new(&batch[i], floor))
                     .collect();
                 let total = batch.len();
                 let mut report = |slice, slices| {
@@ -364,14 +454,7 @@ impl Evaluator for GpuEvaluator {
         states
             .iter()
             .zip(batch)
-            .zip(&schedules)
-            .map(|((state, s), schedule)| {
-                outcome(
-                    state.as_ref().expect("every design is in one bucket"),
-                    s,
-                    schedule,
-                )
-            })
+            .map(|(state, s)| outcome(state.as_ref().expect("every design is in one bucket"), s))
             .collect()
     }
 }

@@ -1,11 +1,14 @@
 //! Host twins of the shader's `Design` and `State` structs
-//! (`shaders/simulate.wgsl`), for f32 and f64. Must be kept in sync with the
-//! WGSL; `tests/gpu_layout.rs` compares sizes and offsets through naga.
+//! (`shaders/simulate.wgsl`), for f32 and f64, built field by field from
+//! the model's [`Params`] and read back into an [`Accumulator`].
+//! `tests/gpu_layout.rs` compares sizes and offsets through naga.
 
 use bytemuck::{Pod, Zeroable};
 
-use crate::integration::Schedule;
-use crate::metrics::Accumulator;
+use crate::integration::stiff::FIRST_STEP;
+use crate::integration::{SampleGrid, SimSettings};
+use crate::metrics::{Accumulator, Sample};
+use crate::model::Params;
 use crate::scenario::Scenario;
 
 /// State arrays are sized for the largest variant: 2 (16 + 2).
@@ -14,62 +17,52 @@ pub const STATE_LEN: usize = 36;
 pub const STATUS_RUNNING: u32 = 0;
 pub const STATUS_DONE: u32 = 1;
 pub const STATUS_DIVERGED: u32 = 2;
-pub const STATUS_FAULT: u32 = 3;
+pub const STATUS_STEP_LIMIT: u32 = 3;
+pub const STATUS_UNDERFLOW: u32 = 4;
+pub const STATUS_FAULT: u32 = 5;
 
-/// The per-design parameters in f64, before conversion to the kernel's precision.
+/// One design for the kernel, in f64 before conversion to its precision:
+/// the model's numbers and the stiff integrator's settings.
 #[derive(Clone, Copy, Debug)]
 pub struct DesignParams {
-    pub reals: [f64; 20],
+    pub params: Params<f64>,
+    pub rtol: f64,
+    pub atol: f64,
+    pub grid: SampleGrid,
     pub links: u32,
-    pub n_steps: u32,
-    pub first_sample: u32,
+    pub max_steps: u32,
 }
 
 impl DesignParams {
-    /// SI parameters of `s` on `schedule`, in the struct's field order.
-    pub fn new(s: &Scenario, schedule: &Schedule) -> Self {
-        let (r, g, w, c) = (
-            &s.model.robot,
-            &s.model.ground,
-            &s.model.gait,
-            &s.model.control,
-        );
+    /// The design of `s`; `tolerance_floor` raises rtol and atol to what
+    /// the kernel's precision can resolve (see [`super::F32_TOLERANCE_FLOOR`]).
+    pub fn new(s: &Scenario, tolerance_floor: f64) -> Self {
+        let sim: &SimSettings = &s.sim;
         Self {
-            reals: [
-                r.h1,
-                r.h2,
-                r.w,
-                r.lm0,
-                r.ls0,
-                r.k,
-                r.m,
-                r.inertia(),
-                r.contraction_limit,
-                g.mu_n,
-                g.mu_f,
-                g.mu_b,
-                g.eps,
-                g.g,
-                w.amplitude,
-                w.omega,
-                w.phase,
-                c.kp,
-                c.kd,
-                schedule.dt,
-            ],
-            links: r.links as u32,
-            n_steps: schedule.n_steps as u32,
-            first_sample: schedule.first_sample as u32,
+            params: Params::of(&s.model),
+            rtol: sim.rtol.max(tolerance_floor),
+            atol: sim.atol.max(tolerance_floor),
+            grid: SampleGrid::new(sim),
+            links: s.model.robot.links as u32,
+            max_steps: sim.max_steps.min(u32::MAX as u64) as u32,
         }
     }
+}
+
+/// What the evaluator needs of a state type: its start.
+pub trait GpuState: Pod {
+    fn initial(d: &DesignParams) -> Self;
 }
 
 /// A state read back from the device, in f64.
 #[derive(Clone, Debug)]
 pub struct StateHost {
     pub status: u32,
-    pub diverged_at: f64,
-    pub step: u32,
+    pub at: f64,
+    pub t: f64,
+    pub steps: u32,
+    pub rejected: u32,
+    pub rhs: u32,
     pub acc: Accumulator<f64>,
 }
 
@@ -87,52 +80,56 @@ macro_rules! gpu_layout {
             pub k: $real,
             pub m: $real,
             pub inertia: $real,
-            pub kappa: $real,
+            pub contraction_limit: $real,
             pub mu_n: $real,
             pub mu_f: $real,
             pub mu_b: $real,
             pub eps: $real,
             pub g: $real,
-            pub alpha: $real,
+            pub amplitude: $real,
             pub omega: $real,
-            pub beta: $real,
+            pub phase: $real,
             pub kp: $real,
             pub kd: $real,
-            pub dt: $real,
+            pub rtol: $real,
+            pub atol: $real,
+            pub sample_s: $real,
             pub links: u32,
-            pub n_steps: u32,
-            pub first_sample: u32,
-            pub _pad: u32,
+            pub first: u32,
+            pub last: u32,
+            pub max_steps: u32,
         }
 
         impl From<&DesignParams> for $design {
-            fn from(p: &DesignParams) -> Self {
-                let r = p.reals.map(|x| x as $real);
+            fn from(d: &DesignParams) -> Self {
+                let p = d.params.map(|x| x as $real);
                 Self {
-                    h1: r[0],
-                    h2: r[1],
-                    w: r[2],
-                    lm0: r[3],
-                    ls0: r[4],
-                    k: r[5],
-                    m: r[6],
-                    inertia: r[7],
-                    kappa: r[8],
-                    mu_n: r[9],
-                    mu_f: r[10],
-                    mu_b: r[11],
-                    eps: r[12],
-                    g: r[13],
-                    alpha: r[14],
-                    omega: r[15],
-                    beta: r[16],
-                    kp: r[17],
-                    kd: r[18],
-                    dt: r[19],
-                    links: p.links,
-                    n_steps: p.n_steps,
-                    first_sample: p.first_sample,
-                    _pad: 0,
+                    h1: p.h1,
+                    h2: p.h2,
+                    w: p.w,
+                    lm0: p.lm0,
+                    ls0: p.ls0,
+                    k: p.k,
+                    m: p.m,
+                    inertia: p.inertia,
+                    contraction_limit: p.contraction_limit,
+                    mu_n: p.mu_n,
+                    mu_f: p.mu_f,
+                    mu_b: p.mu_b,
+                    eps: p.eps,
+                    g: p.g,
+                    amplitude: p.amplitude,
+                    omega: p.omega,
+                    phase: p.phase,
+                    kp: p.kp,
+                    kd: p.kd,
+                    rtol: d.rtol as $real,
+                    atol: d.atol as $real,
+                    sample_s: d.grid.sample_s as $real,
+                    links: d.links,
+                    first: d.grid.first as u32,
+                    last: d.grid.last as u32,
+                    max_steps: d.max_steps,
                 }
             }
         }
@@ -142,9 +139,19 @@ macro_rules! gpu_layout {
         #[derive(Clone, Copy, Debug, Pod, Zeroable)]
         pub struct $state {
             pub y: [$real; STATE_LEN],
-            pub sum_vt: $real,
-            pub sum_vn2: $real,
-            pub work: $real,
+            pub t: $real,
+            pub h: $real,
+            pub at: $real,
+            pub acc_samples: $real,
+            pub acc_vt: $real,
+            pub acc_vn2: $real,
+            pub acc_power: $real,
+            pub acc_saturated: $real,
+            pub last_vt: $real,
+            pub last_vn2: $real,
+            pub last_power: $real,
+            pub last_saturated: $real,
+            pub last_t: $real,
             pub max_vt: $real,
             pub max_tension: $real,
             pub max_contraction: $real,
@@ -152,11 +159,27 @@ macro_rules! gpu_layout {
             pub first_y: $real,
             pub last_x: $real,
             pub last_y: $real,
-            pub diverged_at: $real,
-            pub step: u32,
-            pub samples: u32,
-            pub saturated: u32,
+            pub k: u32,
+            pub steps: u32,
+            pub rejected: u32,
+            pub rhs: u32,
+            pub grew: u32,
             pub status: u32,
+        }
+
+        impl GpuState for $state {
+            /// At rest at the origin, before the first step (twin: the start
+            /// of `Stiff::run`).
+            fn initial(d: &DesignParams) -> Self {
+                Self {
+                    h: FIRST_STEP.min(d.grid.sample_s) as $real,
+                    k: 1,
+                    rhs: 1,
+                    grew: 1,
+                    status: STATUS_RUNNING,
+                    ..Self::zeroed()
+                }
+            }
         }
 
         impl From<&$state> for StateHost {
@@ -164,9 +187,32 @@ macro_rules! gpu_layout {
                 let f = |x: $real| x as f64;
                 StateHost {
                     status: s.status,
-                    diverged_at: f(s.diverged_at),
-                    step: s.step,
-                    acc: Accumulator::default(),
+                    at: f(s.at),
+                    t: f(s.t),
+                    steps: s.steps,
+                    rejected: s.rejected,
+                    rhs: s.rhs,
+                    acc: Accumulator {
+                        samples: f(s.acc_samples),
+                        integral: Sample {
+                            vt: f(s.acc_vt),
+                            vn2: f(s.acc_vn2),
+                            power: f(s.acc_power),
+                            saturated: f(s.acc_saturated),
+                        },
+                        last: Sample {
+                            vt: f(s.last_vt),
+                            vn2: f(s.last_vn2),
+                            power: f(s.last_power),
+                            saturated: f(s.last_saturated),
+                        },
+                        last_t: f(s.last_t),
+                        max_vt: f(s.max_vt),
+                        max_tension: f(s.max_tension),
+                        max_contraction: f(s.max_contraction),
+                        first_com: [f(s.first_x), f(s.first_y)],
+                        last_com: [f(s.last_x), f(s.last_y)],
+                    },
                 }
             }
         }

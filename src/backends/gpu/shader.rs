@@ -1,7 +1,8 @@
 //! Assembles the WGSL of each kernel variant and validates it with naga.
 //!
 //! A variant is a precision prelude (`shaders/real_f32.wgsl` or
-//! `real_f64.wgsl`), the generated `MAX_LINKS` constant and the kernel body
+//! `real_f64.wgsl`), the generated constants shared with the CPU twin
+//! (`MAX_LINKS`, the tableau, the controller's numbers) and the kernel body
 //! `shaders/simulate.wgsl`.
 
 use super::super::Precision;
@@ -18,11 +19,57 @@ pub fn prelude(precision: Precision) -> &'static str {
     }
 }
 
+/// The constants the kernel shares with the CPU twin, written from the Rust
+/// ones (src/integration/stiff.rs), so the two cannot drift apart.
+pub fn shared_constants(precision: Precision, max_links: usize) -> String {
+    use crate::integration::stiff::*;
+    let tab = Tableau::kvaerno3();
+    let real = |x: f64| format!("{x:e}");
+    let row = |r: &[f64; 4]| {
+        format!(
+            "array<Real, 4>({})",
+            r.iter().map(|&x| real(x)).collect::<Vec<_>>().join(", ")
+        )
+    };
+    let angle_step = match precision {
+        Precision::F64 => crate::model::dynamics::ANGLE_STEP,
+        Precision::F32 => ANGLE_STEP_F32,
+    };
+    format!(
+        "const MAX_LINKS: u32 = {max_links}u;\n\
+         const GAMMA: Real = {gamma};\n\
+         var<private> tab_c: array<Real, 4> = {c};\n\
+         var<private> tab_a: array<array<Real, 4>, 4> = array<array<Real, 4>, 4>({a});\n\
+         const NEWTON_ITERATIONS: u32 = {iters}u;\n\
+         const NEWTON_TOL: Real = {ntol};\n\
+         const NEWTON_RATE: Real = {nrate};\n\
+         const NEWTON_SHRINK: Real = {nshrink};\n\
+         const SAFETY: Real = {safety};\n\
+         const SHRINK: Real = {shrink};\n\
+         const GROW: Real = {grow};\n\
+         const UNDERFLOW: Real = {underflow};\n\
+         const ANGLE_STEP: Real = {angle};\n",
+        gamma = real(tab.gamma),
+        c = row(&tab.c),
+        a = tab.a.iter().map(row).collect::<Vec<_>>().join(", "),
+        iters = NEWTON_ITERATIONS,
+        ntol = real(NEWTON_TOL),
+        nrate = real(NEWTON_RATE),
+        nshrink = real(NEWTON_SHRINK),
+        safety = real(SAFETY),
+        shrink = real(SHRINK),
+        grow = real(GROW),
+        underflow = real(UNDERFLOW),
+        angle = real(angle_step),
+    )
+}
+
 /// The simulation kernel for `precision` serving up to `max_links` links.
 pub fn simulate_source(precision: Precision, max_links: usize) -> String {
     format!(
-        "{}\nconst MAX_LINKS: u32 = {max_links}u;\n\n{}",
+        "{}\n{}\n{}",
         prelude(precision),
+        shared_constants(precision, max_links),
         SIMULATE
     )
 }
