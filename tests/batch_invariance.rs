@@ -1,6 +1,6 @@
 //! Results never depend on batch order or batch size: a permuted batch and
 //! the same batch split in uneven parts give bit-identical outcomes, on every
-//! backend; a diverging design leaves its neighbours untouched.
+//! backend; a design that ends early leaves its neighbours untouched.
 
 mod common;
 
@@ -27,11 +27,16 @@ fn same(a: &Outcome, b: &Outcome) -> bool {
         ]
         .map(f64::to_bits)
     };
-    a.status == b.status && bits(a) == bits(b)
+    a.status == b.status && a.stats == b.stats && bits(a) == bits(b)
 }
 
 fn check(e: &mut dyn Evaluator) {
-    let batch = random_batch(7, 48, &[2, 3, 4], 0.15);
+    let mut batch = random_batch(7, 48, &[2, 3, 4], 0.15);
+    if e.precision() == Precision::F32 {
+        for s in &mut batch {
+            s.model.ground.eps = pamsnake::backends::gpu::F32_MIN_EPS;
+        }
+    }
     let whole = e.evaluate(&batch, &mut |_| {}).unwrap();
     let perm = Rng::new(1).permutation(batch.len());
     let shuffled: Vec<_> = perm.iter().map(|&i| batch[i].clone()).collect();
@@ -91,7 +96,7 @@ fn a_kernel_cut_short_by_the_driver_is_an_error_not_a_result() {
     }
     // Lift the llvmpipe slice cap: one long dispatch runs into its loop limiter.
     gpu.llvmpipe = false;
-    gpu.slice_steps = 1_000_000;
+    gpu.slice_attempts = 1_000_000;
     let batch = random_batch(3, 4, &[8], 0.3);
     let err = gpu.evaluate(&batch, &mut |_| {}).unwrap_err();
     assert!(err.to_string().contains("cut the shader short"), "{err}");
@@ -108,7 +113,7 @@ fn auto_falls_back_to_the_cpu_when_the_gpu_fails_mid_run() {
     }
     // A GPU that fails on every batch: llvmpipe with its slice cap lifted.
     gpu.llvmpipe = false;
-    gpu.slice_steps = 1_000_000;
+    gpu.slice_attempts = 1_000_000;
     let mut auto = Fallback::new(gpu, CpuEvaluator::new(Some(2)));
     let batch = random_batch(3, 6, &[8], 0.3);
     let out = auto.evaluate(&batch, &mut |_| {}).unwrap();

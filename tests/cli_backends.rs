@@ -123,6 +123,8 @@ fn bench_prints_design_steps_per_second_per_backend() {
             "8",
             "--duration-s",
             "0.02",
+            "--rk4-duration-s",
+            "0.002",
             "--json",
         ],
         &[],
@@ -140,6 +142,8 @@ fn bench_prints_design_steps_per_second_per_backend() {
             "steps",
             "wall_s",
             "design_steps_per_s",
+            "designs_per_s",
+            "integrator",
         ] {
             assert!(r.get(k).is_some(), "missing {k} in {r}");
         }
@@ -148,6 +152,12 @@ fn bench_prints_design_steps_per_second_per_backend() {
     assert!(rows
         .iter()
         .any(|r| r["backend"] == "cpu" && r["threads"] == 1));
+    for integrator in ["stiff", "rk4"] {
+        assert!(
+            rows.iter().any(|r| r["integrator"] == integrator),
+            "no {integrator} row"
+        );
+    }
     let o = pamsnake(&["bench", "--links", "1"], &[]);
     assert_eq!(o.status.code(), Some(2));
 }

@@ -1,18 +1,26 @@
-//! The GPU kernels against the f64 reference on a random batch of 256
+//! The GPU kernels against the f64 reference on a random batch of 64
 //! designs from the paper's bounds (N = 2, 4 and 8; many saturate their
-//! muscles, and the batch holds designs with steps far beyond RK4's limit,
-//! some of which diverge). Tolerances are the README's, measured on
-//! lavapipe (`pamsnake check --backend gpu --precision f32 --designs 256 --duration-s 0.4`).
+//! muscles, and every 16th design may take only 20 steps, so the batch holds
+//! designs that end early). Designs whose step sequences are the same on
+//! both sides must agree to rounding; the others are independent solutions
+//! within the integrator's tolerance. Tolerances are the README's, measured
+//! on lavapipe (`pamsnake check --backend gpu --precision f64 --designs 64 --duration-s 0.3`).
 
 mod common;
 
-use pamsnake::backends::check::{compare, random_batch, tolerance, Agreement};
+use pamsnake::backends::check::{compare, random_batch, Agreement};
 use pamsnake::backends::cpu::CpuEvaluator;
+use pamsnake::backends::gpu::F32_MIN_EPS;
 use pamsnake::backends::{Evaluator, Precision};
 
 fn agreement(precision: Precision) -> Option<Agreement> {
     let mut gpu = common::gpu_or_skip(precision, "gpu_agreement")?;
-    let batch = random_batch(2026, 256, &[2, 4, 8], 0.4);
+    let mut batch = random_batch(2026, 64, &[2, 4, 8], 0.3);
+    if precision == Precision::F32 {
+        for s in &mut batch {
+            s.model.ground.eps = F32_MIN_EPS;
+        }
+    }
     let reference = CpuEvaluator::new(None)
         .evaluate(&batch, &mut |_| {})
         .unwrap();
@@ -25,23 +33,30 @@ fn agreement(precision: Precision) -> Option<Agreement> {
         a.status_mismatches
     );
     assert!(
-        a.unstable >= 16 && a.diverged >= 1,
-        "the batch must hold diverging designs: {a:?}"
+        a.failed_both >= 4,
+        "the batch must hold designs that end early: {a:?}"
     );
     let saturating = reference
         .iter()
         .filter(|o| o.metrics.saturated_fraction > 0.0)
         .count();
-    assert!(saturating > 50, "only {saturating} designs saturate");
+    assert!(saturating >= 8, "only {saturating} designs saturate");
     Some(a)
 }
 
 #[test]
-fn f64_kernel_matches_the_reference_to_1e9() {
+fn f64_kernel_matches_the_reference() {
     let Some(a) = agreement(Precision::F64) else {
         return;
     };
-    assert_eq!(tolerance(Precision::F64, "mean_vt"), 1e-9);
+    // The twins take the same steps for most designs (they differ only
+    // where rounding of the last bits flips a decision).
+    let ok = a.designs - a.failed_both;
+    assert!(
+        a.same_steps * 4 >= ok,
+        "only {} of {ok} designs took the same steps",
+        a.same_steps
+    );
     let failures = a.failures(Precision::F64);
     assert!(failures.is_empty(), "{failures:#?}");
 }

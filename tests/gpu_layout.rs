@@ -56,22 +56,24 @@ fn design_layout_matches_the_shader() {
         k,
         m,
         inertia,
-        kappa,
+        contraction_limit,
         mu_n,
         mu_f,
         mu_b,
         eps,
         g,
-        alpha,
+        amplitude,
         omega,
-        beta,
+        phase,
         kp,
         kd,
-        dt,
+        rtol,
+        atol,
+        sample_s,
         links,
-        n_steps,
-        first_sample,
-        _pad
+        first,
+        last,
+        max_steps
     );
 }
 
@@ -82,9 +84,19 @@ fn state_layout_matches_the_shader() {
         StateF32,
         StateF64,
         y,
-        sum_vt,
-        sum_vn2,
-        work,
+        t,
+        h,
+        at,
+        acc_samples,
+        acc_vt,
+        acc_vn2,
+        acc_power,
+        acc_saturated,
+        last_vt,
+        last_vn2,
+        last_power,
+        last_saturated,
+        last_t,
         max_vt,
         max_tension,
         max_contraction,
@@ -92,10 +104,31 @@ fn state_layout_matches_the_shader() {
         first_y,
         last_x,
         last_y,
-        diverged_at,
-        step,
-        samples,
-        saturated,
+        k,
+        steps,
+        rejected,
+        rhs,
+        grew,
         status
     );
+}
+
+/// The design crosses to the shader field by field from the model's own
+/// numbers: a swapped pair of fields would show here.
+#[test]
+fn design_fields_carry_the_models_numbers() {
+    use pamsnake::backends::gpu::layout::DesignParams;
+    use pamsnake::scenario::Scenario;
+    let mut s = Scenario::default();
+    s.model.robot.h1 = 0.101;
+    s.model.robot.h2 = 0.0402;
+    s.model.ground.mu_f = 0.061;
+    s.model.ground.mu_b = 0.173;
+    s.model.control.kp = 31.0;
+    s.model.control.kd = 1.7;
+    let d = DesignF64::from(&DesignParams::new(&s, 0.0));
+    assert_eq!((d.h1, d.h2, d.mu_f, d.mu_b), (0.101, 0.0402, 0.061, 0.173));
+    assert_eq!((d.kp, d.kd), (31.0, 1.7));
+    assert_eq!(d.inertia, s.model.robot.inertia());
+    assert_eq!((d.links, d.first, d.last), (2, 2000, 10000));
 }

@@ -1,14 +1,14 @@
-//! `pamsnake bench`: design-steps per second (designs × RK4 steps ÷ wall
-//! seconds, friction and control on, upload and readback included) per
-//! backend. Compare ratios within one run: machines here are shared.
+//! `pamsnake bench`: whole designs per second and design-steps per second
+//! (designs × accepted steps ÷ wall seconds, friction and control on,
+//! upload and readback included) per backend and integrator. Compare
+//! ratios within one run: machines here are shared.
 
 use std::time::Instant;
 
 use crate::backends::cpu::CpuEvaluator;
 use crate::backends::gpu::GpuEvaluator;
 use crate::backends::{Evaluator, Precision};
-use crate::integration::Schedule;
-use crate::model::Gait;
+use crate::integration::{Integrator, Schedule};
 use crate::scenario::Scenario;
 
 #[derive(clap::Args, Debug)]
@@ -17,11 +17,17 @@ pub struct Args {
     #[arg(long, value_delimiter = ',', default_value = "2,4,8,16")]
     pub links: Vec<usize>,
     /// Designs per batch (a GPU needs tens of thousands to fill up).
-    #[arg(long, default_value_t = 256)]
+    #[arg(long, default_value_t = 32)]
     pub batch: usize,
-    /// Simulated seconds per design.
-    #[arg(long = "duration-s", default_value_t = 0.2)]
+    /// Simulated seconds per design with the stiff integrator (settling for
+    /// a quarter of it).
+    #[arg(long = "duration-s", default_value_t = 4.0)]
     pub duration_s: f64,
+    /// Simulated seconds per design with RK4, whose steps at the default
+    /// ε are ~1e-7 s: its designs/s is extrapolated to --duration-s from
+    /// this shorter run (0 leaves RK4 out).
+    #[arg(long = "rk4-duration-s", default_value_t = 0.02)]
+    pub rk4_duration_s: f64,
     /// Print a JSON list of results.
     #[arg(long)]
     pub json: bool,
@@ -33,32 +39,42 @@ struct Row {
     precision: &'static str,
     threads: Option<usize>,
     device: String,
+    integrator: &'static str,
     links: usize,
     batch: usize,
+    /// Simulated seconds per design in this run.
+    measured_duration_s: f64,
+    /// Accepted steps over the batch.
     steps: u64,
     wall_s: f64,
     design_steps_per_s: f64,
+    /// Whole designs of `--duration-s` per second (for RK4, extrapolated
+    /// from the measured run by the step count of a whole design).
+    designs_per_s: f64,
 }
 
-fn batch(links: usize, count: usize, duration: f64) -> Vec<Scenario> {
+fn batch(links: usize, count: usize, duration: f64, integrator: Integrator) -> Vec<Scenario> {
     (0..count)
         .map(|i| {
-            let mut s = Scenario::default();
-            s.model.robot.links = links;
-            s.model.gait = Gait::for_links(links);
+            let mut s = Scenario::with_links(links);
             // Slightly different designs, so no two lanes are identical.
             s.model.robot.k *= 1.0 + 1e-3 * (i % 17) as f64;
+            s.sim.integrator = integrator;
             s.sim.duration = duration;
-            s.sim.settle = duration / 4.0;
+            s.sim.settle = (duration / 4.0 / s.sim.sample_s).round() * s.sim.sample_s;
             s
         })
         .collect()
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if args.batch == 0 || !(args.duration_s > 0.0) || args.links.iter().any(|&n| n < 2) {
+    if args.batch == 0
+        || !(args.duration_s > 0.0)
+        || !(args.rk4_duration_s >= 0.0)
+        || args.links.iter().any(|&n| n < 2)
+    {
         return Err(super::BadInput(
-            "--batch and --duration-s must be positive and every --links at least 2".into(),
+            "--batch and --duration-s must be positive, --rk4-duration-s not negative and every --links at least 2".into(),
         )
         .into());
     }
@@ -68,7 +84,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let threads = all.threads();
     evaluators.push(("cpu".into(), Box::new(one), Some(1)));
     evaluators.push(("cpu".into(), Box::new(all), Some(threads)));
-    for p in [Precision::F32, Precision::F64] {
+    for p in [Precision::F64, Precision::F32] {
         match GpuEvaluator::new(p, false) {
             Ok(g) => evaluators.push(("gpu".into(), Box::new(g), None)),
             Err(e) => eprintln!("skipping gpu {}: {e}", p.name()),
@@ -76,37 +92,65 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let mut rows = Vec::new();
     for &links in &args.links {
-        let designs = batch(links, args.batch, args.duration_s);
-        let steps: u64 = designs
-            .iter()
-            .map(|s| Schedule::new(&s.model, &s.sim).n_steps)
-            .sum();
-        for (name, e, threads) in evaluators.iter_mut() {
-            if links > crate::backends::gpu::MAX_LINKS && name == "gpu" {
-                continue;
-            }
-            let t = Instant::now();
-            let out = e.evaluate(&designs, &mut |_| {})?;
-            let wall = t.elapsed().as_secs_f64();
-            std::hint::black_box(out);
-            let row = Row {
-                backend: name.clone(),
-                precision: e.precision().name(),
-                threads: *threads,
-                device: e.device_name(),
-                links,
-                batch: args.batch,
-                steps,
-                wall_s: wall,
-                design_steps_per_s: steps as f64 / wall,
+        for integrator in [Integrator::Stiff, Integrator::Rk4] {
+            let duration = match integrator {
+                Integrator::Stiff => args.duration_s,
+                Integrator::Rk4 if args.rk4_duration_s > 0.0 => args.rk4_duration_s,
+                Integrator::Rk4 => continue,
             };
-            if !args.json {
-                println!(
-                    "N={:<2} {:<4} {} {:<28} {:>10.3e} design-steps/s ({} designs, {:.2e} steps, {:.2} s)",
-                    row.links, row.backend, row.precision, row.device, row.design_steps_per_s, row.batch, row.steps as f64, row.wall_s
-                );
+            let mut designs = batch(links, args.batch, duration, integrator);
+            // RK4's steps for one whole design of --duration-s.
+            let whole = batch(links, 1, args.duration_s, integrator);
+            let whole_steps = Schedule::new(&whole[0].model, &whole[0].sim).n_steps as f64;
+            for (name, e, threads) in evaluators.iter_mut() {
+                let gpu = name == "gpu";
+                if gpu && (integrator == Integrator::Rk4 || links > crate::backends::gpu::MAX_LINKS)
+                {
+                    continue;
+                }
+                if e.precision() == Precision::F32 {
+                    // The f32 kernel serves ε ≥ F32_MIN_EPS.
+                    for s in &mut designs {
+                        s.model.ground.eps =
+                            s.model.ground.eps.max(crate::backends::gpu::F32_MIN_EPS);
+                    }
+                }
+                let t = Instant::now();
+                let out = match e.evaluate(&designs, &mut |_| {}) {
+                    Ok(out) => out,
+                    Err(err) => {
+                        eprintln!("N={links} {name} {}: skipped: {err}", e.precision().name());
+                        continue;
+                    }
+                };
+                let wall = t.elapsed().as_secs_f64();
+                let steps: u64 = out.iter().map(|o| o.stats.steps).sum();
+                let designs_per_s = match integrator {
+                    Integrator::Stiff => args.batch as f64 / wall,
+                    Integrator::Rk4 => steps as f64 / wall / whole_steps,
+                };
+                let row = Row {
+                    backend: name.clone(),
+                    precision: e.precision().name(),
+                    threads: *threads,
+                    device: e.device_name(),
+                    integrator: integrator.name(),
+                    links,
+                    batch: args.batch,
+                    measured_duration_s: duration,
+                    steps,
+                    wall_s: wall,
+                    design_steps_per_s: steps as f64 / wall,
+                    designs_per_s,
+                };
+                if !args.json {
+                    println!(
+                        "N={:<2} {:<5} {:<4} {} {:<28} {:>10.3e} designs/s {:>10.3e} design-steps/s ({} designs × {} s, {:.2e} steps, {:.2} s)",
+                        row.links, row.integrator, row.backend, row.precision, row.device, row.designs_per_s, row.design_steps_per_s, row.batch, row.measured_duration_s, row.steps as f64, row.wall_s
+                    );
+                }
+                rows.push(row);
             }
-            rows.push(row);
         }
     }
     if args.json {

@@ -190,6 +190,14 @@ pub struct Loaded {
 }
 
 impl Scenario {
+    /// The defaults with `links` links, the gait's phase lag following N.
+    pub fn with_links(links: usize) -> Self {
+        Scenario {
+            model: Model::with_links(links),
+            ..Scenario::default()
+        }
+    }
+
     /// The settings a TOML source makes. Sections in `extra` belong to
     /// someone else (a study's `[search]`, say) and are left alone.
     pub fn settings(source: &Source, extra: &[&str]) -> Result<Vec<Setting>, ConfigError> {
