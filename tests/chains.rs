@@ -3,9 +3,9 @@
 
 use std::collections::HashSet;
 
-use pamsnake::integration::{simulate_from, Schedule, SimSettings};
+use pamsnake::integration::{simulate_stiff, SimSettings};
 use pamsnake::model::chain::{self, anchors, limit_tension, passive_tension, resolve, SIDES};
-use pamsnake::model::{ChainState, Model, Robot};
+use pamsnake::model::{ChainState, Model, Params, Robot};
 
 #[test]
 fn span_and_slope_match_the_anchor_points() {
@@ -34,42 +34,51 @@ fn span_and_slope_match_the_anchor_points() {
 
 #[test]
 fn tension_is_clamped_between_passive_and_limit() {
-    let r = Robot::default();
+    let model = Model::default();
+    let (r, p) = (&model.robot, Params::of(&model));
     let rest = r.lm0 + r.ls0;
+    // A passive chain: the controller does not activate it (its command is
+    // then ignored).
+    let passive = |d: f64| resolve(&p, d, 0.02, false, 0.0);
+    let active = |d: f64, cmd: f64| resolve(&p, d, 0.02, true, cmd);
     // Slack below rest length, passive above it.
-    assert_eq!(
-        resolve(&r, rest - 1e-3, 0.02, None).state,
-        ChainState::Slack
-    );
-    let taut = resolve(&r, rest + 2e-3, 0.02, None);
-    assert_eq!(taut.state, ChainState::Passive);
+    assert_eq!(passive(rest - 1e-3).state(), ChainState::Slack);
+    let taut = passive(rest + 2e-3);
+    assert_eq!(taut.state(), ChainState::Passive);
+    assert!(!taut.activated && !taut.contracting && !taut.limit);
     assert!((taut.tension - r.k * 2e-3).abs() < 1e-12);
-    let d = rest + 1e-3;
-    let (lo, hi) = (passive_tension(&r, d), limit_tension(&r, d));
-    assert!(lo < hi);
-    let small = resolve(&r, d, 0.02, Some(0.5 * lo));
-    assert_eq!((small.state, small.tension), (ChainState::Passive, lo));
-    let mid = resolve(&r, d, 0.02, Some(0.5 * (lo + hi)));
+    // An unactivated chain ignores whatever command it is handed.
+    let ignored = resolve(&p, rest + 2e-3, 0.02, false, 100.0);
     assert_eq!(
-        (mid.state, mid.tension),
+        (ignored.state(), ignored.tension),
+        (ChainState::Passive, taut.tension)
+    );
+    let d = rest + 1e-3;
+    let (lo, hi) = (passive_tension(&p, d), limit_tension(&p, d));
+    assert!(lo < hi);
+    let small = active(d, 0.5 * lo);
+    assert_eq!((small.state(), small.tension), (ChainState::Passive, lo));
+    assert!(small.activated && !small.contracting);
+    assert_eq!(small.contraction(&p), 0.0);
+    let mid = active(d, 0.5 * (lo + hi));
+    assert_eq!(
+        (mid.state(), mid.tension),
         (ChainState::Active, 0.5 * (lo + hi))
     );
-    let big = resolve(&r, d, 0.02, Some(10.0 * hi));
-    assert_eq!((big.state, big.tension), (ChainState::Limit, hi));
+    assert!(mid.contracting && !mid.limit);
+    let big = active(d, 10.0 * hi);
+    assert_eq!((big.state(), big.tension), (ChainState::Limit, hi));
+    assert!(big.contracting && big.limit);
     // At the limit the muscle is exactly (1 − κ) lm0 long.
-    let (lm, ls) = big.lengths(&r);
+    let (lm, ls) = big.lengths(&p);
     assert!(
         (lm - (1.0 - r.contraction_limit) * r.lm0).abs() < 1e-15 && (lm + ls - d).abs() < 1e-15
     );
-    assert!((big.contraction(&r).unwrap() - r.contraction_limit).abs() < 1e-12);
+    assert!((big.contraction(&p) - r.contraction_limit).abs() < 1e-12);
     // An active chain too short to pull even at the limit is slack.
-    let short = resolve(
-        &r,
-        (1.0 - r.contraction_limit) * r.lm0 + r.ls0 - 1e-4,
-        0.02,
-        Some(5.0),
-    );
-    assert_eq!((short.state, short.tension), (ChainState::Slack, 0.0));
+    let short = active((1.0 - r.contraction_limit) * r.lm0 + r.ls0 - 1e-4, 5.0);
+    assert_eq!((short.state(), short.tension), (ChainState::Slack, 0.0));
+    assert!(!short.contracting && !short.limit);
 }
 
 #[test]
@@ -80,16 +89,16 @@ fn one_run_reaches_all_four_states() {
         settle: 1.0,
         ..SimSettings::default()
     };
-    let schedule = Schedule::new(&model, &sim);
     let mut seen = HashSet::new();
-    let y0 = vec![0.0; 2 * model.robot.dofs()];
-    simulate_from(&model, &schedule, &y0, |_, _, _, d| {
+    // Every grid point from t = 0 (1 ms apart), with the stiff default.
+    let o = simulate_stiff(&model, &sim, true, |_, _, d| {
         for sides in &d.probe.chains {
             for side in sides {
-                seen.insert(side.state);
+                seen.insert(side.state());
             }
         }
     });
+    assert!(o.status.is_ok(), "{:?}", o.status);
     for state in [
         ChainState::Slack,
         ChainState::Passive,

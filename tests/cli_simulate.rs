@@ -36,7 +36,11 @@ fn json_has_exactly_the_documented_keys() {
     keys.sort();
     let mut expected = vec![
         "status",
-        "diverged_at_s",
+        "failed_at_s",
+        "integrator",
+        "steps",
+        "rejected_steps",
+        "rhs_evaluations",
         "mean_vt_mm_s",
         "peak_vt_mm_s",
         "net_speed_mm_s",
@@ -50,8 +54,21 @@ fn json_has_exactly_the_documented_keys() {
     expected.sort();
     assert_eq!(keys, expected);
     assert_eq!(v["status"], "ok");
-    assert!(v["diverged_at_s"].is_null());
+    assert!(v["failed_at_s"].is_null());
     assert!(v["mean_vt_mm_s"].as_f64().unwrap().is_finite());
+    // The default integrator and what it cost.
+    assert_eq!(v["integrator"], "stiff");
+    let (steps, rejected, rhs) = (
+        v["steps"].as_u64().unwrap(),
+        v["rejected_steps"].as_u64().unwrap(),
+        v["rhs_evaluations"].as_u64().unwrap(),
+    );
+    // Steps land on every 1 ms sample: at least 500 in 0.5 s.
+    assert!(steps >= 500, "steps {steps}");
+    assert!(
+        rhs > steps + rejected,
+        "rhs {rhs}, steps {steps}, rejected {rejected}"
+    );
 }
 
 #[test]
@@ -180,6 +197,38 @@ fn config_errors_name_the_problem_and_exit_2() {
         &["settle_s", "shorter"],
     );
     expect_bad(
+        &["simulate", "--set", "sim.integrator=euler"],
+        &["sim.integrator", "\"stiff\"", "\"rk4\""],
+    );
+    expect_bad(
+        &["simulate", "--set", "sim.rtol=2"],
+        &["sim.rtol", "(0, 1)"],
+    );
+    expect_bad(
+        &["simulate", "--set", "sim.atol=0"],
+        &["sim.atol", "(0, 1)"],
+    );
+    expect_bad(
+        &["simulate", "--set", "sim.max_steps=0"],
+        &["sim.max_steps", "at least 1"],
+    );
+    expect_bad(
+        &["simulate", "--set", "sim.sample_s=0.003"],
+        &["sim.sample_s", "whole numbers of samples"],
+    );
+    expect_bad(
+        &[
+            "simulate",
+            "--set",
+            "sim.sample_s=0.5",
+            "--set",
+            "sim.duration_s=2",
+            "--set",
+            "sim.settle_s=1.5",
+        ],
+        &["sim.sample_s", "fewer than 3 samples"],
+    );
+    expect_bad(
         &["simulate", "--trajectory", "/nonexistent/dir/t.csv"],
         &["cannot write /nonexistent/dir/t.csv"],
     );
@@ -209,10 +258,17 @@ fn a_broken_equality_is_simulated_with_a_warning() {
     assert!(stderr(&o).contains("2·h2 − lm0 − ls0"), "{}", stderr(&o));
 }
 
+/// RK4 at the old ε = 1 mm/s (where dt = 1e-4 s gives dt·λ ≈ 4 at N = 4).
+const RK4: [&str; 4] = ["--set", "sim.integrator=rk4", "--set", "ground.eps_mm_s=1"];
+
 #[test]
 fn a_coarse_fixed_step_is_warned_about() {
     let o = pamsnake(&with_short(&[
         "simulate",
+        RK4[0],
+        RK4[1],
+        RK4[2],
+        RK4[3],
         "--set",
         "robot.links=4",
         "--set",
@@ -228,6 +284,10 @@ fn a_diverging_design_is_a_result_not_a_failure() {
     // A step far beyond RK4's stability limit blows up.
     let o = pamsnake(&[
         "simulate",
+        RK4[0],
+        RK4[1],
+        RK4[2],
+        RK4[3],
         "--set",
         "sim.dt_s=0.05",
         "--set",
@@ -239,6 +299,32 @@ fn a_diverging_design_is_a_result_not_a_failure() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["status"], "diverged");
-    assert!(v["diverged_at_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["integrator"], "rk4");
+    assert!(v["failed_at_s"].as_f64().unwrap() > 0.0);
+    assert!(v["mean_vt_mm_s"].is_null());
+}
+
+#[test]
+fn a_design_out_of_steps_is_a_result_not_a_failure() {
+    // The stiff integrator stops at sim.max_steps attempts: 1 s needs
+    // at least 1000 (one per 1 ms sample).
+    let o = pamsnake(&[
+        "simulate",
+        "--set",
+        "sim.max_steps=50",
+        "--set",
+        "sim.duration_s=1",
+        "--set",
+        "sim.settle_s=0.5",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["status"], "step_limit");
+    assert_eq!(v["integrator"], "stiff");
+    let at = v["failed_at_s"].as_f64().unwrap();
+    assert!(at > 0.0 && at < 0.5, "stopped at {at} s");
+    assert!(v["steps"].as_u64().unwrap() + v["rejected_steps"].as_u64().unwrap() <= 50);
     assert!(v["mean_vt_mm_s"].is_null());
 }

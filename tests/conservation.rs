@@ -2,7 +2,7 @@
 //! multibody: RK4 must conserve energy, linear and angular momentum to its
 //! order, and the energy error must fall about 16× when dt halves.
 
-use pamsnake::integration::{simulate_from, Schedule, Status};
+use pamsnake::integration::{simulate_rk4, Schedule, Status};
 use pamsnake::model::{Dynamics, Gait, Model};
 
 fn free_model(links: usize) -> Model {
@@ -53,7 +53,7 @@ fn run(m: &Model, dt: f64, duration: f64, initial: &[f64]) -> Vec<f64> {
         sampled_time: duration,
     };
     let mut last = initial.to_vec();
-    let o = simulate_from(m, &schedule, initial, |_, _, y, _| last = y.to_vec());
+    let o = simulate_rk4(m, &schedule, initial, |_, _, y, _| last = y.to_vec());
     assert_eq!(o.status, Status::Ok);
     last
 }

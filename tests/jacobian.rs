@@ -1,6 +1,6 @@
 //! The stiff integrator's linearisation is the derivative of the forces:
-//! `K = −∂Q/∂q̇` (damping and friction) and the diagonal of `P = −∂Q/∂q`
-//! on the joints (kp and the chains' springs), checked against central
+//! `K = −∂Q/∂q̇` (damping and friction) and `P = −∂Q/∂q` (kp, the chains'
+//! springs and friction turning with the links), checked against central
 //! finite differences away from the kinks of the model.
 
 use pamsnake::model::{Dynamics, Model};
@@ -45,7 +45,7 @@ fn the_velocity_jacobian_is_minus_the_force_slope() {
                 let (mut yp, mut ym) = (y.clone(), y.clone());
                 yp[n + c] += h;
                 ym[n + c] -= h;
-                let (qp, qm) = (d.forces(t, &yp), d.forces(t, &ym));
+                let (qp, qm) = (d.generalised_force(t, &yp), d.generalised_force(t, &ym));
                 for r in 0..n {
                     let fd = -(qp[r] - qm[r]) / (2.0 * h);
                     let err = (fd - k[r * n + c]).abs();
@@ -62,38 +62,59 @@ fn the_velocity_jacobian_is_minus_the_force_slope() {
 }
 
 #[test]
-fn the_joint_stiffness_is_minus_the_force_slope_in_the_angle() {
+fn the_position_jacobian_is_minus_the_force_slope_in_the_angles() {
     let mut rng = Rng::new(11);
-    for links in [2, 4] {
-        // P leaves out friction's dependence on the angles (it acts through
-        // the velocities, which K covers), so friction is off here.
-        let mut m = model(links, 1e-3);
-        (m.ground.mu_n, m.ground.mu_f, m.ground.mu_b) = (0.0, 0.0, 0.0);
-        let n = m.robot.dofs();
-        let mut d = Dynamics::<f64>::new(&m);
-        let mut checked = 0;
-        for _ in 0..40 {
-            let y = state(&mut rng, n, 0.02);
-            let t = rng.range(0.0, 2.0);
-            let (_, p) = d.linearisation(t, &y);
-            for j in 1..links {
-                let c = 2 + j;
-                let h = 1e-7;
-                let (mut yp, mut ym) = (y.clone(), y.clone());
-                yp[c] += h;
-                ym[c] -= h;
-                let (qp, qm) = (d.forces(t, &yp), d.forces(t, &ym));
-                let fd = -(qp[c] - qm[c]) / (2.0 * h);
-                // P is exact where the slope is positive, 0 where it is not.
-                let err = (fd.max(0.0) - p[c]).abs();
-                assert!(
-                    err <= 1e-5 * fd.abs().max(1.0),
-                    "N={links} P[{c}] = {} but −∂Q/∂φ = {fd}",
-                    p[c]
-                );
-                checked += 1;
+    // P is full (row-major n×n), a forward difference of Q in the angles
+    // (columns 2…n−1; Q does not depend on x and y). Checked against a
+    // central difference: kp and the chains' springs on the joints alone
+    // (friction off), then with friction turning with the links too.
+    for friction in [false, true] {
+        for links in [2, 4] {
+            let mut m = model(links, 1e-3);
+            if !friction {
+                (m.ground.mu_n, m.ground.mu_f, m.ground.mu_b) = (0.0, 0.0, 0.0);
             }
+            let n = m.robot.dofs();
+            let mut d = Dynamics::<f64>::new(&m);
+            let mut checked = 0;
+            for _ in 0..40 {
+                let y = state(&mut rng, n, 0.02);
+                let t = rng.range(0.0, 2.0);
+                let (_, p) = d.linearisation(t, &y);
+                for c in 0..n {
+                    let h = 1e-7;
+                    let (mut yp, mut ym) = (y.clone(), y.clone());
+                    yp[c] += h;
+                    ym[c] -= h;
+                    let (qp, qm) = (d.generalised_force(t, &yp), d.generalised_force(t, &ym));
+                    // The curvature ∂²Q/∂q², on a coarser step, for the
+                    // forward difference's own error (h/2)·|∂²Q/∂q²|: with
+                    // friction at ε = 1 mm/s it is ~1e-5 here.
+                    let wide = 1e-4;
+                    let (mut yw, mut yv) = (y.clone(), y.clone());
+                    yw[c] += wide;
+                    yv[c] -= wide;
+                    let (qw, qv) = (d.generalised_force(t, &yw), d.generalised_force(t, &yv));
+                    let q0 = d.generalised_force(t, &y);
+                    for r in 0..n {
+                        let fd = -(qp[r] - qm[r]) / (2.0 * h);
+                        let curvature = (qw[r] - 2.0 * q0[r] + qv[r]).abs() / (wide * wide);
+                        let err = (fd - p[r * n + c]).abs();
+                        // Away from a kink (a chain turning slack, a side
+                        // switching) the forward difference is O(h) off.
+                        assert!(
+                            err <= 1e-5 * fd.abs().max(1.0) + 0.75 * h * curvature,
+                            "N={links} friction {friction}: P[{r},{c}] = {} but −∂Q/∂q = {fd}",
+                            p[r * n + c]
+                        );
+                        if c < 2 {
+                            assert_eq!(p[r * n + c], 0.0, "Q does not depend on x, y");
+                        }
+                    }
+                    checked += 1;
+                }
+            }
+            assert!(checked > 0);
         }
-        assert!(checked > 0);
     }
 }

@@ -56,14 +56,29 @@ fn a_sweep_writes_rows_and_heatmaps() {
     let o = sweep(dir.path(), &[]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let mut r = csv::Reader::from_path(dir.path().join("results.csv")).unwrap();
+    let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    // Each row ends with how its design ended and what it cost.
+    let outcome = &header[header.len() - pamsnake::report::OUTCOME_COLUMNS.len()..];
+    assert_eq!(outcome, pamsnake::report::OUTCOME_COLUMNS);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (status, integrator, steps) = (col("status"), col("integrator"), col("steps"));
     let rows: Vec<csv::StringRecord> = r.records().map(Result::unwrap).collect();
     assert_eq!(rows.len(), 121);
     assert!(rows
         .iter()
         .enumerate()
         .all(|(i, row)| row[0] == i.to_string()));
-    let skipped = rows.iter().filter(|r| &r[r.len() - 3] == "skipped").count();
+    let skipped = rows.iter().filter(|r| &r[status] == "skipped").count();
     assert_eq!(skipped, 11, "h1 = 75 mm puts h2 = 40.7 mm above h1/2");
+    // Every other design ran to the end with the stiff default, stepping
+    // at least once per 1 ms sample over 0.4 s.
+    for row in rows.iter().filter(|r| &r[status] != "skipped") {
+        assert_eq!((&row[status], &row[integrator]), ("ok", "stiff"));
+        assert!(row[steps].parse::<u64>().unwrap() >= 400);
+    }
+    for row in rows.iter().filter(|r| &r[status] == "skipped") {
+        assert!(row[integrator].is_empty() && row[steps].is_empty());
+    }
     let m = std::fs::read_to_string(dir.path().join("heatmap_mean_vt_max_h1_mm_w_mm.csv")).unwrap();
     let lines: Vec<&str> = m.lines().collect();
     assert_eq!(lines.len(), 12, "a header and 11 rows of w");
