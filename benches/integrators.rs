@@ -1,0 +1,89 @@
+//! Criterion benches of the f64 reference: one RK4 step and a whole 10-s
+//! RK4 simulation at the old ε = 1 mm/s (where RK4's automatic step is
+//! affordable), and a whole default design (T = 4 s, settle 1 s) with the
+//! stiff integrator, at N = 2, 4, 8, 16.
+//!
+//! `cargo bench --bench integrators`
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use pamsnake::integration::{simulate, Integrator, Rk4, Schedule, SimSettings};
+use pamsnake::model::{Gait, Model};
+
+fn model(links: usize) -> Model {
+    let mut m = Model::default();
+    m.robot.links = links;
+    m.gait = Gait::for_links(links);
+    m
+}
+
+/// The model at ε = 1e-3 m/s, for RK4.
+fn rk4_model(links: usize) -> Model {
+    let mut m = model(links);
+    m.ground.eps = 1e-3;
+    m
+}
+
+fn rk4_settings() -> SimSettings {
+    SimSettings {
+        integrator: Integrator::Rk4,
+        ..SimSettings::default()
+    }
+}
+
+fn rk4_step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("rk4_step");
+    for links in [2, 4, 8, 16] {
+        let m = rk4_model(links);
+        let dt = Schedule::new(&m, &rk4_settings()).dt;
+        let mut rk4 = Rk4::new(&m);
+        let mut y = vec![0.0; 2 * m.robot.dofs()];
+        let mut t = 0.0;
+        group.throughput(Throughput::Elements(1));
+        group.bench_function(BenchmarkId::from_parameter(links), |b| {
+            b.iter(|| {
+                rk4.step(t, dt, &mut y).unwrap();
+                t += dt;
+            })
+        });
+    }
+    group.finish();
+}
+
+fn whole_simulation(c: &mut Criterion) {
+    let mut group = c.benchmark_group("simulate_10s");
+    group.sample_size(10);
+    for links in [2, 4, 8, 16] {
+        let m = rk4_model(links);
+        let sim = rk4_settings();
+        let steps = Schedule::new(&m, &sim).n_steps;
+        group.throughput(Throughput::Elements(steps));
+        group.bench_function(BenchmarkId::from_parameter(links), |b| {
+            b.iter(|| simulate(&m, &sim))
+        });
+    }
+    group.finish();
+}
+
+fn stiff(c: &mut Criterion) {
+    let mut group = c.benchmark_group("stiff");
+    group.sample_size(10);
+    let sim = SimSettings {
+        duration: 4.0,
+        settle: 1.0,
+        ..SimSettings::default()
+    };
+    for links in [2, 4, 8, 16] {
+        let m = model(links);
+        // Throughput in accepted steps, counted on one run.
+        let first = simulate(&m, &sim);
+        assert!(first.status.is_ok(), "N={links}: {:?}", first.status);
+        group.throughput(Throughput::Elements(first.stats.steps));
+        group.bench_function(BenchmarkId::from_parameter(links), |b| {
+            b.iter(|| simulate(&m, &sim))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, rk4_step, whole_simulation, stiff);
+criterion_main!(benches);
