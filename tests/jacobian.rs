@@ -16,13 +16,13 @@ fn model(links: usize, eps: f64) -> Model {
 /// finite-difference scale, and joints inside the side rule.
 fn state(rng: &mut Rng, n: usize, speed: f64) -> Vec<f64> {
     let mut y = vec![0.0; 2 * n];
-    for c in 2..n {
-        y[c] = rng.range(-0.3, 0.3);
+    for angle in &mut y[2..n] {
+        *angle = rng.range(-0.3, 0.3);
     }
     y[n] = rng.range(-speed, speed);
     y[n + 1] = rng.range(-speed, speed);
-    for c in n + 2..2 * n {
-        y[c] = rng.range(-10.0 * speed, 10.0 * speed);
+    for rate in &mut y[n + 2..] {
+        *rate = rng.range(-10.0 * speed, 10.0 * speed);
     }
     y
 }
