@@ -328,3 +328,40 @@ fn a_design_out_of_steps_is_a_result_not_a_failure() {
     assert!(v["steps"].as_u64().unwrap() + v["rejected_steps"].as_u64().unwrap() <= 50);
     assert!(v["mean_vt_mm_s"].is_null());
 }
+
+#[test]
+fn converge_reports_every_metric_under_tightened_settings() {
+    // N = 4 over 4 s: every metric moves by less than 1e-3 under rtol/100,
+    // sample_s/2 and ε/10 (measured ≤ 1.8e-4, mean_vt). (The module's
+    // slip_rms is ~1e-5 mm/s in stick and scales with ε, so it is flagged
+    // there against the 1e-3 mm/s floor.)
+    let o = pamsnake(&[
+        "simulate",
+        "--converge",
+        "--json",
+        "--set",
+        "robot.links=4",
+        "--set",
+        "sim.duration_s=4",
+        "--set",
+        "sim.settle_s=1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = v.as_array().unwrap();
+    let names: Vec<&str> = rows.iter().map(|r| r["metric"].as_str().unwrap()).collect();
+    let expected: Vec<&str> = pamsnake::metrics::COLUMNS.iter().map(|c| c.0).collect();
+    assert_eq!(names, expected);
+    for r in rows {
+        let change = r["relative_change"].as_f64().unwrap();
+        assert!(change < 1e-3, "{r}");
+        assert_eq!(r["flagged"], false, "{r}");
+        assert!(r["value"].as_f64().unwrap().is_finite());
+    }
+    assert!(!stderr(&o).contains("NOT CONVERGED"));
+    // --converge is the f64 reference alone.
+    expect_bad(
+        &["simulate", "--converge", "--plot", "/tmp/never.png"],
+        &["--converge runs the f64 reference alone"],
+    );
+}
