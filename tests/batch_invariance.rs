@@ -88,7 +88,7 @@ fn gpu_results_do_not_depend_on_order_or_size() {
 
 #[test]
 fn a_kernel_cut_short_by_the_driver_is_an_error_not_a_result() {
-    let Some(mut gpu) = common::gpu_or_skip(Precision::F32, "a_kernel_cut_short") else {
+    let Some(mut gpu) = common::gpu_or_skip(Precision::F64, "a_kernel_cut_short") else {
         return;
     };
     if !gpu.llvmpipe {
@@ -105,7 +105,7 @@ fn a_kernel_cut_short_by_the_driver_is_an_error_not_a_result() {
 #[test]
 fn auto_falls_back_to_the_cpu_when_the_gpu_fails_mid_run() {
     use pamsnake::backends::Fallback;
-    let Some(mut gpu) = common::gpu_or_skip(Precision::F32, "auto_falls_back") else {
+    let Some(mut gpu) = common::gpu_or_skip(Precision::F64, "auto_falls_back") else {
         return;
     };
     if !gpu.llvmpipe {

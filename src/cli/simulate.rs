@@ -118,7 +118,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let grid = SampleGrid::new(&scenario.sim);
             simulate_stiff(&scenario.model, &scenario.sim, recording, |t, y, d| {
                 let k = (t / grid.sample_s).round() as u64;
-                if recording && (k % args.every == 0 || k == grid.last) {
+                if recording && (k.is_multiple_of(args.every) || k == grid.last) {
                     record(t, y, d);
                 }
             })
@@ -127,7 +127,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let schedule = Schedule::new(&scenario.model, &scenario.sim);
             let initial = vec![0.0; 2 * scenario.model.robot.dofs()];
             simulate_rk4(&scenario.model, &schedule, &initial, |n, t, y, d| {
-                if recording && (n % args.every == 0 || n == schedule.n_steps) {
+                if recording && (n.is_multiple_of(args.every) || n == schedule.n_steps) {
                     record(t, y, d);
                 }
             })
@@ -284,7 +284,7 @@ fn print_summary(s: &Scenario, o: &Outcome) {
             s.sim.duration
         ),
         None => println!(
-            "stiff (ROS34PW2): rtol {:e}, atol {:e}: {} steps, {} rejected, {} right-hand sides; \
+            "stiff (ESDIRK 3(2)): rtol {:e}, atol {:e}: {} steps, {} rejected, {} right-hand sides; \
              samples every {} s from t = {} s to {} s",
             s.sim.rtol,
             s.sim.atol,

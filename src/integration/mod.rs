@@ -1,5 +1,6 @@
 //! Time integration (docs/model.md §5): the stiff adaptive default
-//! (ROS34PW2), classical RK4 with its step rule, and the sample grid of §6.
+//! (Kværnø's ESDIRK 3(2)), classical RK4 with its step rule, and the sample
+//! grid of §6.
 
 pub mod outcome;
 pub mod rk4;

@@ -4,7 +4,7 @@
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Integrator {
-    /// ROS34PW2, an adaptive L-stable Rosenbrock–W method (the default).
+    /// Kværnø's ESDIRK 3(2), adaptive, L-stable, Newton on each stage (the default).
     Stiff,
     /// Classical fixed-step RK4, for comparisons and tests.
     Rk4,

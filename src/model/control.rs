@@ -74,8 +74,10 @@ mod tests {
             omega: 2.5,
             phase: 1.1,
         };
-        let mut model = crate::model::Model::default();
-        model.gait = gait.clone();
+        let model = crate::model::Model {
+            gait: gait.clone(),
+            ..Default::default()
+        };
         let wave = Wave::new(&Params::<f64>::of(&model), 15);
         for t in [0.0, 0.37, 4.2, 9.99] {
             for j in 1..=15 {

@@ -238,7 +238,7 @@ pub static KEYS: &[KeySpec] = &[
         section: "sim",
         name: "integrator",
         kind: Kind::Name(&Integrator::NAMES),
-        help: "\"stiff\" (adaptive L-stable Rosenbrock–W, ROS34PW2; the default) or \"rk4\" (classical fixed step)",
+        help: "\"stiff\" (adaptive L-stable ESDIRK 3(2) of Kværnø with Newton iterations; the default) or \"rk4\" (classical fixed step)",
         apply: |s, v| {
             if let Value::Name(name) = v {
                 s.sim.integrator = Integrator::from_name(name).unwrap_or(Integrator::Stiff);

@@ -30,13 +30,13 @@ struct SliceGpu {
 
 /// Step attempts per dispatch on llvmpipe, by link bucket. llvmpipe
 /// silently stops executing a shader's loops after about 65 535 iterations
-/// per invocation (gallivm's loop limiter); one stiff step with its Newton
-/// iterations and linearisation costs roughly 1 500 (N = 2), 3 500 (N = 4)
-/// and 11 000 (N = 8) loop iterations, so these stay near 40% of the limit
-/// (`cargo run --release --example llvmpipe_loop_limit` measures it). At
-/// N = 16 one step alone exceeds it: such designs fault on llvmpipe (the
-/// canary turns that into an error) and run on the CPU or a real GPU.
-pub const LLVMPIPE_SLICE_ATTEMPTS: [(usize, u32); 4] = [(2, 8), (4, 3), (8, 1), (16, 1)];
+/// per invocation (gallivm's loop limiter); measured with `cargo run
+/// --release --example llvmpipe_loop_limit`, a dispatch finishes at most 34,
+/// 13 and 3 stiff step attempts at N = 2, 4, 8, so these stay near 40% of
+/// that. At N = 16 not even one step fits: such designs fault on llvmpipe
+/// (the canary turns that into an error, and `auto` reruns them on the CPU)
+/// and run on a hardware GPU or the CPU.
+pub const LLVMPIPE_SLICE_ATTEMPTS: [(usize, u32); 4] = [(2, 13), (4, 5), (8, 1), (16, 1)];
 
 /// Step attempts per dispatch on hardware GPUs.
 pub const SLICE_ATTEMPTS: u32 = 64;
