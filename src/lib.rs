@@ -12,6 +12,7 @@
 pub mod backends;
 pub mod cli;
 pub mod integration;
+pub mod limits;
 pub mod linalg;
 pub mod metrics;
 pub mod model;

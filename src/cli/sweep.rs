@@ -10,7 +10,7 @@ use super::backend_args::BackendArgs;
 use super::BadInput;
 use crate::sweep::heatmap;
 use crate::sweep::merge::merge;
-use crate::sweep::runner::{run, Ending, Shard, SweepError};
+use crate::sweep::runner::{run, Ending, Mode, Shard, SweepError};
 use crate::sweep::spec::SweepSpec;
 
 #[derive(clap::Args, Debug)]
@@ -23,11 +23,16 @@ pub struct Args {
     /// Output folder (default: a new folder under runs/; required with --resume).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Continue the run in --out where it stopped.
+    /// Continue the run in --out where it stopped (with no --set, the
+    /// run's own --set options, from overrides.txt in the folder).
     #[arg(long)]
     pub resume: bool,
+    /// Resume on another backend, precision or version; or start over in a
+    /// folder whose results.csv has no checkpoint.
+    #[arg(long)]
+    pub force: bool,
     /// Run only the indices i with i % N == I.
-    #[arg(long, value_name = "I/N")]
+    #[arg(long, value_name = "I/N", allow_hyphen_values = true)]
     pub shard: Option<String>,
     #[command(flatten)]
     pub backend: BackendArgs,
@@ -43,12 +48,58 @@ pub struct MergeArgs {
     pub out: PathBuf,
 }
 
-pub fn run_cmd(args: Args) -> anyhow::Result<()> {
-    let spec = SweepSpec::load(&args.study, &args.set)?;
-    let shard = match &args.shard {
-        Some(s) => Shard::parse(s).map_err(BadInput)?,
-        None => Shard::ALL,
+/// A word as a POSIX shell reads it back.
+pub(crate) fn shell_quote(word: &str) -> String {
+    let plain = !word.is_empty()
+        && word
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-./=:,+@%".contains(c));
+    if plain {
+        word.to_string()
+    } else {
+        format!("'{}'", word.replace('\'', "'\\''"))
+    }
+}
+
+/// The command line that continues this run exactly: this process's own
+/// arguments, with `--out DIR` and `--resume` added where missing.
+fn resume_command(dir: &std::path::Path) -> String {
+    let mut words: Vec<String> = std::env::args().collect();
+    if words.is_empty() {
+        words.push("pamsnake".into());
+    }
+    let has = |words: &[String], flag: &str| {
+        words
+            .iter()
+            .any(|w| w == flag || w.starts_with(&format!("{flag}=")))
     };
+    if !has(&words, "--out") {
+        words.push("--out".into());
+        words.push(dir.display().to_string());
+    }
+    if !has(&words, "--resume") {
+        words.push("--resume".into());
+    }
+    words
+        .iter()
+        .map(|w| shell_quote(w))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Registers SIGINT/SIGTERM: the first sets `stop` (finish the chunk or
+/// generation, then exit 130); a second exits at once with 130.
+pub(crate) fn stop_on_signals() -> anyhow::Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // Order matters: the exit is armed only once the flag is set.
+        signal_hook::flag::register_conditional_shutdown(signal, 130, Arc::clone(&stop))?;
+        signal_hook::flag::register(signal, Arc::clone(&stop))?;
+    }
+    Ok(stop)
+}
+
+pub fn run_cmd(args: Args) -> anyhow::Result<()> {
     let dir = match (&args.out, args.resume) {
         (Some(d), _) => d.clone(),
         (None, true) => {
@@ -68,11 +119,25 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
                 .expect("a free name")
         }
     };
-    let mut evaluator = args.backend.open()?;
-    let stop = Arc::new(AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, Arc::clone(&stop))?;
+    // A resume without --set takes the run's own options, so the printed
+    // or remembered command needs none.
+    let mut overrides = args.set.clone();
+    if args.resume && overrides.is_empty() {
+        if let Ok(text) = std::fs::read_to_string(dir.join("overrides.txt")) {
+            overrides = text
+                .lines()
+                .filter(|l| !l.is_empty())
+                .map(String::from)
+                .collect();
+        }
     }
+    let spec = SweepSpec::load(&args.study, &overrides)?;
+    let shard = match &args.shard {
+        Some(s) => Shard::parse(s).map_err(BadInput)?,
+        None => Shard::ALL,
+    };
+    let mut evaluator = args.backend.open()?;
+    let stop = stop_on_signals()?;
     let total = shard.len(spec.count());
     eprintln!(
         "{}: {} designs{} on {}; writing {}",
@@ -101,20 +166,23 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
         .map_err(|e| BadInput(format!("cannot create {}: {e}", dir.display())))?;
     let source = std::fs::read(&args.study)
         .map_err(|e| BadInput(format!("cannot read {}: {e}", args.study.display())))?;
-    let save = |name: &str, bytes: &[u8]| {
-        std::fs::write(dir.join(name), bytes)
-            .map_err(|e| BadInput(format!("cannot write {}: {e}", dir.join(name).display())))
-    };
-    // What the run was made from, for `merge` (written first: a killed
-    // shard can still be merged).
-    save("source.toml", &source)?;
-    save("overrides.txt", (args.set.join("\n") + "\n").as_bytes())?;
+    let overrides_txt = overrides.join("\n") + "\n";
+    // What the run was made from, for `merge` and `--resume` (written when
+    // the folder is claimed: a killed shard can still be merged).
+    let provenance: [(&str, &[u8]); 2] = [
+        ("source.toml", &source),
+        ("overrides.txt", overrides_txt.as_bytes()),
+    ];
     let ending = run(
         &spec,
         evaluator.as_mut(),
         &dir,
         shard,
-        args.resume,
+        Mode {
+            resume: args.resume,
+            force: args.force,
+        },
+        &provenance,
         &stop,
         |done, _| bar.set_position(done),
     )
@@ -126,11 +194,9 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
     match ending {
         Ending::Interrupted(cp) => {
             eprintln!(
-                "interrupted after {} of {total} designs (all written); continue with: pamsnake sweep {} --out {} --resume{}",
+                "interrupted after {} of {total} designs (all written); continue with: {}",
                 cp.rows,
-                args.study.display(),
-                dir.display(),
-                args.shard.as_ref().map(|s| format!(" --shard {s}")).unwrap_or_default()
+                resume_command(&dir)
             );
             std::process::exit(130);
         }

@@ -134,6 +134,14 @@ fn convert(key: &KeySpec, value: &toml_edit::Value) -> Result<Value, String> {
     let path = key.path();
     let x = match value {
         toml_edit::Value::Integer(i) => *i.value() as f64,
+        // A count is an integer: a float such as 1e19 would be cast to a
+        // saturated usize and allocate without bound.
+        toml_edit::Value::Float(f) if key.kind == Kind::Count => {
+            return Err(format!(
+                "`{path}` must be a whole number written as an integer (e.g. 4), not {}",
+                f.value()
+            ))
+        }
         toml_edit::Value::Float(f) => *f.value(),
         toml_edit::Value::String(s) if key.kind == Kind::RealOrAuto && s.value() == "auto" => {
             return Ok(Value::Auto)
@@ -315,6 +323,9 @@ impl Scenario {
                 "robot.links",
                 format!("`robot.links` must be at least 2, not {}", r.links),
             ));
+        }
+        if let Err(m) = crate::limits::check_links("`robot.links`", r.links as u64) {
+            return Err(("robot.links", m));
         }
         if !(r.contraction_limit > 0.0 && r.contraction_limit < 1.0) {
             return Err((

@@ -14,15 +14,44 @@ pub struct Checkpoint {
     pub study_hash: String,
     /// `[I, N]`: this run's shard.
     pub shard: [u64; 2],
-    /// Chunks of this shard finished, in order.
+    /// Designs per chunk of the last chunk written (a resume goes by
+    /// `rows`, so the chunk size may change between runs).
+    pub chunk: u64,
+    /// Chunks written, in order.
     pub chunks_done: u64,
-    /// Length of results.csv covering exactly those chunks.
+    /// Length of results.csv covering exactly `rows` rows and the header.
     pub results_bytes: u64,
+    /// FNV-1a 64 of those `results_bytes` bytes, to detect an altered file.
+    pub results_fnv: String,
+    /// Rows of this shard written, in order (the next is row `rows`).
     pub rows: u64,
     pub skipped: u64,
     pub diverged: u64,
-    /// Whether every chunk is done.
+    /// Whether every row is done.
     pub complete: bool,
+}
+
+/// FNV-1a 64, fed incrementally.
+#[derive(Clone, Copy, Debug)]
+pub struct Fnv(pub u64);
+
+impl Default for Fnv {
+    fn default() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv {
+    pub fn update(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 ^= b as u64;
+            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+
+    pub fn hex(&self) -> String {
+        format!("{:016x}", self.0)
+    }
 }
 
 pub const FILE: &str = "checkpoint.json";
@@ -34,9 +63,12 @@ pub fn path(dir: &Path) -> PathBuf {
 /// Reads the checkpoint of `dir`, if there is one.
 pub fn read(dir: &Path) -> std::io::Result<Option<Checkpoint>> {
     match fs::read_to_string(path(dir)) {
-        Ok(text) => serde_json::from_str(&text)
-            .map(Some)
-            .map_err(std::io::Error::other),
+        Ok(text) => serde_json::from_str(&text).map(Some).map_err(|e| {
+            std::io::Error::other(format!(
+                "{} is damaged or from an older pamsnake ({e})",
+                path(dir).display()
+            ))
+        }),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
         Err(e) => Err(e),
     }

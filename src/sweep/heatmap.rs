@@ -75,24 +75,26 @@ pub fn compute(spec: &SweepSpec, h: &HeatmapSpec, results: &Path) -> csv::Result
         .find(|c| c.0 == h.metric)
         .expect("a known metric")
         .1;
-    let (cx, cy, cm) = (
-        col(&h.x).expect("x column"),
-        col(&h.y).expect("y column"),
-        col(column).expect("metric column"),
-    );
+    let need = |name: &str| {
+        col(name).ok_or_else(|| {
+            csv::Error::from(std::io::Error::other(format!(
+                "{} has no column `{name}` (a damaged header?)",
+                results.display()
+            )))
+        })
+    };
+    let (cx, cy, cm) = (need(&h.x)?, need(&h.y)?, need(column)?);
     let mut acc = vec![vec![(f64::NAN, 0u64); nx]; ny];
     for rec in r.records() {
         let rec = rec?;
-        let Ok(m) = rec[cm].parse::<f64>() else {
+        let cell = |c: usize| rec.get(c).unwrap_or("").parse::<f64>();
+        let Ok(m) = cell(cm) else {
             continue;
         };
         if !m.is_finite() {
             continue;
         }
-        let (x, y): (f64, f64) = (
-            rec[cx].parse().unwrap_or(f64::NAN),
-            rec[cy].parse().unwrap_or(f64::NAN),
-        );
+        let (x, y): (f64, f64) = (cell(cx).unwrap_or(f64::NAN), cell(cy).unwrap_or(f64::NAN));
         let (ix, iy) = (slot(spec, jx, nx, x), slot(spec, jy, ny, y));
         let (v, n) = &mut acc[iy][ix];
         *v = match (h.reduction, v.is_nan()) {

@@ -70,14 +70,39 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(MergeReport, SweepSpec), S
             ));
         }
     }
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    // Writing into a folder being read would truncate its results.csv.
+    if let Ok(o) = out.canonicalize() {
+        for d in dirs {
+            if d.canonicalize().is_ok_and(|d| d == o) {
+                return Err(format!(
+                    "--out {} is one of the folders being merged; merging into it would overwrite its results.csv: choose a new --out",
+                    out.display()
+                ));
+            }
+        }
+    }
+    let expected_header = super::runner::header(&spec);
     let mut readers = Vec::new();
     for d in dirs {
         let p = d.join("results.csv");
-        readers.push(
-            csv::Reader::from_path(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))?,
-        );
+        let mut r =
+            csv::Reader::from_path(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+        let h = r
+            .headers()
+            .map_err(|e| format!("cannot read the header of {}: {e}", p.display()))?;
+        if h.iter().ne(expected_header.iter().map(String::as_str)) {
+            return Err(format!(
+                "{} has a damaged or foreign header (expected {} columns starting {:?}, found {} starting {:?}); restore the file or rerun that shard",
+                p.display(),
+                expected_header.len(),
+                expected_header.first().map(String::as_str).unwrap_or(""),
+                h.len(),
+                h.get(0).unwrap_or("")
+            ));
+        }
+        readers.push(r);
     }
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let header = readers[0].headers().map_err(|e| e.to_string())?.clone();
     let out_path = out.join("results.csv");
     let mut w = csv::Writer::from_path(&out_path)
@@ -88,9 +113,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(MergeReport, SweepSpec), S
         |r: &mut csv::Reader<std::fs::File>| -> Result<Option<(u64, csv::StringRecord)>, String> {
             let mut rec = csv::StringRecord::new();
             if r.read_record(&mut rec).map_err(|e| e.to_string())? {
-                let i = rec[0]
+                let first = rec.get(0).unwrap_or("");
+                let i = first
                     .parse::<u64>()
-                    .map_err(|e| format!("bad index {:?}: {e}", &rec[0]))?;
+                    .map_err(|e| format!("bad index {first:?}: {e}"))?;
                 Ok(Some((i, rec)))
             } else {
                 Ok(None)

@@ -2,11 +2,11 @@
 //! checkpoint. Memory stays bounded by one chunk whatever the sweep's size.
 
 use std::fs::OpenOptions;
-use std::io::{Seek, SeekFrom, Write};
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use super::checkpoint::{self, Checkpoint};
+use super::checkpoint::{self, Checkpoint, Fnv};
 use super::spec::SweepSpec;
 use crate::backends::{BackendError, Evaluator};
 use crate::integration::Status;
@@ -27,14 +27,15 @@ impl Shard {
         let (i, n) = text
             .split_once('/')
             .ok_or_else(|| format!("--shard wants I/N, e.g. 0/8, not {text:?}"))?;
-        let (i, n): (u64, u64) = (
-            i.trim()
-                .parse()
-                .map_err(|_| format!("bad shard index in {text:?}"))?,
-            n.trim()
-                .parse()
-                .map_err(|_| format!("bad shard count in {text:?}"))?,
-        );
+        let whole = |part: &str, what: &str| {
+            part.trim().parse::<u64>().map_err(|_| {
+                format!(
+                    "--shard {text}: the shard {what} must be a whole number ≥ 0, not {:?}",
+                    part.trim()
+                )
+            })
+        };
+        let (i, n) = (whole(i, "index I")?, whole(n, "count N")?);
         if n == 0 || i >= n {
             return Err(format!("--shard {text}: need 0 ≤ I < N"));
         }
@@ -91,29 +92,204 @@ pub fn header(spec: &SweepSpec) -> Vec<String> {
     h
 }
 
+/// What a run was made with, recorded in run.json when the folder is
+/// claimed; a resume with another backend, precision or version is refused
+/// unless forced, so one results.csv never mixes them.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RunInfo {
+    pub program: String,
+    pub version: String,
+    /// `cpu` or `gpu`.
+    pub backend: String,
+    pub precision: String,
+    pub device: String,
+}
+
+impl RunInfo {
+    pub fn new(evaluator: &dyn Evaluator) -> Self {
+        RunInfo {
+            program: "pamsnake".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            backend: format!("{:?}", evaluator.kind()).to_lowercase(),
+            precision: evaluator.precision().name().into(),
+            device: evaluator.device_name(),
+        }
+    }
+}
+
+/// How to start or continue.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Mode {
+    /// Continue the run in the folder.
+    pub resume: bool,
+    /// Resume across a backend/precision/version change, or start over
+    /// where results.csv has no checkpoint.
+    pub force: bool,
+}
+
+/// Files written when a run claims its folder (what it was made from).
+pub type Provenance<'a> = &'a [(&'a str, &'a [u8])];
+
+pub const LOCK: &str = "sweep.lock";
+
+/// Takes the folder's advisory lock (held until the returned file is
+/// dropped or the process ends, however it ends), recording our pid.
+pub fn lock(dir: &Path) -> Result<std::fs::File, SweepError> {
+    let p = dir.join(LOCK);
+    let mut f = OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .read(true)
+        .write(true)
+        .open(&p)
+        .map_err(io("open", &p))?;
+    match f.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let pid = std::fs::read_to_string(&p).unwrap_or_default();
+            return Err(SweepError::Refused(format!(
+                "{} is in use by a running sweep (pid {}, holding {}); wait for it to finish or stop it, then resume",
+                dir.display(),
+                pid.trim(),
+                p.display()
+            )));
+        }
+        Err(std::fs::TryLockError::Error(e)) => return Err(io("lock", &p)(e)),
+    }
+    f.set_len(0).map_err(io("write", &p))?;
+    writeln!(f, "{}", std::process::id()).map_err(io("write", &p))?;
+    Ok(f)
+}
+
+/// Checks that results.csv is exactly what `cp` covers (plus at most the
+/// rows of one unfinished chunk, which are dropped); never cuts covered rows.
+fn verify(dir: &Path, cp: &Checkpoint, file: &mut std::fs::File) -> Result<(), SweepError> {
+    let results = dir.join("results.csv");
+    let len = file.metadata().map_err(io("read", &results))?.len();
+    let what = format!(
+        "checkpoint.json covers {} bytes ({} rows) of {}",
+        cp.results_bytes,
+        cp.rows,
+        results.display()
+    );
+    if len < cp.results_bytes {
+        return Err(SweepError::Refused(format!(
+            "{what}, but the file has only {len} bytes: rows were lost or the file was replaced. Nothing was changed; restore results.csv, or start over in a new --out"
+        )));
+    }
+    let mut hash = Fnv::default();
+    let mut left = cp.results_bytes;
+    let mut buf = vec![0u8; 1 << 16];
+    file.seek(SeekFrom::Start(0))
+        .map_err(io("seek", &results))?;
+    while left > 0 {
+        let n = (left as usize).min(buf.len());
+        file.read_exact(&mut buf[..n])
+            .map_err(io("read", &results))?;
+        hash.update(&buf[..n]);
+        left -= n as u64;
+    }
+    if hash.hex() != cp.results_fnv {
+        return Err(SweepError::Refused(format!(
+            "{what}, but those bytes have changed since (checksum {} ≠ {} recorded): the file was edited or replaced. Nothing was changed; restore results.csv, or start over in a new --out",
+            hash.hex(),
+            cp.results_fnv
+        )));
+    }
+    if len > cp.results_bytes {
+        let mut tail = Vec::new();
+        file.read_to_end(&mut tail).map_err(io("read", &results))?;
+        let lines = tail.iter().filter(|&&b| b == b'\n').count() as u64;
+        if lines > cp.chunk.max(1) {
+            return Err(SweepError::Refused(format!(
+                "{what}, but the file has {lines} more lines after them, more than the one unfinished chunk ({} rows) a crash can leave: something else wrote to it. Nothing was changed; move results.csv away, or start over in a new --out",
+                cp.chunk
+            )));
+        }
+        eprintln!(
+            "note: dropping {} bytes after the checkpointed rows of {} (a chunk that was not finished)",
+            len - cp.results_bytes,
+            results.display()
+        );
+        file.set_len(cp.results_bytes)
+            .map_err(io("truncate", &results))?;
+    }
+    Ok(())
+}
+
+/// Checks run.json of a resumed run against this one.
+fn check_info(dir: &Path, info: &RunInfo, force: bool) -> Result<(), SweepError> {
+    let p = dir.join("run.json");
+    let recorded: RunInfo = match std::fs::read_to_string(&p) {
+        Ok(t) => serde_json::from_str(&t).map_err(|e| {
+            SweepError::Refused(format!("{} is damaged ({e}); resume with --force to continue anyway", p.display()))
+        })?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound && force => return Ok(()),
+        Err(e) => {
+            return Err(SweepError::Refused(format!(
+                "cannot read {} ({e}), so the backend of the run is unknown; resume with --force to continue anyway",
+                p.display()
+            )))
+        }
+    };
+    let mut diffs = Vec::new();
+    if recorded.backend != info.backend {
+        diffs.push(format!(
+            "backend {} (now {})",
+            recorded.backend, info.backend
+        ));
+    }
+    if recorded.precision != info.precision {
+        diffs.push(format!(
+            "precision {} (now {})",
+            recorded.precision, info.precision
+        ));
+    }
+    if recorded.version != info.version {
+        diffs.push(format!(
+            "pamsnake {} (now {})",
+            recorded.version, info.version
+        ));
+    }
+    if diffs.is_empty() || force {
+        return Ok(());
+    }
+    Err(SweepError::Refused(format!(
+        "{} was started with {}: its results.csv would mix both. Resume with the same --backend/--precision, or add --force to mix them anyway",
+        dir.display(),
+        diffs.join(", ")
+    )))
+}
+
 /// Runs (or resumes) `spec`'s `shard` into `dir`. `stop` is polled between
 /// chunks (SIGINT/SIGTERM set it); `progress(done, total)` after each.
+/// `provenance` is written when the run claims a fresh folder.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     spec: &SweepSpec,
     evaluator: &mut dyn Evaluator,
     dir: &Path,
     shard: Shard,
-    resume: bool,
+    mode: Mode,
+    provenance: Provenance,
     stop: &AtomicBool,
     mut progress: impl FnMut(u64, u64),
 ) -> Result<Ending, SweepError> {
     std::fs::create_dir_all(dir).map_err(io("create", dir))?;
+    let _lock = lock(dir)?;
     let results = dir.join("results.csv");
     let hash = spec.hash();
-    let existing = checkpoint::read(dir).map_err(io("read the checkpoint in", dir))?;
-    let mut cp = match (existing, resume) {
+    let info = RunInfo::new(evaluator);
+    let existing = checkpoint::read(dir).map_err(|e| SweepError::Refused(e.to_string()))?;
+    let mut cp = match (existing, mode.resume) {
         (Some(c), true) => {
             if c.study_hash != hash || c.shard != [shard.index, shard.count] {
                 return Err(SweepError::Refused(format!(
-                    "{} holds a run of a different study or shard (study {} shard {}/{}; now study {hash} shard {}/{}): the study file changed since the run started; use a new --out",
+                    "{} holds a run of a different study or shard (study {} shard {}/{}; now study {hash} shard {}/{}): the study file or the --set options changed since the run started (its options are in overrides.txt there); use the same ones, or a new --out",
                     dir.display(), c.study_hash, c.shard[0], c.shard[1], shard.index, shard.count
                 )));
             }
+            check_info(dir, &info, mode.force)?;
             c
         }
         (Some(_), false) => {
@@ -123,22 +299,33 @@ pub fn run(
             )))
         }
         (None, _) => {
-            if resume && results.exists() {
+            let len = std::fs::metadata(&results).map_or(0, |m| m.len());
+            if len > 0 && !mode.force {
                 return Err(SweepError::Refused(format!(
-                    "{} has results.csv but no checkpoint; it cannot be resumed",
+                    "{} has a results.csv ({len} bytes) but no checkpoint.json, so which rows are complete is unknown: it cannot be resumed, and a new run would overwrite it. Move results.csv away or choose another --out (--force starts over, discarding it)",
                     dir.display()
                 )));
             }
             let fresh = Checkpoint {
                 study_hash: hash.clone(),
                 shard: [shard.index, shard.count],
+                chunk: spec.chunk as u64,
                 chunks_done: 0,
                 results_bytes: 0,
+                results_fnv: Fnv::default().hex(),
                 rows: 0,
                 skipped: 0,
                 diverged: 0,
                 complete: false,
             };
+            for (name, bytes) in provenance {
+                std::fs::write(dir.join(name), bytes).map_err(io("write", &dir.join(name)))?;
+            }
+            std::fs::write(
+                dir.join("run.json"),
+                serde_json::to_string_pretty(&info).expect("plain data") + "\n",
+            )
+            .map_err(io("write", &dir.join("run.json")))?;
             // Claim the folder before writing any result, so that a run
             // killed from here on can always be resumed.
             checkpoint::write(dir, &fresh).map_err(io("write the checkpoint in", dir))?;
@@ -154,6 +341,7 @@ pub fn run(
         .truncate(false)
         .open(&results)
         .map_err(io("open", &results))?;
+    let mut fnv = Fnv::default();
     if cp.results_bytes == 0 {
         // A fresh run: the header, durably, before any row.
         file.set_len(0).map_err(io("truncate", &results))?;
@@ -163,24 +351,24 @@ pub fn run(
         let bytes = w.into_inner().map_err(|e| SweepError::Io(e.to_string()))?;
         file.write_all(&bytes).map_err(io("write", &results))?;
         file.sync_all().map_err(io("sync", &results))?;
+        fnv.update(&bytes);
         cp.results_bytes = bytes.len() as u64;
+        cp.results_fnv = fnv.hex();
         checkpoint::write(dir, &cp).map_err(io("write the checkpoint in", dir))?;
     } else {
-        // Drop whatever a crash left after the last checkpointed chunk.
-        file.set_len(cp.results_bytes)
-            .map_err(io("truncate", &results))?;
+        verify(dir, &cp, &mut file)?;
+        fnv = Fnv(u64::from_str_radix(&cp.results_fnv, 16).expect("verified"));
     }
     file.seek(SeekFrom::End(0)).map_err(io("seek", &results))?;
 
     let total = shard.len(spec.count());
     let chunk = spec.chunk as u64;
-    let chunks = total.div_ceil(chunk);
-    progress((cp.chunks_done * chunk).min(total), total);
-    while cp.chunks_done < chunks {
+    progress(cp.rows.min(total), total);
+    while cp.rows < total {
         if stop.load(Ordering::SeqCst) {
             return Ok(Ending::Interrupted(cp));
         }
-        let first = cp.chunks_done * chunk;
+        let first = cp.rows;
         let ks = first..(first + chunk).min(total);
         let indices: Vec<u64> = ks.map(|k| shard.nth(k)).collect();
         let designs: Vec<_> = indices.iter().map(|&i| spec.design(i)).collect();
@@ -197,6 +385,7 @@ pub fn run(
             by[i] = Some(o);
         }
         let mut w = csv::Writer::from_writer(Vec::new());
+        let (mut skipped, mut diverged) = (0, 0);
         for ((index, d), o) in indices.iter().zip(&designs).zip(&by) {
             let mut r = vec![index.to_string()];
             r.extend(d.values.iter().map(|&v| cell(v)));
@@ -204,8 +393,8 @@ pub fn run(
                 r.push(cell(d.h2_mm));
             }
             match o {
-                None => cp.skipped += 1,
-                Some(o) if matches!(o.status, Status::Diverged { .. }) => cp.diverged += 1,
+                None => skipped += 1,
+                Some(o) if matches!(o.status, Status::Diverged { .. }) => diverged += 1,
                 Some(_) => {}
             }
             r.extend(outcome_cells(o.as_ref(), "skipped"));
@@ -216,12 +405,17 @@ pub fn run(
         // Rows first, durably; then the checkpoint that covers them.
         file.write_all(&bytes).map_err(io("write", &results))?;
         file.sync_data().map_err(io("sync", &results))?;
+        fnv.update(&bytes);
         cp.results_bytes += bytes.len() as u64;
+        cp.results_fnv = fnv.hex();
         cp.rows += indices.len() as u64;
+        cp.skipped += skipped;
+        cp.diverged += diverged;
+        cp.chunk = chunk;
         cp.chunks_done += 1;
-        cp.complete = cp.chunks_done == chunks;
+        cp.complete = cp.rows == total;
         checkpoint::write(dir, &cp).map_err(io("write the checkpoint in", dir))?;
-        progress((cp.chunks_done * chunk).min(total), total);
+        progress(cp.rows, total);
     }
     if !cp.complete {
         cp.complete = true;

@@ -1,0 +1,400 @@
+//! Regressions of issue 10 in sweeps and merges: data lost or results wrong
+//! when resuming, merging or interrupting.
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+
+const STUDY: &str = "sweeps/module-h1-w.toml";
+/// Tiny designs: the 121-design grid in well under a second.
+const FAST: [&str; 6] = [
+    "--set",
+    "sim.duration_s=0.2",
+    "--set",
+    "sim.settle_s=0.05",
+    "--backend",
+    "cpu",
+];
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_pamsnake"))
+}
+
+fn sweep(out: &Path, extra: &[&str]) -> Output {
+    bin()
+        .args(["sweep", STUDY, "--out", out.to_str().unwrap()])
+        .args(FAST)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn indices(dir: &Path) -> Vec<u64> {
+    let mut r = csv::Reader::from_path(dir.join("results.csv")).unwrap();
+    let col = r
+        .headers()
+        .unwrap()
+        .iter()
+        .position(|c| c == "index")
+        .unwrap();
+    r.records()
+        .map(|x| x.unwrap()[col].parse().unwrap())
+        .collect()
+}
+
+/// Edits checkpoint.json to look like a run stopped after `rows` rows (the
+/// state a Ctrl-C leaves), truncating results.csv to match.
+fn stop_after(dir: &Path, rows: usize) {
+    let results = std::fs::read(dir.join("results.csv")).unwrap();
+    let mut cut = 0;
+    let mut lines = 0;
+    for (i, &b) in results.iter().enumerate() {
+        if b == b'\n' {
+            lines += 1;
+            if lines == rows + 1 {
+                cut = i + 1;
+                break;
+            }
+        }
+    }
+    let kept = &results[..cut];
+    std::fs::write(dir.join("results.csv"), kept).unwrap();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in kept {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    let p = dir.join("checkpoint.json");
+    let mut cp: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    cp["rows"] = rows.into();
+    cp["results_bytes"] = cut.into();
+    cp["results_fnv"] = format!("{h:016x}").into();
+    cp["complete"] = false.into();
+    std::fs::write(&p, cp.to_string()).unwrap();
+}
+
+#[test]
+fn merge_into_one_of_its_inputs_is_refused_and_leaves_it_whole() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    assert!(sweep(&run, &[]).status.success());
+    let before = std::fs::read(run.join("results.csv")).unwrap();
+    let o = bin()
+        .args([
+            "merge",
+            run.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("is one of the folders being merged"),
+        "{}",
+        text(&o.stderr)
+    );
+    assert_eq!(std::fs::read(run.join("results.csv")).unwrap(), before);
+}
+
+#[test]
+fn merge_of_a_damaged_header_is_an_error_not_a_panic() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    assert!(sweep(&run, &[]).status.success());
+    let p = run.join("results.csv");
+    let t = std::fs::read_to_string(&p).unwrap();
+    let damaged = t.replacen("h1_mm", "h1_m#", 1);
+    std::fs::write(&p, damaged).unwrap();
+    let o = bin()
+        .args([
+            "merge",
+            run.to_str().unwrap(),
+            "--out",
+            work.path().join("m").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("damaged or foreign header"),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+#[test]
+fn resume_with_another_chunk_size_duplicates_no_rows() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    assert!(sweep(&run, &["--set", "sweep.chunk=10"]).status.success());
+    stop_after(&run, 20);
+    let o = sweep(&run, &["--resume", "--set", "sweep.chunk=7"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(indices(&run), (0..121).collect::<Vec<u64>>());
+}
+
+#[test]
+fn resume_without_set_uses_the_runs_own_options() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    let whole = work.path().join("whole");
+    let extra = ["--set", "sweep.chunk=10", "--set", "ground.mu_b=0.2"];
+    assert!(sweep(&whole, &extra).status.success());
+    assert!(sweep(&run, &extra).status.success());
+    stop_after(&run, 30);
+    // As a user would type it, without the run's --set options.
+    let o = bin()
+        .args(["sweep", STUDY, "--out", run.to_str().unwrap(), "--resume"])
+        .args(["--backend", "cpu"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(
+        std::fs::read(run.join("results.csv")).unwrap(),
+        std::fs::read(whole.join("results.csv")).unwrap()
+    );
+}
+
+#[test]
+fn the_printed_resume_command_repeats_every_set_option() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    let mut child = bin()
+        .args(["sweep", STUDY, "--out", run.to_str().unwrap()])
+        .args([
+            "--set",
+            "sweep.chunk=1",
+            "--set",
+            "sim.duration_s=0.6",
+            "--set",
+            "sim.settle_s=0.05",
+            "--backend",
+            "cpu",
+            "--threads",
+            "1",
+        ])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for the first rows, then interrupt.
+    let start = std::time::Instant::now();
+    while std::fs::read_to_string(run.join("results.csv")).map_or(0, |t| t.lines().count()) < 3 {
+        assert!(start.elapsed().as_secs() < 30, "no rows written");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    if status.success() {
+        return; // finished before the signal
+    }
+    assert_eq!(status.code(), Some(130), "{err}");
+    let line = err
+        .lines()
+        .find(|l| l.contains("continue with: "))
+        .unwrap_or_else(|| panic!("{err}"));
+    let command = line.split("continue with: ").nth(1).unwrap();
+    for opt in [
+        "sweep.chunk=1",
+        "sim.duration_s=0.6",
+        "sim.settle_s=0.05",
+        "--resume",
+    ] {
+        assert!(command.contains(opt), "{opt} missing from {command}");
+    }
+}
+
+#[test]
+fn resume_refuses_a_shorter_results_csv() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    assert!(sweep(&run, &["--set", "sweep.chunk=10"]).status.success());
+    stop_after(&run, 40);
+    let p = run.join("results.csv");
+    let t = std::fs::read(&p).unwrap();
+    std::fs::write(&p, &t[..t.len() - 50]).unwrap();
+    let o = sweep(&run, &["--resume"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("rows were lost"),
+        "{}",
+        text(&o.stderr)
+    );
+    assert_eq!(
+        std::fs::read(&p).unwrap(),
+        &t[..t.len() - 50],
+        "file changed"
+    );
+    assert!(!std::fs::read(&p).unwrap().contains(&0u8), "NUL padding");
+}
+
+#[test]
+fn resume_refuses_a_deleted_results_csv() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    assert!(sweep(&run, &["--set", "sweep.chunk=10"]).status.success());
+    stop_after(&run, 40);
+    std::fs::remove_file(run.join("results.csv")).unwrap();
+    let o = sweep(&run, &["--resume"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("rows were lost"),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+#[test]
+fn resume_refuses_an_altered_results_csv() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    assert!(sweep(&run, &["--set", "sweep.chunk=10"]).status.success());
+    stop_after(&run, 40);
+    let p = run.join("results.csv");
+    let mut t = std::fs::read(&p).unwrap();
+    let at = t.len() / 2;
+    t[at] = if t[at] == b'1' { b'2' } else { b'1' };
+    std::fs::write(&p, &t).unwrap();
+    let o = sweep(&run, &["--resume"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("have changed"),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+#[test]
+fn resume_refuses_a_results_csv_longer_than_one_chunk_past_the_checkpoint() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    assert!(sweep(&run, &["--set", "sweep.chunk=10"]).status.success());
+    let full = std::fs::read(run.join("results.csv")).unwrap();
+    stop_after(&run, 40);
+    // The rows of one unfinished chunk (a SIGKILL between rows and
+    // checkpoint) are dropped and redone; more than that is refused.
+    std::fs::write(run.join("results.csv"), &full).unwrap();
+    let o = sweep(&run, &["--resume"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("more lines after them"),
+        "{}",
+        text(&o.stderr)
+    );
+    assert_eq!(std::fs::read(run.join("results.csv")).unwrap(), full);
+}
+
+#[test]
+fn a_missing_checkpoint_beside_results_is_refused_not_overwritten() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    assert!(sweep(&run, &[]).status.success());
+    std::fs::remove_file(run.join("checkpoint.json")).unwrap();
+    let before = std::fs::read(run.join("results.csv")).unwrap();
+    for extra in [&[][..], &["--resume"][..]] {
+        let o = sweep(&run, extra);
+        assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+        assert!(
+            text(&o.stderr).contains("no checkpoint.json"),
+            "{}",
+            text(&o.stderr)
+        );
+        assert_eq!(std::fs::read(run.join("results.csv")).unwrap(), before);
+    }
+}
+
+#[test]
+fn a_folder_locked_by_a_live_run_is_refused() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    let mut child = bin()
+        .args(["sweep", STUDY, "--out", run.to_str().unwrap()])
+        .args([
+            "--set",
+            "sweep.chunk=1",
+            "--set",
+            "sim.duration_s=2",
+            "--backend",
+            "cpu",
+            "--threads",
+            "1",
+        ])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !run.join("results.csv").exists() {
+        assert!(start.elapsed().as_secs() < 30);
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let o = sweep(
+        &run,
+        &[
+            "--resume",
+            "--set",
+            "sweep.chunk=1",
+            "--set",
+            "sim.duration_s=2",
+        ],
+    );
+    let still_running = child.try_wait().unwrap().is_none();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    if !still_running {
+        return;
+    }
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains(&format!("in use by a running sweep (pid {}", child.id())),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+#[test]
+fn resume_on_another_backend_or_precision_is_refused_without_force() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    assert!(sweep(&run, &["--set", "sweep.chunk=10"]).status.success());
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+    assert_eq!(info["backend"], "cpu");
+    assert_eq!(info["precision"], "f64");
+    stop_after(&run, 40);
+    // As if the run had started on a GPU in f32.
+    let mut gpu = info.clone();
+    gpu["backend"] = "gpu".into();
+    gpu["precision"] = "f32".into();
+    std::fs::write(run.join("run.json"), gpu.to_string()).unwrap();
+    let o = sweep(&run, &["--resume"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("started with backend gpu (now cpu), precision f32 (now f64)"),
+        "{}",
+        text(&o.stderr)
+    );
+    let o = sweep(&run, &["--resume", "--force"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(indices(&run), (0..121).collect::<Vec<u64>>());
+}
+
+#[test]
+fn shard_with_a_negative_index_says_what_is_wrong() {
+    let work = tempfile::tempdir().unwrap();
+    let o = sweep(&work.path().join("r"), &["--shard", "-1/4"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("the shard index I must be a whole number ≥ 0"),
+        "{}",
+        text(&o.stderr)
+    );
+}
