@@ -80,6 +80,40 @@ pub fn run(cli: Cli) -> ExitCode {
     }
 }
 
+/// A clap parser of a whole number ≥ 0 that says what is wrong with
+/// `-1`, `1.5` or `1e3` (used with `allow_hyphen_values`).
+pub fn whole_u64(flag: &'static str) -> impl Fn(&str) -> Result<u64, String> + Clone {
+    move |s: &str| {
+        s.trim().parse::<u64>().map_err(|_| {
+            format!(
+                "{flag} must be a whole number from 0 to {}, not {s:?}",
+                u64::MAX
+            )
+        })
+    }
+}
+
+/// A clap parser of a count ≥ 1 (designs, batch size, links).
+pub fn count_usize(flag: &'static str) -> impl Fn(&str) -> Result<usize, String> + Clone {
+    move |s: &str| match s.trim().parse::<u64>() {
+        Ok(n) if n >= 1 && usize::try_from(n).is_ok() => Ok(n as usize),
+        _ => Err(format!(
+            "{flag} must be a whole number from 1 to {}, not {s:?}",
+            usize::MAX
+        )),
+    }
+}
+
+/// A clap parser of a finite, positive number of seconds.
+pub fn seconds(flag: &'static str) -> impl Fn(&str) -> Result<f64, String> + Clone {
+    move |s: &str| match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!(
+            "{flag} must be a finite number of seconds > 0, not {s:?}"
+        )),
+    }
+}
+
 /// Creates a file for writing, as bad input (exit 2) when it cannot be.
 pub fn create_file(path: &std::path::Path) -> anyhow::Result<std::fs::File> {
     std::fs::File::create(path)

@@ -19,8 +19,11 @@ pub struct Args {
     /// Output folder (default: a new folder under runs/).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Seed of the search (overrides the study's).
+    /// Write into a --out that already holds files, replacing them.
     #[arg(long)]
+    pub force: bool,
+    /// Seed of the search (overrides the study's), a whole number ≥ 0.
+    #[arg(long, allow_hyphen_values = true, value_parser = super::whole_u64("--seed"))]
     pub seed: Option<u64>,
     #[command(flatten)]
     pub backend: BackendArgs,
@@ -47,7 +50,16 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
             s.to_string_lossy().into_owned()
         });
     let dir = args.out.clone().unwrap_or_else(|| fresh_dir(&stem));
+    let used = std::fs::read_dir(&dir).is_ok_and(|mut d| d.next().is_some());
+    if used && !args.force {
+        return Err(BadInput(format!(
+            "--out {} already holds files (an earlier run?); choose a new --out, or add --force to replace them",
+            dir.display()
+        ))
+        .into());
+    }
     let mut evaluator = args.backend.open()?;
+    let stop = super::sweep::stop_on_signals()?;
     if !args.quiet {
         eprintln!(
             "{}: {} over {} variables ({}), objectives {:?}, seed {}; writing {}",
@@ -71,7 +83,7 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
         );
     }
     let quiet = args.quiet;
-    let summary = run(&study, evaluator.as_mut(), &dir, |p| {
+    let summary = run(&study, evaluator.as_mut(), &dir, &stop, |p| {
         if !quiet {
             eprintln!(
                 "  gen {:>3} {:<6} {:>5} evaluations  best {:>12.6}  feasible {:>5.1}%{}",
@@ -109,13 +121,14 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
     let columns = out::table_columns(&study, &summary);
     let table = out::table(&study, &summary, &columns);
     write("table.md", std::fs::write(dir.join("table.md"), &table))?;
-    let run_json = out::run_json(
+    let mut run_json = out::run_json(
         &study,
         &summary,
         &evaluator.describe(),
         evaluator.precision().name(),
         &evaluator.device_name(),
     );
+    run_json["interrupted"] = summary.interrupted.into();
     write(
         "run.json",
         std::fs::write(
@@ -158,5 +171,12 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
     )?;
     println!("{table}");
     println!("outputs in {}", dir.display());
+    if summary.interrupted {
+        eprintln!(
+            "interrupted after generation {} ({} evaluations); best.csv, table.md and run.json describe what was done",
+            summary.generations, summary.evaluations
+        );
+        std::process::exit(130);
+    }
     Ok(())
 }

@@ -15,8 +15,9 @@ use crate::search::study::Study;
 pub fn write_rows(path: &Path, study: &Study, rows: &[&Evaluated]) -> std::io::Result<()> {
     let mut w = csv::Writer::from_path(path)?;
     w.write_record(header(study))?;
-    for (i, e) in rows.iter().enumerate() {
-        w.write_record(record(study, e, i))?;
+    // `index` is the evaluation's own (its row in evaluations.csv), for joins.
+    for e in rows {
+        w.write_record(record(study, e))?;
     }
     w.flush()
 }

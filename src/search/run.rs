@@ -3,8 +3,9 @@
 //! the output files as it finishes, so an interrupted run keeps its work.
 
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use super::cmaes::CmaEs;
@@ -22,6 +23,8 @@ use crate::report::{cell, outcome_cells, outcome_header};
 /// One evaluated design with everything the outputs report.
 #[derive(Clone, Debug)]
 pub struct Evaluated {
+    /// Position in evaluations.csv (0: the current design).
+    pub index: usize,
     pub generation: u32,
     /// "current", "global" or "polish".
     pub phase: &'static str,
@@ -61,6 +64,8 @@ pub struct Summary {
     pub history: Vec<Progress>,
     /// (mean_vt mm/s, cost of transport) of every feasible evaluation.
     pub scatter: Vec<(f64, f64)>,
+    /// Stopped by a signal before the budget was spent.
+    pub interrupted: bool,
 }
 
 /// One row of progress.csv.
@@ -77,11 +82,46 @@ pub struct Progress {
     pub hypervolume: f64,
 }
 
+/// A CSV file written in whole lines only: records are staged in memory
+/// and written with one `write_all` per flush, so a kill never leaves a
+/// torn last line from a full buffer.
+struct LineFile {
+    file: File,
+    path: PathBuf,
+    staged: csv::Writer<Vec<u8>>,
+}
+
+impl LineFile {
+    fn create(path: PathBuf) -> Result<Self, SearchError> {
+        let file = File::create(&path).map_err(io(&path))?;
+        Ok(Self {
+            file,
+            path,
+            staged: csv::Writer::from_writer(Vec::new()),
+        })
+    }
+
+    fn write_record<I, T>(&mut self, record: I) -> Result<(), SearchError>
+    where
+        I: IntoIterator<Item = T>,
+        T: AsRef<[u8]>,
+    {
+        self.staged.write_record(record).map_err(csv_io(&self.path))
+    }
+
+    fn flush(&mut self) -> Result<(), SearchError> {
+        let staged = std::mem::replace(&mut self.staged, csv::Writer::from_writer(Vec::new()));
+        let bytes = staged
+            .into_inner()
+            .map_err(|e| io(&self.path)(e.into_error()))?;
+        self.file.write_all(&bytes).map_err(io(&self.path))
+    }
+}
+
 /// Streams evaluations.csv and progress.csv.
 struct Writers {
-    evaluations: csv::Writer<BufWriter<File>>,
-    progress: csv::Writer<BufWriter<File>>,
-    dir: PathBuf,
+    evaluations: LineFile,
+    progress: LineFile,
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SearchError + '_ {
@@ -115,72 +155,53 @@ pub fn header(study: &Study) -> Vec<String> {
 impl Writers {
     fn new(dir: &Path, study: &Study) -> Result<Self, SearchError> {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
-        let open = |name: &str| -> Result<csv::Writer<BufWriter<File>>, SearchError> {
-            let p = dir.join(name);
-            let f = File::create(&p).map_err(io(&p))?;
-            Ok(csv::Writer::from_writer(BufWriter::new(f)))
-        };
-        let mut evaluations = open("evaluations.csv")?;
-        evaluations
-            .write_record(header(study))
-            .map_err(csv_io(dir))?;
-        let mut progress = open("progress.csv")?;
-        progress
-            .write_record([
-                "generation",
-                "phase",
-                "evaluations",
-                "best",
-                "mean",
-                "feasible_share",
-                "hypervolume",
-            ])
-            .map_err(csv_io(dir))?;
+        let mut evaluations = LineFile::create(dir.join("evaluations.csv"))?;
+        evaluations.write_record(header(study))?;
+        let mut progress = LineFile::create(dir.join("progress.csv"))?;
+        progress.write_record([
+            "generation",
+            "phase",
+            "evaluations",
+            "best",
+            "mean",
+            "feasible_share",
+            "hypervolume",
+        ])?;
         Ok(Self {
             evaluations,
             progress,
-            dir: dir.to_path_buf(),
         })
     }
 
-    fn evaluation(
-        &mut self,
-        study: &Study,
-        e: &Evaluated,
-        index: usize,
-    ) -> Result<(), SearchError> {
-        self.evaluations
-            .write_record(record(study, e, index))
-            .map_err(csv_io(&self.dir))
+    fn evaluation(&mut self, study: &Study, e: &Evaluated) -> Result<(), SearchError> {
+        self.evaluations.write_record(record(study, e))
     }
 
     fn progress(&mut self, p: &Progress) -> Result<(), SearchError> {
-        self.progress
-            .write_record([
-                p.generation.to_string(),
-                p.phase.to_string(),
-                p.evaluations.to_string(),
-                cell(p.best),
-                cell(p.mean),
-                cell(p.feasible_share),
-                cell(p.hypervolume),
-            ])
-            .map_err(csv_io(&self.dir))
+        self.progress.write_record([
+            p.generation.to_string(),
+            p.phase.to_string(),
+            p.evaluations.to_string(),
+            cell(p.best),
+            cell(p.mean),
+            cell(p.feasible_share),
+            cell(p.hypervolume),
+        ])
     }
 
-    /// Pushes both files to the OS after each generation.
+    /// Pushes both files to the OS after each generation, whole lines only.
     fn flush(&mut self) -> Result<(), SearchError> {
-        self.evaluations.flush().map_err(io(&self.dir))?;
-        self.progress.flush().map_err(io(&self.dir))
+        self.evaluations.flush()?;
+        self.progress.flush()
     }
 }
 
 /// A full CSV record of one evaluation.
-pub fn record(study: &Study, e: &Evaluated, index: usize) -> Vec<String> {
+pub fn record(study: &Study, e: &Evaluated) -> Vec<String> {
     let mut r = vec![
         e.generation.to_string(),
         e.phase.to_string(),
-        index.to_string(),
+        e.index.to_string(),
     ];
     r.extend(e.candidate.values.iter().map(|&v| cell(v)));
     let robot = &e.candidate.scenario.model.robot;
@@ -236,6 +257,7 @@ fn evaluate(
                 _ => vec![f64::INFINITY; study.objectives.len()],
             };
             Evaluated {
+                index: 0,
                 generation,
                 phase,
                 candidate,
@@ -265,11 +287,13 @@ fn optimizer(study: &Study, start: &[f64], start_fitness: &Fitness) -> Box<dyn O
     }
 }
 
-/// Runs a study, writing into `dir` as it goes.
+/// Runs a study, writing into `dir` as it goes. `stop` is polled between
+/// generations (SIGINT/SIGTERM set it): the summary is then of what is done.
 pub fn run(
     study: &Study,
     evaluator: &mut dyn Evaluator,
     dir: &Path,
+    stop: &AtomicBool,
     mut on_generation: impl FnMut(&Progress),
 ) -> Result<Summary, SearchError> {
     let started = Instant::now();
@@ -280,7 +304,8 @@ pub fn run(
     // Generation 0: the scenario's own (current) design.
     let start = study.space.unit_of(&study.scenario);
     let current = evaluate(study, evaluator, std::slice::from_ref(&start), 0, "current")?.remove(0);
-    writers.evaluation(study, &current, 0)?;
+    writers.evaluation(study, &current)?;
+    writers.flush()?;
     all.push(current.clone());
     let hv_reference = (study.objectives.len() == 2).then(|| {
         study.hv_reference.unwrap_or_else(|| {
@@ -307,6 +332,7 @@ pub fn run(
         generation: 0,
         hv_reference,
         on_generation: &mut on_generation,
+        stop,
     };
     let mut global = optimizer(study, &start, &current.fitness);
     search.phase(
@@ -316,7 +342,7 @@ pub fn run(
         study.evaluations,
     )?;
     let global_best = best_of(&search.all).clone();
-    if study.polish && study.objectives.len() == 1 {
+    if study.polish && study.objectives.len() == 1 && !stop.load(Ordering::SeqCst) {
         let mut polish = PatternSearch::new(
             &global_best.candidate.unit,
             global_best.fitness.clone(),
@@ -325,7 +351,7 @@ pub fn run(
         search.phase(
             &mut polish,
             "polish",
-            Some(search.generation + study.polish_generations),
+            Some(search.generation.saturating_add(study.polish_generations)),
             None,
         )?;
     }
@@ -361,6 +387,7 @@ pub fn run(
         hv_reference,
         history,
         scatter,
+        interrupted: stop.load(Ordering::SeqCst),
     })
 }
 
@@ -374,6 +401,7 @@ struct Search<'a> {
     generation: u32,
     hv_reference: Option<[f64; 2]>,
     on_generation: &'a mut dyn FnMut(&Progress),
+    stop: &'a AtomicBool,
 }
 
 impl Search<'_> {
@@ -389,7 +417,7 @@ impl Search<'_> {
         loop {
             let budget_left = last_generation.is_none_or(|g| self.generation < g)
                 && evaluations.is_none_or(|e| self.all.len() < e);
-            if !budget_left || opt.converged() {
+            if !budget_left || opt.converged() || self.stop.load(Ordering::SeqCst) {
                 return Ok(());
             }
             let points = opt.ask();
@@ -405,11 +433,16 @@ impl Search<'_> {
     }
 
     /// Appends a generation to the files and the progress history.
-    fn record(&mut self, fresh: Vec<Evaluated>, phase: &'static str) -> Result<(), SearchError> {
+    fn record(
+        &mut self,
+        mut fresh: Vec<Evaluated>,
+        phase: &'static str,
+    ) -> Result<(), SearchError> {
         let study = self.study;
         let offset = self.all.len();
-        for (k, e) in fresh.iter().enumerate() {
-            self.writers.evaluation(study, e, offset + k)?;
+        for (k, e) in fresh.iter_mut().enumerate() {
+            e.index = offset + k;
+            self.writers.evaluation(study, e)?;
         }
         let feasible: Vec<f64> = fresh
             .iter()

@@ -368,10 +368,34 @@ impl Study {
                 }
             }
         }
-        let seed = integer("seed", 0)?.unwrap_or(1) as u64;
-        let population = integer("population", 4)?.map(|p| p as usize);
-        let generations = integer("generations", 1)?.map(|g| g as u32);
-        let evaluations = integer("evaluations", 1)?.map(|e| e as usize);
+        // Counts are checked against their type, never wrapped (2^32 + 1
+        // generations must not become 1).
+        let bounded = |key: &str, min: i64, max: u64| -> Result<Option<u64>, ConfigError> {
+            match integer(key, min)? {
+                Some(v) if v as u64 > max => {
+                    let o = value(key).and_then(|(_, o)| o);
+                    Err(fail(
+                        key,
+                        &o,
+                        format!("`search.{key}` = {v} is more than the maximum {max}"),
+                    ))
+                }
+                v => Ok(v.map(|v| v as u64)),
+            }
+        };
+        let seed = bounded("seed", 0, u64::MAX)?.unwrap_or(1);
+        let population = bounded("population", 4, u32::MAX as u64)?.map(|p| p as usize);
+        let generations = bounded("generations", 1, u32::MAX as u64)?.map(|g| g as u32);
+        let evaluations = bounded("evaluations", 1, u32::MAX as u64)?.map(|e| e as usize);
+        if let Some(p) = population {
+            let links = loaded.scenario.model.robot.links;
+            crate::limits::check_batch_memory("`search.population`", p as u64, links).map_err(
+                |m| {
+                    let o = value("population").and_then(|(_, o)| o);
+                    fail("population", &o, m)
+                },
+            )?;
+        }
         if generations.is_none() && evaluations.is_none() {
             return Err(err(
                 "generations",
@@ -385,7 +409,8 @@ impl Study {
                 "the pattern-search polish is for single-objective studies".into(),
             ));
         }
-        let polish_generations = integer("polish_generations", 1)?.unwrap_or(40) as u32;
+        let polish_generations =
+            bounded("polish_generations", 1, u32::MAX as u64)?.unwrap_or(40) as u32;
         let search_text = search.to_string();
         Ok(Study {
             origin: source.origin.clone(),

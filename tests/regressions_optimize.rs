@@ -1,0 +1,226 @@
+//! Regressions of issue 10 in `pamsnake optimize`: outputs that lost or
+//! misreported results, counts that wrapped, signals that lost the summary.
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_pamsnake"))
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// The paper study cut down to about a second.
+const SMALL: [&str; 12] = [
+    "--set",
+    "sim.duration_s=0.6",
+    "--set",
+    "sim.settle_s=0.15",
+    "--set",
+    "search.generations=3",
+    "--set",
+    "search.polish_generations=2",
+    "--set",
+    "search.population=8",
+    "--backend",
+    "cpu",
+];
+
+fn optimize(out: &Path, extra: &[&str]) -> Output {
+    bin()
+        .args(["optimize", "--quiet", "--out", out.to_str().unwrap()])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+/// Rows of a CSV file by the value of their `index` column.
+fn rows(path: &Path) -> (csv::StringRecord, Vec<csv::StringRecord>) {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let h = r.headers().unwrap().clone();
+    (h, r.records().map(Result::unwrap).collect())
+}
+
+/// Every row of `file` equals the row of evaluations.csv its `index` names.
+fn joins_with_evaluations(dir: &Path, file: &str) {
+    let (h, evals) = rows(&dir.join("evaluations.csv"));
+    let (h2, picked) = rows(&dir.join(file));
+    assert_eq!(h, h2);
+    let col = h.iter().position(|c| c == "index").unwrap();
+    assert!(!picked.is_empty());
+    for row in &picked {
+        let i: usize = row[col].parse().unwrap();
+        assert_eq!(&evals[i][col], &row[col], "evaluations.csv out of order");
+        assert_eq!(&evals[i], row, "{file}: index {i} names another design");
+    }
+}
+
+#[test]
+fn best_csv_index_is_the_evaluations_index() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = optimize(dir.path(), &SMALL);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    joins_with_evaluations(dir.path(), "best.csv");
+}
+
+#[test]
+fn pareto_csv_index_is_the_evaluations_index() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = optimize(
+        dir.path(),
+        &[
+            "sweeps/pareto-speed-energy.toml",
+            "--set",
+            "sim.duration_s=0.6",
+            "--set",
+            "sim.settle_s=0.15",
+            "--set",
+            "search.generations=3",
+            "--set",
+            "search.population=12",
+            "--backend",
+            "cpu",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    joins_with_evaluations(dir.path(), "pareto.csv");
+}
+
+#[test]
+fn optimize_into_a_used_out_is_refused_without_force() {
+    let dir = tempfile::tempdir().unwrap();
+    assert!(optimize(dir.path(), &SMALL).status.success());
+    let before = std::fs::read(dir.path().join("evaluations.csv")).unwrap();
+    let o = optimize(dir.path(), &SMALL);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("already holds files"),
+        "{}",
+        text(&o.stderr)
+    );
+    assert_eq!(
+        std::fs::read(dir.path().join("evaluations.csv")).unwrap(),
+        before
+    );
+    let mut forced = SMALL.to_vec();
+    forced.push("--force");
+    assert!(optimize(dir.path(), &forced).status.success());
+}
+
+#[test]
+fn generations_beyond_u32_are_refused_not_wrapped() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = optimize(dir.path(), &["--set", "search.generations=4294967297"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("`search.generations` = 4294967297 is more than the maximum"),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+#[test]
+fn a_population_beyond_memory_is_refused_with_the_estimate() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = optimize(dir.path(), &["--set", "search.population=1000000000"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    let e = text(&o.stderr);
+    assert!(e.contains("needs about") && e.contains("of memory"), "{e}");
+}
+
+#[test]
+fn a_negative_seed_says_what_is_wrong() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = optimize(dir.path(), &["--seed", "-1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("--seed must be a whole number from 0"),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+/// A study that runs for minutes unless stopped.
+fn long_run(out: &Path) -> std::process::Child {
+    bin()
+        .args(["optimize", "--out", out.to_str().unwrap()])
+        .args([
+            "--set",
+            "sim.duration_s=0.6",
+            "--set",
+            "sim.settle_s=0.15",
+            "--set",
+            "search.generations=100000",
+            "--set",
+            "search.population=8",
+            "--backend",
+            "cpu",
+            "--threads",
+            "1",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_for_lines(path: &Path, n: usize) {
+    let start = Instant::now();
+    while std::fs::read_to_string(path).map_or(0, |t| t.lines().count()) < n {
+        assert!(start.elapsed() < Duration::from_secs(60), "no progress");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn sigint_of_optimize_writes_the_summary_and_exits_130() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let child = long_run(&out);
+    wait_for_lines(&out.join("evaluations.csv"), 12);
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("interrupted after generation"),
+        "{}",
+        text(&o.stderr)
+    );
+    for f in ["best.csv", "table.md", "run.json"] {
+        assert!(out.join(f).exists(), "missing {f}");
+    }
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    assert_eq!(run["interrupted"], true);
+    joins_with_evaluations(&out, "best.csv");
+}
+
+#[test]
+fn evaluations_csv_ends_on_a_whole_line_after_sigkill() {
+    let dir = tempfile::tempdir().unwrap();
+    for k in 0..4 {
+        let out = dir.path().join(format!("run{k}"));
+        let mut child = long_run(&out);
+        // Past the 8 KiB a block-buffered writer would have torn.
+        let start = Instant::now();
+        while std::fs::metadata(out.join("evaluations.csv")).map_or(0, |m| m.len()) < 9000 + 700 * k
+        {
+            assert!(start.elapsed() < Duration::from_secs(60), "no progress");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        std::thread::sleep(Duration::from_millis(37 * k));
+        child.kill().unwrap();
+        child.wait().unwrap();
+        let t = std::fs::read(out.join("evaluations.csv")).unwrap();
+        assert_eq!(t.last(), Some(&b'\n'), "torn last line after kill {k}");
+        // Every line is a whole record.
+        let (h, records) = rows(&out.join("evaluations.csv"));
+        assert!(records.iter().all(|r| r.len() == h.len()));
+    }
+}
