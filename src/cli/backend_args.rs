@@ -13,8 +13,8 @@ pub struct BackendArgs {
     /// GPU kernel arithmetic (default: f32 on a GPU, f64 on the CPU).
     #[arg(long, value_enum)]
     pub precision: Option<Precision>,
-    /// CPU worker threads (default: all cores).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    /// CPU worker threads (default: all cores; at most 4 × the cores).
+    #[arg(long, allow_hyphen_values = true, value_parser = threads)]
     pub threads: Option<u32>,
 }
 
@@ -35,4 +35,16 @@ impl BackendArgs {
         }
         Ok(e)
     }
+}
+
+/// `--threads`: a whole number from 1 to [`crate::limits::max_threads`].
+fn threads(s: &str) -> Result<u32, String> {
+    let n = s
+        .trim()
+        .parse::<u32>()
+        .ok()
+        .filter(|&n| n >= 1)
+        .ok_or_else(|| format!("--threads must be a whole number ≥ 1, not {s:?}"))?;
+    crate::limits::check_threads(n as usize)?;
+    Ok(n)
 }

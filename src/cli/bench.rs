@@ -17,10 +17,10 @@ pub struct Args {
     #[arg(long, value_delimiter = ',', default_value = "2,4,8,16")]
     pub links: Vec<usize>,
     /// Designs per batch (a GPU needs tens of thousands to fill up).
-    #[arg(long, default_value_t = 256)]
+    #[arg(long, default_value_t = 256, allow_hyphen_values = true)]
     pub batch: usize,
     /// Simulated seconds per design.
-    #[arg(long = "duration-s", default_value_t = 0.2)]
+    #[arg(long = "duration-s", default_value_t = 0.2, allow_hyphen_values = true)]
     pub duration_s: f64,
     /// Print a JSON list of results.
     #[arg(long)]
@@ -61,6 +61,32 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "--batch and --duration-s must be positive and every --links at least 2".into(),
         )
         .into());
+    }
+    if !args.duration_s.is_finite() {
+        return Err(super::BadInput(format!(
+            "--duration-s must be a finite number of seconds, not {}",
+            args.duration_s
+        ))
+        .into());
+    }
+    for &n in &args.links {
+        crate::limits::check_links("--links", n as u64).map_err(super::BadInput)?;
+        crate::limits::check_batch_memory("--batch", args.batch as u64, n)
+            .map_err(super::BadInput)?;
+    }
+    // Rough cost: the CPU passes (one thread, then all) dominate.
+    let design_steps: f64 = args
+        .links
+        .iter()
+        .map(|&n| args.batch as f64 * args.duration_s / 1e-4 * (n * n) as f64 / 4.0)
+        .sum();
+    let expected_s = design_steps / 2e6 * 2.0;
+    if expected_s > 3600.0 {
+        eprintln!(
+            "warning: this bench simulates {:.2e} design-steps and may take about {:.0} hours; Ctrl-C stops it",
+            design_steps,
+            expected_s / 3600.0
+        );
     }
     let mut evaluators: Vec<(String, Box<dyn Evaluator>, Option<usize>)> = Vec::new();
     let one = CpuEvaluator::new(Some(1));

@@ -4,19 +4,22 @@
 use super::backend_args::BackendArgs;
 use crate::backends::check::{compare, random_batch, tolerance};
 use crate::backends::cpu::CpuEvaluator;
-use crate::backends::Evaluator;
+use crate::backends::{BackendKind, Evaluator};
+
+/// Shortest `--duration-s`: a few hundred samples after the settling fifth.
+const MIN_DURATION_S: f64 = 0.05;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
     pub backend: BackendArgs,
     /// Designs in the batch (cycling through N = 2, 4, 8).
-    #[arg(long, default_value_t = 256)]
+    #[arg(long, default_value_t = 256, allow_hyphen_values = true, value_parser = super::count_usize("--designs"))]
     pub designs: usize,
-    /// Simulated seconds per design.
-    #[arg(long = "duration-s", default_value_t = 0.4)]
+    /// Simulated seconds per design (at least 0.05).
+    #[arg(long = "duration-s", default_value_t = 0.4, allow_hyphen_values = true, value_parser = super::seconds("--duration-s"))]
     pub duration_s: f64,
-    #[arg(long, default_value_t = 2026)]
+    #[arg(long, default_value_t = 2026, allow_hyphen_values = true, value_parser = super::whole_u64("--seed"))]
     pub seed: u64,
     /// Print the comparison as JSON.
     #[arg(long)]
@@ -27,7 +30,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !(args.duration_s > 0.0) || args.designs == 0 {
         return Err(super::BadInput("--designs and --duration-s must be positive".into()).into());
     }
+    if args.duration_s < MIN_DURATION_S {
+        return Err(super::BadInput(format!(
+            "--duration-s {} is too short to compare anything: the designs barely move, so the metrics are all zero on any backend; use at least {MIN_DURATION_S} s",
+            args.duration_s
+        ))
+        .into());
+    }
+    crate::limits::check_batch_memory("--designs", args.designs as u64, 8)
+        .map_err(super::BadInput)?;
     let mut candidate = args.backend.open()?;
+    if args.backend.backend == BackendKind::Auto && candidate.kind() == BackendKind::Cpu {
+        return Err(super::BadInput(format!(
+            "--backend auto found no hardware GPU and would compare {} with itself, which proves nothing; run check with --backend gpu (software adapters included) on a machine with a GPU adapter",
+            candidate.describe()
+        ))
+        .into());
+    }
     let batch = random_batch(args.seed, args.designs, &[2, 4, 8], args.duration_s);
     eprintln!(
         "simulating {} designs on {} and on the f64 reference …",

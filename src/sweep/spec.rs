@@ -63,6 +63,9 @@ pub struct SweepDesign {
     pub geometric_ok: bool,
 }
 
+/// Most cells a heatmap may have (its matrix is held in memory).
+const MAX_HEATMAP_CELLS: u64 = 4_000_000;
+
 const SWEEP_KEYS: [&str; 9] = [
     "sampler",
     "points",
@@ -171,7 +174,14 @@ impl SweepSpec {
         };
         let default_points = whole("points", 11, 1)?;
         let seed = whole("seed", 1, 0)?;
-        let chunk = whole("chunk", 256, 1)? as usize;
+        let chunk = whole("chunk", 256, 1)?;
+        crate::limits::check_batch_memory(
+            "`sweep.chunk`",
+            chunk,
+            loaded.scenario.model.robot.links,
+        )
+        .map_err(|m| err("chunk", m))?;
+        let chunk = chunk as usize;
 
         let vars = sweep
             .get("variables")
@@ -179,6 +189,8 @@ impl SweepSpec {
             .ok_or_else(|| err("variables", "[sweep.variables] is missing: name = [lower, upper], or { range = [lower, upper], points = N }".into()))?;
         let mut variables = Vec::new();
         let mut points = Vec::new();
+        // A variable with its own `points` (only a grid has points).
+        let mut own_points: Option<String> = None;
         for (name, item) in vars.iter() {
             let verr = |m: String| source.error(vars, name, m);
             let key = crate::scenario::key_by_name(name).ok_or_else(|| {
@@ -199,6 +211,9 @@ impl SweepSpec {
                         .and_then(|v| v.as_array())
                         .cloned()
                         .ok_or_else(|| verr(format!("`{name}` needs range = [lower, upper]")))?;
+                    if t.get("points").is_some() {
+                        own_points.get_or_insert_with(|| name.to_string());
+                    }
                     let p = match t.get("points") {
                         None => default_points,
                         Some(TomlValue::Integer(i)) if *i.value() >= 1 => *i.value() as u64,
@@ -238,7 +253,45 @@ impl SweepSpec {
             c => Ok(c),
         };
         let sampler = match get("sampler").map(|v| v.as_str()) {
-            None | Some(Some("grid")) => Sampler::Grid { points },
+            None | Some(Some("grid")) => {
+                if get("count").is_some() {
+                    return Err(err(
+                        "count",
+                        "`sweep.count` is for the lhs and sobol samplers; a grid has `points` per variable (its count is their product)".into(),
+                    ));
+                }
+                if points
+                    .iter()
+                    .try_fold(1u64, |acc, &p| acc.checked_mul(p))
+                    .is_none()
+                {
+                    return Err(err(
+                        "points",
+                        format!(
+                            "the grid has more than 2^64 designs ({} points per variable); use fewer points, or the lhs or sobol sampler",
+                            points.iter().map(u64::to_string).collect::<Vec<_>>().join(" × ")
+                        ),
+                    ));
+                }
+                Sampler::Grid { points }
+            }
+            Some(Some(name @ ("lhs" | "sobol")))
+                if get("points").is_some() || own_points.is_some() =>
+            {
+                let whose = own_points.map_or("`sweep.points`".to_string(), |v| {
+                    format!("`points` of `{v}`")
+                });
+                return Err(err(
+                    if get("points").is_some() {
+                        "points"
+                    } else {
+                        "variables"
+                    },
+                    format!(
+                        "{whose} is for the grid sampler; the {name} sampler takes `count` designs"
+                    ),
+                ));
+            }
             Some(Some("lhs")) => Sampler::Lhs {
                 count: count("lhs")?,
                 seed,
@@ -268,7 +321,23 @@ impl SweepSpec {
                 .as_array_of_tables()
                 .ok_or_else(|| err("heatmap", "heatmaps are [[sweep.heatmap]] tables".into()))?;
             for t in tables.iter() {
-                heatmaps.push(heatmap(&source, t, &variables)?);
+                let h = heatmap(&source, t, &variables)?;
+                if let Sampler::Grid { points } = &sampler {
+                    let at = |name: &str| {
+                        variables
+                            .iter()
+                            .position(|v| v.key.name == name)
+                            .map_or(1, |j| points[j])
+                    };
+                    let cells = at(&h.x).saturating_mul(at(&h.y));
+                    if cells > MAX_HEATMAP_CELLS {
+                        return Err(err(
+                            "heatmap",
+                            format!("the heatmap of {} × {} would have {cells} cells, more than {MAX_HEATMAP_CELLS}; use fewer points", h.x, h.y),
+                        ));
+                    }
+                }
+                heatmaps.push(h);
             }
         }
         let spec = SweepSpec {

@@ -1,0 +1,298 @@
+//! Regressions of issue 10: inputs that panicked, aborted on allocation or
+//! were silently ignored now give a clear message and exit 2, before
+//! anything allocates or runs.
+
+use std::process::{Command, Output};
+
+fn pamsnake(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pamsnake"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// Exit 2 and a message containing every one of `wanted`.
+fn refused(args: &[&str], wanted: &[&str]) {
+    let o = pamsnake(args);
+    let e = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+    for w in wanted {
+        assert!(e.contains(w), "{args:?}: {w:?} not in {e}");
+    }
+    assert!(!e.contains("panicked"), "{args:?}: {e}");
+}
+
+fn sweep_file(dir: &std::path::Path, sweep: &str) -> String {
+    let p = dir.join("s.toml");
+    std::fs::write(
+        &p,
+        format!("[sim]\nduration_s = 0.2\nsettle_s = 0.05\n\n[sweep]\n{sweep}\n"),
+    )
+    .unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+#[test]
+fn a_float_link_count_is_refused_not_a_panic() {
+    for links in ["1e300", "1e19", "4.0"] {
+        let set = format!("robot.links={links}");
+        refused(
+            &["simulate", "--set", &set],
+            &["`robot.links` must be a whole number written as an integer"],
+        );
+        refused(
+            &["optimize", "--backend", "cpu", "--set", &set],
+            &["`robot.links` must be a whole number"],
+        );
+        refused(
+            &[
+                "sweep",
+                "sweeps/module-h1-w.toml",
+                "--backend",
+                "cpu",
+                "--set",
+                &set,
+            ],
+            &["`robot.links` must be a whole number"],
+        );
+    }
+}
+
+#[test]
+fn a_million_links_is_refused_before_allocating() {
+    refused(
+        &["simulate", "--set", "robot.links=1000000"],
+        &["exceeds the maximum of 256 links"],
+    );
+    refused(
+        &["simulate", "--set", "robot.links=3000"],
+        &["exceeds the maximum of 256 links"],
+    );
+}
+
+#[test]
+fn a_swept_link_range_beyond_the_limit_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = sweep_file(
+        dir.path(),
+        "points = 3\n[sweep.variables]\nlinks = [2, 1000000]\n",
+    );
+    refused(
+        &[
+            "sweep",
+            &f,
+            "--backend",
+            "cpu",
+            "--out",
+            dir.path().join("r").to_str().unwrap(),
+        ],
+        &["exceeds the maximum of 256 links"],
+    );
+}
+
+#[test]
+fn bench_links_u64_max_is_refused_not_a_panic() {
+    refused(
+        &["bench", "--links", "18446744073709551615"],
+        &["--links = 18446744073709551615 exceeds the maximum of 256 links"],
+    );
+}
+
+#[test]
+fn bench_batch_beyond_memory_is_refused_with_the_estimate() {
+    refused(
+        &["bench", "--links", "2", "--batch", "1000000000000"],
+        &[
+            "--batch = 1000000000000 designs",
+            "needs about",
+            "PB of memory",
+        ],
+    );
+}
+
+#[test]
+fn bench_with_an_infinite_or_negative_duration_is_refused() {
+    refused(
+        &["bench", "--links", "2", "--duration-s", "inf"],
+        &["--duration-s must be a finite number of seconds"],
+    );
+    refused(
+        &["bench", "--links", "2", "--duration-s", "-1"],
+        &["--duration-s must be positive"],
+    );
+}
+
+#[test]
+fn check_designs_beyond_memory_is_refused_with_the_estimate() {
+    refused(
+        &["check", "--backend", "cpu", "--designs", "1000000000000"],
+        &["--designs = 1000000000000 designs", "needs about"],
+    );
+}
+
+#[test]
+fn check_with_a_duration_too_short_to_sample_is_refused() {
+    refused(
+        &["check", "--backend", "cpu", "--duration-s", "1e-9"],
+        &["too short to compare anything"],
+    );
+}
+
+#[test]
+fn check_negative_numbers_say_what_is_wrong() {
+    refused(
+        &["check", "--duration-s", "-1"],
+        &["--duration-s must be a finite number of seconds > 0, not \"-1\""],
+    );
+    refused(
+        &["check", "--seed", "-1"],
+        &["--seed must be a whole number from 0"],
+    );
+    refused(
+        &["check", "--designs", "1e12"],
+        &["--designs must be a whole number from 1"],
+    );
+}
+
+#[test]
+fn check_auto_without_a_gpu_refuses_instead_of_comparing_the_cpu_with_itself() {
+    let o = pamsnake(&[
+        "check",
+        "--backend",
+        "auto",
+        "--designs",
+        "6",
+        "--duration-s",
+        "0.1",
+    ]);
+    let e = text(&o.stderr);
+    if e.contains("backend auto: using") {
+        // A hardware GPU is here: check compares it, as it should.
+        assert!(text(&o.stdout).contains("vs the f64 CPU reference"), "{e}");
+        return;
+    }
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("found no hardware GPU and would compare"), "{e}");
+    assert!(!text(&o.stdout).contains("PASS"));
+}
+
+#[test]
+fn threads_far_beyond_the_cores_are_refused() {
+    refused(
+        &["check", "--backend", "cpu", "--threads", "100000"],
+        &["--threads 100000 is more than"],
+    );
+    refused(
+        &["check", "--threads", "-1"],
+        &["--threads must be a whole number ≥ 1"],
+    );
+}
+
+#[test]
+fn sweep_count_on_a_grid_is_an_error_not_ignored() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = sweep_file(
+        dir.path(),
+        "count = 50\n[sweep.variables]\nh1_mm = [75.0, 150.0]\n",
+    );
+    refused(
+        &[
+            "sweep",
+            &f,
+            "--backend",
+            "cpu",
+            "--out",
+            dir.path().join("r").to_str().unwrap(),
+        ],
+        &["`sweep.count` is for the lhs and sobol samplers"],
+    );
+    refused(
+        &[
+            "sweep",
+            "sweeps/module-h1-w.toml",
+            "--backend",
+            "cpu",
+            "--set",
+            "sweep.count=5",
+            "--out",
+            dir.path().join("r2").to_str().unwrap(),
+        ],
+        &["`sweep.count` is for the lhs and sobol samplers"],
+    );
+}
+
+#[test]
+fn sweep_points_on_lhs_or_sobol_is_an_error_not_ignored() {
+    let dir = tempfile::tempdir().unwrap();
+    for sampler in ["lhs", "sobol"] {
+        let f = sweep_file(
+            dir.path(),
+            &format!("sampler = \"{sampler}\"\ncount = 8\npoints = 5\n[sweep.variables]\nh1_mm = [75.0, 150.0]\n"),
+        );
+        refused(
+            &[
+                "sweep",
+                &f,
+                "--backend",
+                "cpu",
+                "--out",
+                dir.path().join("r").to_str().unwrap(),
+            ],
+            &["`sweep.points` is for the grid sampler"],
+        );
+        let f = sweep_file(
+            dir.path(),
+            &format!("sampler = \"{sampler}\"\ncount = 8\n[sweep.variables]\nh1_mm = {{ range = [75.0, 150.0], points = 4 }}\n"),
+        );
+        refused(
+            &[
+                "sweep",
+                &f,
+                "--backend",
+                "cpu",
+                "--out",
+                dir.path().join("r").to_str().unwrap(),
+            ],
+            &["`points` of `h1_mm` is for the grid sampler"],
+        );
+    }
+}
+
+#[test]
+fn a_grid_whose_points_product_wraps_u64_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = sweep_file(
+        dir.path(),
+        "[sweep.variables]\nh1_mm = { range = [75.0, 150.0], points = 4294967296 }\nw_mm = { range = [15.0, 30.0], points = 4294967296 }\n",
+    );
+    refused(
+        &[
+            "sweep",
+            &f,
+            "--backend",
+            "cpu",
+            "--out",
+            dir.path().join("r").to_str().unwrap(),
+        ],
+        &["more than 2^64 designs"],
+    );
+}
+
+#[test]
+fn a_chunk_beyond_memory_is_refused_with_the_estimate() {
+    refused(
+        &[
+            "sweep",
+            "sweeps/module-h1-w.toml",
+            "--backend",
+            "cpu",
+            "--set",
+            "sweep.chunk=1000000000000",
+        ],
+        &["`sweep.chunk` = 1000000000000 designs", "needs about"],
+    );
+}
