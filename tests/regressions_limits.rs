@@ -296,3 +296,38 @@ fn a_chunk_beyond_memory_is_refused_with_the_estimate() {
         &["`sweep.chunk` = 1000000000000 designs", "needs about"],
     );
 }
+
+#[test]
+fn implausible_values_are_warned_about_not_refused() {
+    let o = pamsnake(&[
+        "simulate",
+        "--set",
+        "gait.amplitude_deg=80",
+        "--set",
+        "sim.duration_s=0.3",
+        "--set",
+        "sim.settle_s=0.1",
+    ]);
+    let e = text(&o.stderr);
+    assert!(o.status.success(), "{e}");
+    assert!(
+        e.contains("warning: `gait.amplitude_deg` = 80 is beyond ~60°"),
+        "{e}"
+    );
+    assert!(
+        e.contains("is shorter than `sim.settle_s` + one gait period"),
+        "{e}"
+    );
+    let o = pamsnake(&[
+        "simulate",
+        "--set",
+        "gait.frequency_hz=1000",
+        "--set",
+        "sim.duration_s=0.05",
+        "--set",
+        "sim.settle_s=0.01",
+    ]);
+    let e = text(&o.stderr);
+    assert!(o.status.success(), "{e}");
+    assert!(e.contains("is resolved by only"), "{e}");
+}

@@ -398,3 +398,84 @@ fn shard_with_a_negative_index_says_what_is_wrong() {
         text(&o.stderr)
     );
 }
+
+/// A sweep whose one chunk takes tens of seconds.
+fn slow_sweep(out: &Path, grace: &str) -> std::process::Child {
+    bin()
+        .args(["sweep", STUDY, "--out", out.to_str().unwrap()])
+        .args([
+            "--set",
+            "sweep.chunk=121",
+            "--set",
+            "sim.duration_s=20",
+            "--backend",
+            "cpu",
+            "--threads",
+            "1",
+        ])
+        .env("PAMSNAKE_STOP_GRACE_S", grace)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_for(path: &Path) {
+    let start = std::time::Instant::now();
+    while !path.exists() {
+        assert!(
+            start.elapsed().as_secs() < 30,
+            "{} never appeared",
+            path.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn a_second_sigint_stops_a_sweep_at_once_and_keeps_it_resumable() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    let child = slow_sweep(&run, "600");
+    wait_for(&run.join("results.csv"));
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    let t = std::time::Instant::now();
+    for _ in 0..2 {
+        Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o.stderr));
+    assert!(t.elapsed().as_secs() < 5, "took {:?}", t.elapsed());
+    let cp: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("checkpoint.json")).unwrap())
+            .unwrap();
+    assert_eq!(cp["rows"], 0);
+    assert_eq!(
+        std::fs::read(run.join("results.csv")).unwrap().len() as u64,
+        cp["results_bytes"].as_u64().unwrap()
+    );
+}
+
+#[test]
+fn a_chunk_outlasting_the_grace_time_after_sigterm_stops() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    let child = slow_sweep(&run, "0.5");
+    wait_for(&run.join("results.csv"));
+    let t = std::time::Instant::now();
+    Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o.stderr));
+    assert!(t.elapsed().as_secs() < 5, "took {:?}", t.elapsed());
+    assert!(
+        text(&o.stderr).contains("did not finish within 0.5 s"),
+        "{}",
+        text(&o.stderr)
+    );
+}

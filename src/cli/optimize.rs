@@ -42,6 +42,9 @@ fn fresh_dir(stem: &str) -> PathBuf {
 
 pub fn run_cmd(args: Args) -> anyhow::Result<()> {
     let study = Study::load(args.study.as_deref(), &args.set)?.with_seed(args.seed);
+    for w in &study.warnings {
+        eprintln!("warning: {w}");
+    }
     let stem = args
         .study
         .as_deref()

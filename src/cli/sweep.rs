@@ -87,8 +87,20 @@ fn resume_command(dir: &std::path::Path) -> String {
         .join(" ")
 }
 
+/// Seconds the work in progress gets after the first signal
+/// (`PAMSNAKE_STOP_GRACE_S`, default 120).
+fn grace_s() -> f64 {
+    std::env::var("PAMSNAKE_STOP_GRACE_S")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+        .filter(|g| g.is_finite() && *g >= 0.0)
+        .unwrap_or(120.0)
+}
+
 /// Registers SIGINT/SIGTERM: the first sets `stop` (finish the chunk or
-/// generation, then exit 130); a second exits at once with 130.
+/// generation, then exit 130); a second, or work that outlasts the grace
+/// time, exits at once with 130. Nothing is half-written then: rows count
+/// only once their checkpoint is written.
 pub(crate) fn stop_on_signals() -> anyhow::Result<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -96,6 +108,19 @@ pub(crate) fn stop_on_signals() -> anyhow::Result<Arc<AtomicBool>> {
         signal_hook::flag::register_conditional_shutdown(signal, 130, Arc::clone(&stop))?;
         signal_hook::flag::register(signal, Arc::clone(&stop))?;
     }
+    let watched = Arc::clone(&stop);
+    std::thread::spawn(move || {
+        while !watched.load(std::sync::atomic::Ordering::SeqCst) {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        let grace = grace_s();
+        eprintln!(
+            "stopping: finishing the work in progress (at most {grace} s); signal again to stop at once"
+        );
+        std::thread::sleep(std::time::Duration::from_secs_f64(grace));
+        eprintln!("the work in progress did not finish within {grace} s; stopped (what was checkpointed is kept)");
+        std::process::exit(130);
+    });
     Ok(stop)
 }
 
@@ -132,6 +157,9 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
         }
     }
     let spec = SweepSpec::load(&args.study, &overrides)?;
+    for w in &spec.warnings {
+        eprintln!("warning: {w}");
+    }
     let shard = match &args.shard {
         Some(s) => Shard::parse(s).map_err(BadInput)?,
         None => Shard::ALL,

@@ -15,6 +15,11 @@ pub use source::Source;
 use crate::integration::{SimSettings, StepRule};
 use crate::model::{Gait, Model};
 
+/// Largest joint amplitude the chains' side rule is valid for (deg).
+pub const MAX_PLAUSIBLE_AMPLITUDE_DEG: f64 = 60.0;
+/// Fewest integration steps per gait period that resolve it.
+const MIN_STEPS_PER_PERIOD: f64 = 20.0;
+
 /// A model with its simulation settings: one complete design to simulate.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Scenario {
@@ -372,7 +377,7 @@ impl Scenario {
                 ),
             ));
         }
-        let mut warnings = Vec::new();
+        let mut warnings = self.plausibility();
         let residual = r.equality_residual();
         if residual != 0.0 {
             warnings.push(format!(
@@ -382,6 +387,40 @@ impl Scenario {
             ));
         }
         Ok(warnings)
+    }
+
+    /// Values outside the model's validity, which still run: an amplitude
+    /// beyond the chains' side rule, a gait period too few steps resolve, a
+    /// duration that samples less than one period after settling.
+    pub fn plausibility(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let gait = &self.model.gait;
+        let amplitude = gait.amplitude.to_degrees().abs();
+        if amplitude > MAX_PLAUSIBLE_AMPLITUDE_DEG {
+            out.push(format!(
+                "`gait.amplitude_deg` = {amplitude} is beyond ~{MAX_PLAUSIBLE_AMPLITUDE_DEG}°, where the chains' side rule stops holding: results are outside the model's validity"
+            ));
+        }
+        if gait.omega > 0.0 && gait.omega.is_finite() {
+            let period = 2.0 * std::f64::consts::PI / gait.omega;
+            let step = match self.sim.dt {
+                StepRule::Fixed(dt) => dt,
+                StepRule::Auto => self.sim.max_dt,
+            };
+            if step > period / MIN_STEPS_PER_PERIOD {
+                out.push(format!(
+                    "the gait period {period:.3e} s is resolved by only {:.1} steps of {step:.3e} s (want ≥ {MIN_STEPS_PER_PERIOD}): lower `sim.dt_s`/`sim.max_dt_s` or `gait.frequency_hz`",
+                    period / step
+                ));
+            }
+            if self.sim.duration < self.sim.settle + period {
+                out.push(format!(
+                    "`sim.duration_s` = {} s is shorter than `sim.settle_s` + one gait period ({} + {period:.3} s): the metrics average less than one cycle",
+                    self.sim.duration, self.sim.settle
+                ));
+            }
+        }
+        out
     }
 
     /// Every key's value, in file units, in schema order.

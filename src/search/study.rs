@@ -69,6 +69,8 @@ pub struct Study {
     pub hv_reference: Option<[f64; 2]>,
     /// The `[search]` section as written, for `run.json`.
     pub search_text: String,
+    /// Non-fatal findings about the base scenario, for stderr.
+    pub warnings: Vec<String>,
 }
 
 const SEARCH_KEYS: [&str; 12] = [
@@ -427,6 +429,7 @@ impl Study {
             polish_generations,
             hv_reference,
             search_text,
+            warnings: loaded.warnings.clone(),
         })
     }
 

@@ -51,6 +51,8 @@ pub struct SweepSpec {
     /// A canonical text of everything that defines the rows, for the
     /// resume and merge checks.
     pub canonical: String,
+    /// Non-fatal findings about the base scenario and the ranges' corners.
+    pub warnings: Vec<String>,
 }
 
 /// One design of the sweep.
@@ -343,6 +345,7 @@ impl SweepSpec {
         let spec = SweepSpec {
             origin: source.origin.clone(),
             canonical: String::new(),
+            warnings: loaded.warnings.clone(),
             base,
             scenario: loaded.scenario,
             variables,
@@ -353,6 +356,7 @@ impl SweepSpec {
             heatmaps,
         };
         // Catch bounds that make invalid scenarios now, not at 3 a.m.
+        let mut spec = spec;
         for corner in [0.0, 1.0] {
             let d = spec.design_at(&vec![corner; spec.variables.len()]);
             if let Err((path, message)) = d.scenario.validate() {
@@ -361,6 +365,12 @@ impl SweepSpec {
                         "variables",
                         format!("the ranges allow invalid designs: {message}"),
                     ));
+                }
+            }
+            for raw in d.scenario.plausibility() {
+                let w = format!("some designs of the sweep: {raw}");
+                if !spec.warnings.contains(&w) && !spec.warnings.contains(&raw) {
+                    spec.warnings.push(w);
                 }
             }
         }
