@@ -354,7 +354,7 @@ fn a_folder_locked_by_a_live_run_is_refused() {
     }
     assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
     assert!(
-        text(&o.stderr).contains(&format!("in use by a running sweep (pid {}", child.id())),
+        text(&o.stderr).contains(&format!("in use by a running pamsnake (pid {}", child.id())),
         "{}",
         text(&o.stderr)
     );

@@ -76,18 +76,46 @@ pub fn read(dir: &Path) -> std::io::Result<Option<Checkpoint>> {
 
 /// Replaces the checkpoint of `dir` atomically and durably.
 pub fn write(dir: &Path, c: &Checkpoint) -> std::io::Result<()> {
-    let tmp = dir.join(format!("{FILE}.tmp"));
+    write_atomic(
+        dir,
+        FILE,
+        serde_json::to_string_pretty(c)
+            .map_err(std::io::Error::other)?
+            .as_bytes(),
+    )
+}
+
+/// Replaces `dir/name` atomically and durably (temporary file, fsync,
+/// rename, fsync of the folder).
+pub fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = dir.join(format!("{name}.tmp"));
     {
         let mut f = File::create(&tmp)?;
-        f.write_all(
-            serde_json::to_string_pretty(c)
-                .map_err(std::io::Error::other)?
-                .as_bytes(),
-        )?;
+        f.write_all(bytes)?;
         f.sync_all()?;
     }
-    fs::rename(&tmp, path(dir))?;
+    fs::rename(&tmp, dir.join(name))?;
     sync_dir(dir)
+}
+
+/// The FNV-1a 64 of the first `bytes` bytes of `file`, or None when the
+/// file is shorter.
+pub fn prefix_hash(file: &mut File, bytes: u64) -> std::io::Result<Option<Fnv>> {
+    use std::io::{Read, Seek, SeekFrom};
+    if file.metadata()?.len() < bytes {
+        return Ok(None);
+    }
+    let mut hash = Fnv::default();
+    let mut left = bytes;
+    let mut buf = vec![0u8; 1 << 16];
+    file.seek(SeekFrom::Start(0))?;
+    while left > 0 {
+        let n = (left as usize).min(buf.len());
+        file.read_exact(&mut buf[..n])?;
+        hash.update(&buf[..n]);
+        left -= n as u64;
+    }
+    Ok(Some(hash))
 }
 
 /// fsync on a folder, so a rename in it is durable.

@@ -106,6 +106,24 @@ pub struct RunInfo {
 }
 
 impl RunInfo {
+    /// What differs from `now` that a resume must not mix silently.
+    pub fn differences(&self, now: &RunInfo) -> Vec<String> {
+        let mut diffs = Vec::new();
+        if self.backend != now.backend {
+            diffs.push(format!("backend {} (now {})", self.backend, now.backend));
+        }
+        if self.precision != now.precision {
+            diffs.push(format!(
+                "precision {} (now {})",
+                self.precision, now.precision
+            ));
+        }
+        if self.version != now.version {
+            diffs.push(format!("pamsnake {} (now {})", self.version, now.version));
+        }
+        diffs
+    }
+
     pub fn new(evaluator: &dyn Evaluator) -> Self {
         RunInfo {
             program: "pamsnake".into(),
@@ -130,7 +148,7 @@ pub struct Mode {
 /// Files written when a run claims its folder (what it was made from).
 pub type Provenance<'a> = &'a [(&'a str, &'a [u8])];
 
-pub const LOCK: &str = "sweep.lock";
+pub const LOCK: &str = "run.lock";
 
 /// Takes the folder's advisory lock (held until the returned file is
 /// dropped or the process ends, however it ends), recording our pid.
@@ -148,7 +166,7 @@ pub fn lock(dir: &Path) -> Result<std::fs::File, SweepError> {
         Err(std::fs::TryLockError::WouldBlock) => {
             let pid = std::fs::read_to_string(&p).unwrap_or_default();
             return Err(SweepError::Refused(format!(
-                "{} is in use by a running sweep (pid {}, holding {}); wait for it to finish or stop it, then resume",
+                "{} is in use by a running pamsnake (pid {}, holding {}); wait for it to finish or stop it, then resume",
                 dir.display(),
                 pid.trim(),
                 p.display()
@@ -232,25 +250,7 @@ fn check_info(dir: &Path, info: &RunInfo, force: bool) -> Result<(), SweepError>
             )))
         }
     };
-    let mut diffs = Vec::new();
-    if recorded.backend != info.backend {
-        diffs.push(format!(
-            "backend {} (now {})",
-            recorded.backend, info.backend
-        ));
-    }
-    if recorded.precision != info.precision {
-        diffs.push(format!(
-            "precision {} (now {})",
-            recorded.precision, info.precision
-        ));
-    }
-    if recorded.version != info.version {
-        diffs.push(format!(
-            "pamsnake {} (now {})",
-            recorded.version, info.version
-        ));
-    }
+    let diffs = recorded.differences(info);
     if diffs.is_empty() || force {
         return Ok(());
     }
