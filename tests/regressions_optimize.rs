@@ -224,3 +224,132 @@ fn evaluations_csv_ends_on_a_whole_line_after_sigkill() {
         assert!(records.iter().all(|r| r.len() == h.len()));
     }
 }
+
+/// A study of a few seconds, resumable.
+const RESUMABLE: [&str; 14] = [
+    "--set",
+    "sim.duration_s=0.6",
+    "--set",
+    "sim.settle_s=0.15",
+    "--set",
+    "search.generations=40",
+    "--set",
+    "search.polish_generations=6",
+    "--set",
+    "search.population=8",
+    "--backend",
+    "cpu",
+    "--threads",
+    "1",
+];
+
+#[test]
+fn optimize_resumed_after_repeated_sigkill_writes_the_same_evaluations() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = dir.path().join("whole");
+    let o = optimize(&whole, &RESUMABLE);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let out = dir.path().join("killed");
+    let mut rng = pamsnake::rng::Rng::new(10);
+    let mut kills = 0;
+    let mut first = true;
+    loop {
+        let mut c = bin();
+        c.args(["optimize", "--quiet", "--out", out.to_str().unwrap()])
+            .args(RESUMABLE)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped());
+        if !first {
+            c.arg("--resume");
+        }
+        first = false;
+        let mut child = c.spawn().unwrap();
+        std::thread::sleep(Duration::from_millis(rng.range(40.0, 160.0) as u64));
+        if child.try_wait().unwrap().is_some() {
+            let o = child.wait_with_output().unwrap();
+            assert!(o.status.success(), "{}", text(&o.stderr));
+            break;
+        }
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        kills += 1;
+        assert!(kills < 200, "no progress across kills");
+    }
+    assert!(kills >= 10, "only {kills} kills landed mid-run");
+    for f in ["evaluations.csv", "progress.csv", "best.csv"] {
+        assert!(
+            std::fs::read(out.join(f)).unwrap() == std::fs::read(whole.join(f)).unwrap(),
+            "{f} after {kills} kills differs from an uninterrupted run"
+        );
+    }
+}
+
+#[test]
+fn optimize_resume_after_sigint_continues_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = dir.path().join("whole");
+    assert!(optimize(&whole, &RESUMABLE).status.success());
+    let out = dir.path().join("run");
+    let child = bin()
+        .args(["optimize", "--out", out.to_str().unwrap()])
+        .args(RESUMABLE)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_lines(&out.join("evaluations.csv"), 30);
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let o = child.wait_with_output().unwrap();
+    if o.status.success() {
+        return; // finished before the signal
+    }
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o.stderr));
+    let e = text(&o.stderr);
+    let command = e
+        .lines()
+        .find_map(|l| l.split("continue with: ").nth(1))
+        .unwrap_or_else(|| panic!("{e}"));
+    assert!(
+        command.contains("--resume") && command.contains("search.generations=40"),
+        "{command}"
+    );
+    let o = optimize(&out, &[&RESUMABLE[..], &["--resume"]].concat());
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(
+        std::fs::read(out.join("evaluations.csv")).unwrap(),
+        std::fs::read(whole.join("evaluations.csv")).unwrap()
+    );
+    // Another study in the same folder is refused.
+    let mut other = RESUMABLE.to_vec();
+    other.extend(["--resume", "--seed", "7"]);
+    let o = optimize(&out, &other);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("holds a run of a different study"),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+#[test]
+fn optimize_resume_refuses_an_altered_evaluations_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    assert!(optimize(&out, &SMALL).status.success());
+    let p = out.join("evaluations.csv");
+    let mut t = std::fs::read(&p).unwrap();
+    let at = t.len() / 2;
+    t[at] = if t[at] == b'1' { b'2' } else { b'1' };
+    std::fs::write(&p, &t).unwrap();
+    let o = optimize(&out, &[&SMALL[..], &["--resume"]].concat());
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("have changed since"),
+        "{}",
+        text(&o.stderr)
+    );
+    assert_eq!(std::fs::read(&p).unwrap(), t, "the file was changed");
+}

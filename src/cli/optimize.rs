@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use super::backend_args::BackendArgs;
 use super::BadInput;
 use crate::report::study as out;
-use crate::search::run::{run, Evaluated, SearchError};
+use crate::search::run::{run, Evaluated, Progress, SearchCheckpoint, SearchError};
 use crate::search::study::Study;
 
 #[derive(clap::Args, Debug)]
@@ -19,7 +19,12 @@ pub struct Args {
     /// Output folder (default: a new folder under runs/).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Write into a --out that already holds files, replacing them.
+    /// Continue the study in --out where it stopped (same study and --set
+    /// options; evaluations.csv continues byte for byte).
+    #[arg(long)]
+    pub resume: bool,
+    /// Write into a --out that already holds files, replacing them; with
+    /// --resume, continue on another backend, precision or version.
     #[arg(long)]
     pub force: bool,
     /// Seed of the search (overrides the study's), a whole number ≥ 0.
@@ -52,16 +57,72 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
         .map_or("paper-table1".to_string(), |s| {
             s.to_string_lossy().into_owned()
         });
+    if args.resume && args.out.is_none() {
+        return Err(BadInput(
+            "--resume needs --out DIR, the folder of the study to continue".into(),
+        )
+        .into());
+    }
     let dir = args.out.clone().unwrap_or_else(|| fresh_dir(&stem));
+    let refused = |e: SearchError| -> anyhow::Error {
+        match e {
+            SearchError::Backend(b) => anyhow::Error::new(b),
+            other => anyhow::Error::new(BadInput(other.to_string())),
+        }
+    };
+    let existing = match SearchCheckpoint::read(&dir) {
+        Ok(c) => c,
+        // Starting over: whatever the folder held is replaced.
+        Err(_) if args.force && !args.resume => None,
+        Err(e) => return Err(refused(e)),
+    };
     let used = std::fs::read_dir(&dir).is_ok_and(|mut d| d.next().is_some());
-    if used && !args.force {
+    if used && !args.force && !args.resume {
         return Err(BadInput(format!(
-            "--out {} already holds files (an earlier run?); choose a new --out, or add --force to replace them",
+            "--out {} already holds files (an earlier run?); {}choose a new --out, or add --force to replace them",
+            dir.display(),
+            if existing.is_some() { "continue it with --resume, " } else { "" }
+        ))
+        .into());
+    }
+    let has_results = dir.join("evaluations.csv").exists();
+    if args.resume && existing.is_none() && has_results && !args.force {
+        return Err(BadInput(format!(
+            "{} has evaluations.csv but no checkpoint.json, so it cannot be resumed; add --force to start over, or choose a new --out",
             dir.display()
         ))
         .into());
     }
     let mut evaluator = args.backend.open()?;
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| BadInput(format!("cannot write into {}: {e}", dir.display())))?;
+    let _lock = crate::sweep::runner::lock(&dir).map_err(|e| BadInput(e.to_string()))?;
+    let resume = match existing {
+        Some(cp) if args.resume => {
+            if cp.study_hash != study.hash() {
+                return Err(BadInput(format!(
+                    "{} holds a run of a different study (study {}; now {}): the study file, --set or --seed changed since it started; use the same ones, or a new --out",
+                    dir.display(),
+                    cp.study_hash,
+                    study.hash()
+                ))
+                .into());
+            }
+            let diffs = cp
+                .info
+                .differences(&crate::sweep::runner::RunInfo::new(evaluator.as_ref()));
+            if !diffs.is_empty() && !args.force {
+                return Err(BadInput(format!(
+                    "{} was started with {}: its evaluations.csv would mix both. Resume with the same --backend/--precision, or add --force to mix them anyway",
+                    dir.display(),
+                    diffs.join(", ")
+                ))
+                .into());
+            }
+            Some(cp)
+        }
+        _ => None,
+    };
     let stop = super::sweep::stop_on_signals()?;
     if !args.quiet {
         eprintln!(
@@ -86,27 +147,31 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
         );
     }
     let quiet = args.quiet;
-    let summary = run(&study, evaluator.as_mut(), &dir, &stop, |p| {
-        if !quiet {
-            eprintln!(
-                "  gen {:>3} {:<6} {:>5} evaluations  best {:>12.6}  feasible {:>5.1}%{}",
-                p.generation,
-                p.phase,
-                p.evaluations,
-                p.best,
-                100.0 * p.feasible_share,
-                if p.hypervolume.is_finite() {
-                    format!("  hypervolume {:.6}", p.hypervolume)
-                } else {
-                    String::new()
-                }
-            );
-        }
-    })
-    .map_err(|e| match e {
-        SearchError::Io { .. } => anyhow::Error::new(BadInput(e.to_string())),
-        SearchError::Backend(b) => anyhow::Error::new(b),
-    })?;
+    let summary = run(
+        &study,
+        evaluator.as_mut(),
+        &dir,
+        &stop,
+        resume,
+        |p: &Progress| {
+            if !quiet {
+                eprintln!(
+                    "  gen {:>3} {:<6} {:>5} evaluations  best {:>12.6}  feasible {:>5.1}%{}",
+                    p.generation,
+                    p.phase,
+                    p.evaluations,
+                    p.best,
+                    100.0 * p.feasible_share,
+                    if p.hypervolume.is_finite() {
+                        format!("  hypervolume {:.6}", p.hypervolume)
+                    } else {
+                        String::new()
+                    }
+                );
+            }
+        },
+    )
+    .map_err(refused)?;
     let write = |name: &str, r: std::io::Result<()>| {
         r.map_err(|e| BadInput(format!("cannot write {}: {e}", dir.join(name).display())))
     };
@@ -176,8 +241,10 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
     println!("outputs in {}", dir.display());
     if summary.interrupted {
         eprintln!(
-            "interrupted after generation {} ({} evaluations); best.csv, table.md and run.json describe what was done",
-            summary.generations, summary.evaluations
+            "interrupted after generation {} ({} evaluations); best.csv, table.md and run.json describe what was done; continue with: {}",
+            summary.generations,
+            summary.evaluations,
+            super::sweep::resume_command(&dir)
         );
         std::process::exit(130);
     }

@@ -63,7 +63,7 @@ pub(crate) fn shell_quote(word: &str) -> String {
 
 /// The command line that continues this run exactly: this process's own
 /// arguments, with `--out DIR` and `--resume` added where missing.
-fn resume_command(dir: &std::path::Path) -> String {
+pub(crate) fn resume_command(dir: &std::path::Path) -> String {
     let mut words: Vec<String> = std::env::args().collect();
     if words.is_empty() {
         words.push("pamsnake".into());

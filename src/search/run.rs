@@ -19,6 +19,8 @@ use super::{Fitness, Optimizer};
 use crate::backends::{BackendError, Evaluator};
 use crate::integration::Outcome;
 use crate::report::{cell, outcome_cells, outcome_header};
+use crate::sweep::checkpoint::{self, Fnv};
+use crate::sweep::runner::RunInfo;
 
 /// One evaluated design with everything the outputs report.
 #[derive(Clone, Debug)]
@@ -33,6 +35,83 @@ pub struct Evaluated {
     pub outcome: Option<Outcome>,
     pub constraints: Vec<f64>,
     pub fitness: Fitness,
+    /// (mean_vt mm/s, cost of transport) when feasible, for the scatter plot.
+    pub scatter: Option<(f64, f64)>,
+    /// Replayed from a checkpoint: `outcome` is None until simulated again.
+    pub restored: bool,
+}
+
+/// One evaluation as a study's checkpoint keeps it (f64 bit patterns):
+/// enough to replay the optimiser exactly and to draw the summary.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Recorded {
+    pub unit: Vec<u64>,
+    pub objectives: Vec<u64>,
+    pub violation: u64,
+    pub constraints: Vec<u64>,
+    pub scatter: Option<[u64; 2]>,
+}
+
+/// What a study has durably done, replaced atomically after every
+/// generation. A resume replays the optimiser on the recorded fitness
+/// values (it is deterministic), so evaluations.csv continues byte for byte.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct SearchCheckpoint {
+    pub study_hash: String,
+    pub info: RunInfo,
+    /// Length and FNV-1a of evaluations.csv and progress.csv that the
+    /// recorded generations fill (0: nothing written yet).
+    pub evaluations_bytes: u64,
+    pub evaluations_fnv: String,
+    pub progress_bytes: u64,
+    pub progress_fnv: String,
+    /// Generations 1, 2, … (generation 0, the current design, is simulated
+    /// again on resume).
+    pub generations: Vec<Vec<Recorded>>,
+}
+
+pub const CHECKPOINT: &str = "checkpoint.json";
+
+impl SearchCheckpoint {
+    /// The checkpoint in `dir`, if any.
+    pub fn read(dir: &Path) -> Result<Option<Self>, SearchError> {
+        let p = dir.join(CHECKPOINT);
+        match std::fs::read_to_string(&p) {
+            Ok(t) => serde_json::from_str(&t).map(Some).map_err(|e| {
+                SearchError::Refused(format!(
+                    "{} is damaged or not a study's ({e}); start over with --force or use a new --out",
+                    p.display()
+                ))
+            }),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(SearchError::Io { path: p, source: e }),
+        }
+    }
+
+    fn write(&self, dir: &Path) -> Result<(), SearchError> {
+        let text = serde_json::to_string(self).expect("plain data");
+        checkpoint::write_atomic(dir, CHECKPOINT, text.as_bytes()).map_err(io(dir))
+    }
+}
+
+fn bits(xs: &[f64]) -> Vec<u64> {
+    xs.iter().map(|x| x.to_bits()).collect()
+}
+
+fn floats(xs: &[u64]) -> Vec<f64> {
+    xs.iter().map(|&x| f64::from_bits(x)).collect()
+}
+
+impl Recorded {
+    fn of(e: &Evaluated) -> Self {
+        Recorded {
+            unit: bits(&e.candidate.unit),
+            objectives: bits(&e.fitness.objectives),
+            violation: e.fitness.violation.to_bits(),
+            constraints: bits(&e.constraints),
+            scatter: e.scatter.map(|(a, b)| [a.to_bits(), b.to_bits()]),
+        }
+    }
 }
 
 /// Why a search could not run.
@@ -40,6 +119,8 @@ pub struct Evaluated {
 pub enum SearchError {
     #[error("{0}")]
     Backend(#[from] BackendError),
+    #[error("{0}")]
+    Refused(String),
     #[error("cannot write {path}: {source}")]
     Io {
         path: PathBuf,
@@ -89,6 +170,9 @@ struct LineFile {
     file: File,
     path: PathBuf,
     staged: csv::Writer<Vec<u8>>,
+    /// Bytes written and their checksum.
+    len: u64,
+    fnv: Fnv,
 }
 
 impl LineFile {
@@ -98,7 +182,47 @@ impl LineFile {
             file,
             path,
             staged: csv::Writer::from_writer(Vec::new()),
+            len: 0,
+            fnv: Fnv::default(),
         })
+    }
+
+    /// Reopens a file a checkpoint covers `len` bytes of (checksum `fnv`),
+    /// refusing it when shorter or changed and dropping what follows.
+    fn resume(path: PathBuf, len: u64, fnv: &str) -> Result<Self, SearchError> {
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(&path)
+            .map_err(|e| {
+                SearchError::Refused(format!(
+                    "cannot open {} ({e}), which the checkpoint covers {len} bytes of; restore it, or start over with --force",
+                    path.display()
+                ))
+            })?;
+        let what = format!("checkpoint.json covers {len} bytes of {}", path.display());
+        match checkpoint::prefix_hash(&mut file, len).map_err(io(&path))? {
+            None => Err(SearchError::Refused(format!(
+                "{what}, but the file is shorter: evaluations were lost or the file was replaced. Nothing was changed; restore it, or start over with --force"
+            ))),
+            Some(h) if h.hex() != fnv => Err(SearchError::Refused(format!(
+                "{what}, but those bytes have changed since (checksum {} ≠ {fnv} recorded). Nothing was changed; restore it, or start over with --force",
+                h.hex()
+            ))),
+            Some(h) => {
+                // What follows is a generation a kill left unrecorded.
+                file.set_len(len).map_err(io(&path))?;
+                use std::io::{Seek, SeekFrom};
+                file.seek(SeekFrom::End(0)).map_err(io(&path))?;
+                Ok(Self {
+                    file,
+                    path,
+                    staged: csv::Writer::from_writer(Vec::new()),
+                    len,
+                    fnv: h,
+                })
+            }
+        }
     }
 
     fn write_record<I, T>(&mut self, record: I) -> Result<(), SearchError>
@@ -114,7 +238,14 @@ impl LineFile {
         let bytes = staged
             .into_inner()
             .map_err(|e| io(&self.path)(e.into_error()))?;
-        self.file.write_all(&bytes).map_err(io(&self.path))
+        self.file.write_all(&bytes).map_err(io(&self.path))?;
+        self.len += bytes.len() as u64;
+        self.fnv.update(&bytes);
+        Ok(())
+    }
+
+    fn sync(&mut self) -> Result<(), SearchError> {
+        self.file.sync_data().map_err(io(&self.path))
     }
 }
 
@@ -194,6 +325,34 @@ impl Writers {
         self.evaluations.flush()?;
         self.progress.flush()
     }
+
+    /// Reopens both files where `cp` left them.
+    fn resume(dir: &Path, cp: &SearchCheckpoint) -> Result<Self, SearchError> {
+        Ok(Self {
+            evaluations: LineFile::resume(
+                dir.join("evaluations.csv"),
+                cp.evaluations_bytes,
+                &cp.evaluations_fnv,
+            )?,
+            progress: LineFile::resume(
+                dir.join("progress.csv"),
+                cp.progress_bytes,
+                &cp.progress_fnv,
+            )?,
+        })
+    }
+
+    /// Flushes durably and records the files' state in `cp`.
+    fn commit(&mut self, cp: &mut SearchCheckpoint) -> Result<(), SearchError> {
+        self.flush()?;
+        self.evaluations.sync()?;
+        self.progress.sync()?;
+        cp.evaluations_bytes = self.evaluations.len;
+        cp.evaluations_fnv = self.evaluations.fnv.hex();
+        cp.progress_bytes = self.progress.len;
+        cp.progress_fnv = self.progress.fnv.hex();
+        Ok(())
+    }
 }
 
 /// A full CSV record of one evaluation.
@@ -256,6 +415,14 @@ fn evaluate(
                     .collect(),
                 _ => vec![f64::INFINITY; study.objectives.len()],
             };
+            let fitness = Fitness {
+                objectives,
+                violation,
+            };
+            let scatter = outcome
+                .as_ref()
+                .filter(|_| fitness.feasible())
+                .map(|o| (o.metrics.mean_vt * 1000.0, o.metrics.cost_of_transport));
             Evaluated {
                 index: 0,
                 generation,
@@ -263,10 +430,9 @@ fn evaluate(
                 candidate,
                 outcome,
                 constraints,
-                fitness: Fitness {
-                    objectives,
-                    violation,
-                },
+                fitness,
+                scatter,
+                restored: false,
             }
         })
         .collect())
@@ -287,25 +453,58 @@ fn optimizer(study: &Study, start: &[f64], start_fitness: &Fitness) -> Box<dyn O
     }
 }
 
-/// Runs a study, writing into `dir` as it goes. `stop` is polled between
-/// generations (SIGINT/SIGTERM set it): the summary is then of what is done.
+/// Runs a study, writing into `dir` as it goes, or continues the one
+/// `resume` describes. `stop` is polled between generations (SIGINT/SIGTERM
+/// set it): the summary is then of what is done.
 pub fn run(
     study: &Study,
     evaluator: &mut dyn Evaluator,
     dir: &Path,
     stop: &AtomicBool,
+    resume: Option<SearchCheckpoint>,
     mut on_generation: impl FnMut(&Progress),
 ) -> Result<Summary, SearchError> {
     let started = Instant::now();
-    let mut writers = Writers::new(dir, study)?;
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let resume = resume.filter(|cp| cp.evaluations_bytes > 0);
+    let mut checkpoint = SearchCheckpoint {
+        study_hash: study.hash(),
+        info: RunInfo::new(evaluator),
+        evaluations_bytes: 0,
+        evaluations_fnv: Fnv::default().hex(),
+        progress_bytes: 0,
+        progress_fnv: Fnv::default().hex(),
+        generations: Vec::new(),
+    };
+    let (mut writers, replay) = match resume {
+        Some(cp) => {
+            let w = Writers::resume(dir, &cp)?;
+            checkpoint = SearchCheckpoint {
+                info: checkpoint.info,
+                ..cp
+            };
+            let replay = std::mem::take(&mut checkpoint.generations);
+            (w, replay)
+        }
+        None => {
+            // Claim the folder first: a run killed from here on resumes.
+            checkpoint.write(dir)?;
+            (Writers::new(dir, study)?, Vec::new())
+        }
+    };
+    let resumed = checkpoint.evaluations_bytes > 0;
     let mut all: Vec<Evaluated> = Vec::new();
     let history = Vec::new();
 
-    // Generation 0: the scenario's own (current) design.
+    // Generation 0: the scenario's own (current) design (simulated again on
+    // resume, not written again).
     let start = study.space.unit_of(&study.scenario);
     let current = evaluate(study, evaluator, std::slice::from_ref(&start), 0, "current")?.remove(0);
-    writers.evaluation(study, &current)?;
-    writers.flush()?;
+    if !resumed {
+        writers.evaluation(study, &current)?;
+        writers.commit(&mut checkpoint)?;
+        checkpoint.write(dir)?;
+    }
     all.push(current.clone());
     let hv_reference = (study.objectives.len() == 2).then(|| {
         study.hv_reference.unwrap_or_else(|| {
@@ -333,6 +532,9 @@ pub fn run(
         hv_reference,
         on_generation: &mut on_generation,
         stop,
+        dir,
+        checkpoint,
+        replay: replay.into(),
     };
     let mut global = optimizer(study, &start, &current.fitness);
     search.phase(
@@ -341,8 +543,9 @@ pub fn run(
         study.generations,
         study.evaluations,
     )?;
-    let global_best = best_of(&search.all).clone();
+    let global_index = best_of(&search.all).index;
     if study.polish && study.objectives.len() == 1 && !stop.load(Ordering::SeqCst) {
+        let global_best = &search.all[global_index];
         let mut polish = PatternSearch::new(
             &global_best.candidate.unit,
             global_best.fitness.clone(),
@@ -355,27 +558,51 @@ pub fn run(
             None,
         )?;
     }
+    if !search.replay.is_empty() {
+        return Err(SearchError::Refused(format!(
+            "the checkpoint in {} records more generations than this study runs: the study changed; start over with --force or use a new --out",
+            dir.display()
+        )));
+    }
     let Search {
+        evaluator,
         mut writers,
-        all,
+        mut all,
         history,
         generation,
         ..
     } = search;
     writers.flush()?;
 
-    let best = best_of(&all).clone();
-    let pareto = if study.objectives.len() == 2 {
-        pareto_set(&all)
+    // The designs the outputs describe in full, simulated again where they
+    // were replayed from the checkpoint.
+    let best_index = best_of(&all).index;
+    let pareto_indices: Vec<usize> = if study.objectives.len() == 2 {
+        pareto_set(&all).iter().map(|e| e.index).collect()
     } else {
         Vec::new()
     };
-    let scatter = all
-        .iter()
-        .filter(|e| e.fitness.feasible())
-        .filter_map(|e| e.outcome.as_ref())
-        .map(|o| (o.metrics.mean_vt * 1000.0, o.metrics.cost_of_transport))
+    let mut needed: Vec<usize> = [best_index, global_index]
+        .into_iter()
+        .chain(pareto_indices.iter().copied())
+        .filter(|&i| all[i].restored && all[i].candidate.simulable())
         .collect();
+    needed.sort_unstable();
+    needed.dedup();
+    if !needed.is_empty() {
+        let batch: Vec<_> = needed
+            .iter()
+            .map(|&i| all[i].candidate.scenario.clone())
+            .collect();
+        let outcomes = evaluator.evaluate(&batch, &mut |_| {})?;
+        for (&i, o) in needed.iter().zip(outcomes) {
+            all[i].outcome = Some(o);
+        }
+    }
+    let best = all[best_index].clone();
+    let global_best = all[global_index].clone();
+    let pareto = pareto_indices.iter().map(|&i| all[i].clone()).collect();
+    let scatter = all.iter().filter_map(|e| e.scatter).collect();
     Ok(Summary {
         current,
         best,
@@ -402,6 +629,10 @@ struct Search<'a> {
     hv_reference: Option<[f64; 2]>,
     on_generation: &'a mut dyn FnMut(&Progress),
     stop: &'a AtomicBool,
+    dir: &'a Path,
+    checkpoint: SearchCheckpoint,
+    /// Recorded generations still to replay.
+    replay: std::collections::VecDeque<Vec<Recorded>>,
 }
 
 impl Search<'_> {
@@ -417,7 +648,8 @@ impl Search<'_> {
         loop {
             let budget_left = last_generation.is_none_or(|g| self.generation < g)
                 && evaluations.is_none_or(|e| self.all.len() < e);
-            if !budget_left || opt.converged() || self.stop.load(Ordering::SeqCst) {
+            let stopped = self.replay.is_empty() && self.stop.load(Ordering::SeqCst);
+            if !budget_left || opt.converged() || stopped {
                 return Ok(());
             }
             let points = opt.ask();
@@ -425,24 +657,70 @@ impl Search<'_> {
                 return Ok(());
             }
             self.generation += 1;
-            let fresh = evaluate(self.study, self.evaluator, &points, self.generation, phase)?;
+            let (fresh, replayed) = match self.replay.pop_front() {
+                Some(rec) => (self.restore(&points, rec, phase)?, true),
+                None => (
+                    evaluate(self.study, self.evaluator, &points, self.generation, phase)?,
+                    false,
+                ),
+            };
             let fitness: Vec<Fitness> = fresh.iter().map(|e| e.fitness.clone()).collect();
             opt.tell(&fitness);
-            self.record(fresh, phase)?;
+            self.record(fresh, phase, replayed)?;
         }
     }
 
-    /// Appends a generation to the files and the progress history.
+    /// A recorded generation, for the points the optimiser asks again.
+    fn restore(
+        &self,
+        points: &[Vec<f64>],
+        rec: Vec<Recorded>,
+        phase: &'static str,
+    ) -> Result<Vec<Evaluated>, SearchError> {
+        if rec.len() != points.len() || points.iter().zip(&rec).any(|(p, r)| bits(p) != r.unit) {
+            return Err(SearchError::Refused(format!(
+                "replaying the checkpoint in {} gave other designs than it records at generation {}: the study or pamsnake changed; start over with --force or use a new --out",
+                self.dir.display(),
+                self.generation
+            )));
+        }
+        Ok(points
+            .iter()
+            .zip(rec)
+            .map(|(u, r)| Evaluated {
+                index: 0,
+                generation: self.generation,
+                phase,
+                candidate: self.study.space.candidate(&self.study.base, u),
+                outcome: None,
+                constraints: floats(&r.constraints),
+                fitness: Fitness {
+                    objectives: floats(&r.objectives),
+                    violation: f64::from_bits(r.violation),
+                },
+                scatter: r
+                    .scatter
+                    .map(|[a, b]| (f64::from_bits(a), f64::from_bits(b))),
+                restored: true,
+            })
+            .collect())
+    }
+
+    /// Appends a generation to the files (unless `replayed`: they hold it),
+    /// the checkpoint and the progress history.
     fn record(
         &mut self,
         mut fresh: Vec<Evaluated>,
         phase: &'static str,
+        replayed: bool,
     ) -> Result<(), SearchError> {
         let study = self.study;
         let offset = self.all.len();
         for (k, e) in fresh.iter_mut().enumerate() {
             e.index = offset + k;
-            self.writers.evaluation(study, e)?;
+            if !replayed {
+                self.writers.evaluation(study, e)?;
+            }
         }
         let feasible: Vec<f64> = fresh
             .iter()
@@ -489,9 +767,15 @@ impl Search<'_> {
             feasible_share: feasible.len() as f64 / fresh.len().max(1) as f64,
             hypervolume: hv,
         };
-        self.writers.progress(&p)?;
-        self.writers.flush()?;
-        (self.on_generation)(&p);
+        self.checkpoint
+            .generations
+            .push(fresh.iter().map(Recorded::of).collect());
+        if !replayed {
+            self.writers.progress(&p)?;
+            self.writers.commit(&mut self.checkpoint)?;
+            self.checkpoint.write(self.dir)?;
+            (self.on_generation)(&p);
+        }
         self.history.push(p);
         Ok(())
     }

@@ -433,6 +433,31 @@ impl Study {
         })
     }
 
+    /// A 64-bit FNV-1a hash of everything that defines the evaluations, for
+    /// the resume check.
+    pub fn hash(&self) -> String {
+        let canonical = format!(
+            "{}\n{:?}\n{:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
+            self.scenario.to_toml(),
+            self.space.variables,
+            self.space.derive_h2,
+            self.space.h2_bounds,
+            self.space.slip_tolerance,
+            self.algorithm,
+            self.objectives,
+            self.population,
+            self.generations,
+            self.evaluations,
+            self.seed,
+            self.polish,
+            self.polish_generations,
+            self.hv_reference,
+        );
+        let mut h = crate::sweep::checkpoint::Fnv::default();
+        h.update(canonical.as_bytes());
+        h.hex()
+    }
+
     /// Overrides the seed (from `--seed`).
     pub fn with_seed(mut self, seed: Option<u64>) -> Self {
         if let Some(s) = seed {
