@@ -331,3 +331,35 @@ fn implausible_values_are_warned_about_not_refused() {
     assert!(o.status.success(), "{e}");
     assert!(e.contains("is resolved by only"), "{e}");
 }
+
+#[test]
+fn a_run_estimated_over_an_hour_is_warned_about_first() {
+    use std::io::BufRead;
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pamsnake"))
+        .args([
+            "sweep",
+            "sweeps/module-h1-w.toml",
+            "--backend",
+            "cpu",
+            "--set",
+            "sweep.points=2000",
+            "--out",
+            dir.path().join("r").to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let first = std::io::BufReader::new(child.stderr.take().unwrap())
+        .lines()
+        .next()
+        .unwrap()
+        .unwrap();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        first.starts_with("warning: this run simulates about") && first.contains("hours"),
+        "{first}"
+    );
+}

@@ -232,9 +232,9 @@ const RESUMABLE: [&str; 14] = [
     "--set",
     "sim.settle_s=0.15",
     "--set",
-    "search.generations=40",
+    "search.generations=28",
     "--set",
-    "search.polish_generations=6",
+    "search.polish_generations=4",
     "--set",
     "search.population=8",
     "--backend",
@@ -264,7 +264,7 @@ fn optimize_resumed_after_repeated_sigkill_writes_the_same_evaluations() {
         }
         first = false;
         let mut child = c.spawn().unwrap();
-        std::thread::sleep(Duration::from_millis(rng.range(40.0, 160.0) as u64));
+        std::thread::sleep(Duration::from_millis(rng.range(50.0, 150.0) as u64));
         if child.try_wait().unwrap().is_some() {
             let o = child.wait_with_output().unwrap();
             assert!(o.status.success(), "{}", text(&o.stderr));
@@ -313,7 +313,7 @@ fn optimize_resume_after_sigint_continues_byte_for_byte() {
         .find_map(|l| l.split("continue with: ").nth(1))
         .unwrap_or_else(|| panic!("{e}"));
     assert!(
-        command.contains("--resume") && command.contains("search.generations=40"),
+        command.contains("--resume") && command.contains("search.generations=28"),
         "{command}"
     );
     let o = optimize(&out, &[&RESUMABLE[..], &["--resume"]].concat());

@@ -124,6 +124,16 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
         _ => None,
     };
     let stop = super::sweep::stop_on_signals()?;
+    let budget = match (study.evaluations, study.generations) {
+        (Some(e), _) => Some(e as f64),
+        (None, Some(g)) => study.population.map(|p| {
+            g as f64 * p as f64 + study.polish_generations as f64 * 2.0 * study.space.dims() as f64
+        }),
+        _ => None,
+    };
+    if let Some(w) = budget.and_then(|b| crate::limits::long_run_warning(b, &study.scenario)) {
+        eprintln!("warning: {w}");
+    }
     if !args.quiet {
         eprintln!(
             "{}: {} over {} variables ({}), objectives {:?}, seed {}; writing {}",

@@ -167,6 +167,9 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
     let mut evaluator = args.backend.open()?;
     let stop = stop_on_signals()?;
     let total = shard.len(spec.count());
+    if let Some(w) = crate::limits::long_run_warning(total as f64, &spec.scenario) {
+        eprintln!("warning: {w}");
+    }
     eprintln!(
         "{}: {} designs{} on {}; writing {}",
         spec.origin,
