@@ -15,6 +15,11 @@ pub use source::Source;
 use crate::integration::{Integrator, SimSettings, StepRule};
 use crate::model::{Gait, Model};
 
+/// Largest joint amplitude the chains' side rule is valid for (deg).
+pub const MAX_PLAUSIBLE_AMPLITUDE_DEG: f64 = 60.0;
+/// Fewest integration steps per gait period that resolve it.
+const MIN_STEPS_PER_PERIOD: f64 = 20.0;
+
 /// A model with its simulation settings: one complete design to simulate.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Scenario {
@@ -134,6 +139,14 @@ fn convert(key: &KeySpec, value: &toml_edit::Value) -> Result<Value, String> {
     let path = key.path();
     let x = match value {
         toml_edit::Value::Integer(i) => *i.value() as f64,
+        // A count is an integer: a float such as 1e19 would be cast to a
+        // saturated usize and allocate without bound.
+        toml_edit::Value::Float(f) if key.kind == Kind::Count => {
+            return Err(format!(
+                "`{path}` must be a whole number written as an integer (e.g. 4), not {}",
+                f.value()
+            ))
+        }
         toml_edit::Value::Float(f) => *f.value(),
         toml_edit::Value::String(s) if key.kind == Kind::RealOrAuto && s.value() == "auto" => {
             return Ok(Value::Auto)
@@ -347,6 +360,9 @@ impl Scenario {
                 format!("`robot.links` must be at least 2, not {}", r.links),
             ));
         }
+        if let Err(m) = crate::limits::check_links("`robot.links`", r.links as u64) {
+            return Err(("robot.links", m));
+        }
         if !(r.contraction_limit > 0.0 && r.contraction_limit < 1.0) {
             return Err((
                 "robot.contraction_limit",
@@ -406,7 +422,7 @@ impl Scenario {
         if sim.integrator == Integrator::Stiff {
             sample_grid_rule(sim)?;
         }
-        let mut warnings = Vec::new();
+        let mut warnings = self.plausibility();
         let residual = r.equality_residual();
         if residual != 0.0 {
             warnings.push(format!(
@@ -416,6 +432,42 @@ impl Scenario {
             ));
         }
         Ok(warnings)
+    }
+
+    /// Values outside the model's validity, which still run: an amplitude
+    /// beyond the chains' side rule, a gait period too few steps resolve, a
+    /// duration that samples less than one period after settling.
+    pub fn plausibility(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let gait = &self.model.gait;
+        let amplitude = gait.amplitude.to_degrees().abs();
+        if amplitude > MAX_PLAUSIBLE_AMPLITUDE_DEG {
+            out.push(format!(
+                "`gait.amplitude_deg` = {amplitude} is beyond ~{MAX_PLAUSIBLE_AMPLITUDE_DEG}°, where the chains' side rule stops holding: results are outside the model's validity"
+            ));
+        }
+        if gait.omega > 0.0 && gait.omega.is_finite() {
+            let period = 2.0 * std::f64::consts::PI / gait.omega;
+            // What resolves the gait: the sample grid (stiff) or the step (rk4).
+            let (step, what, keys) = match (self.sim.integrator, self.sim.dt) {
+                (Integrator::Stiff, _) => (self.sim.sample_s, "samples", "`sim.sample_s`"),
+                (Integrator::Rk4, StepRule::Fixed(dt)) => (dt, "steps", "`sim.dt_s`"),
+                (Integrator::Rk4, StepRule::Auto) => (self.sim.max_dt, "steps", "`sim.max_dt_s`"),
+            };
+            if step > period / MIN_STEPS_PER_PERIOD {
+                out.push(format!(
+                    "the gait period {period:.3e} s is resolved by only {:.1} {what} of {step:.3e} s (want ≥ {MIN_STEPS_PER_PERIOD}): lower {keys} or `gait.frequency_hz`",
+                    period / step
+                ));
+            }
+            if self.sim.duration < self.sim.settle + period {
+                out.push(format!(
+                    "`sim.duration_s` = {} s is shorter than `sim.settle_s` + one gait period ({} + {period:.3} s): the metrics average less than one cycle",
+                    self.sim.duration, self.sim.settle
+                ));
+            }
+        }
+        out
     }
 
     /// Every key's value, in file units, in schema order.

@@ -3,8 +3,9 @@
 //! the output files as it finishes, so an interrupted run keeps its work.
 
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use super::cmaes::CmaEs;
@@ -18,10 +19,14 @@ use super::{Fitness, Optimizer};
 use crate::backends::{BackendError, Evaluator};
 use crate::integration::Outcome;
 use crate::report::{cell, outcome_cells, outcome_header};
+use crate::sweep::checkpoint::{self, Fnv};
+use crate::sweep::runner::RunInfo;
 
 /// One evaluated design with everything the outputs report.
 #[derive(Clone, Debug)]
 pub struct Evaluated {
+    /// Position in evaluations.csv (0: the current design).
+    pub index: usize,
     pub generation: u32,
     /// "current", "global" or "polish".
     pub phase: &'static str,
@@ -30,6 +35,83 @@ pub struct Evaluated {
     pub outcome: Option<Outcome>,
     pub constraints: Vec<f64>,
     pub fitness: Fitness,
+    /// (mean_vt mm/s, cost of transport) when feasible, for the scatter plot.
+    pub scatter: Option<(f64, f64)>,
+    /// Replayed from a checkpoint: `outcome` is None until simulated again.
+    pub restored: bool,
+}
+
+/// One evaluation as a study's checkpoint keeps it (f64 bit patterns):
+/// enough to replay the optimiser exactly and to draw the summary.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Recorded {
+    pub unit: Vec<u64>,
+    pub objectives: Vec<u64>,
+    pub violation: u64,
+    pub constraints: Vec<u64>,
+    pub scatter: Option<[u64; 2]>,
+}
+
+/// What a study has durably done, replaced atomically after every
+/// generation. A resume replays the optimiser on the recorded fitness
+/// values (it is deterministic), so evaluations.csv continues byte for byte.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct SearchCheckpoint {
+    pub study_hash: String,
+    pub info: RunInfo,
+    /// Length and FNV-1a of evaluations.csv and progress.csv that the
+    /// recorded generations fill (0: nothing written yet).
+    pub evaluations_bytes: u64,
+    pub evaluations_fnv: String,
+    pub progress_bytes: u64,
+    pub progress_fnv: String,
+    /// Generations 1, 2, … (generation 0, the current design, is simulated
+    /// again on resume).
+    pub generations: Vec<Vec<Recorded>>,
+}
+
+pub const CHECKPOINT: &str = "checkpoint.json";
+
+impl SearchCheckpoint {
+    /// The checkpoint in `dir`, if any.
+    pub fn read(dir: &Path) -> Result<Option<Self>, SearchError> {
+        let p = dir.join(CHECKPOINT);
+        match std::fs::read_to_string(&p) {
+            Ok(t) => serde_json::from_str(&t).map(Some).map_err(|e| {
+                SearchError::Refused(format!(
+                    "{} is damaged or not a study's ({e}); start over with --force or use a new --out",
+                    p.display()
+                ))
+            }),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(SearchError::Io { path: p, source: e }),
+        }
+    }
+
+    fn write(&self, dir: &Path) -> Result<(), SearchError> {
+        let text = serde_json::to_string(self).expect("plain data");
+        checkpoint::write_atomic(dir, CHECKPOINT, text.as_bytes()).map_err(io(dir))
+    }
+}
+
+fn bits(xs: &[f64]) -> Vec<u64> {
+    xs.iter().map(|x| x.to_bits()).collect()
+}
+
+fn floats(xs: &[u64]) -> Vec<f64> {
+    xs.iter().map(|&x| f64::from_bits(x)).collect()
+}
+
+impl Recorded {
+    fn of(e: &Evaluated) -> Self {
+        Recorded {
+            unit: bits(&e.candidate.unit),
+            objectives: bits(&e.fitness.objectives),
+            violation: e.fitness.violation.to_bits(),
+            constraints: bits(&e.constraints),
+            scatter: e.scatter.map(|(a, b)| [a.to_bits(), b.to_bits()]),
+        }
+    }
 }
 
 /// Why a search could not run.
@@ -37,6 +119,8 @@ pub struct Evaluated {
 pub enum SearchError {
     #[error("{0}")]
     Backend(#[from] BackendError),
+    #[error("{0}")]
+    Refused(String),
     #[error("cannot write {path}: {source}")]
     Io {
         path: PathBuf,
@@ -61,6 +145,8 @@ pub struct Summary {
     pub history: Vec<Progress>,
     /// (mean_vt mm/s, cost of transport) of every feasible evaluation.
     pub scatter: Vec<(f64, f64)>,
+    /// Stopped by a signal before the budget was spent.
+    pub interrupted: bool,
 }
 
 /// One row of progress.csv.
@@ -77,11 +163,96 @@ pub struct Progress {
     pub hypervolume: f64,
 }
 
+/// A CSV file written in whole lines only: records are staged in memory
+/// and written with one `write_all` per flush, so a kill never leaves a
+/// torn last line from a full buffer.
+struct LineFile {
+    file: File,
+    path: PathBuf,
+    staged: csv::Writer<Vec<u8>>,
+    /// Bytes written and their checksum.
+    len: u64,
+    fnv: Fnv,
+}
+
+impl LineFile {
+    fn create(path: PathBuf) -> Result<Self, SearchError> {
+        let file = File::create(&path).map_err(io(&path))?;
+        Ok(Self {
+            file,
+            path,
+            staged: csv::Writer::from_writer(Vec::new()),
+            len: 0,
+            fnv: Fnv::default(),
+        })
+    }
+
+    /// Reopens a file a checkpoint covers `len` bytes of (checksum `fnv`),
+    /// refusing it when shorter or changed and dropping what follows.
+    fn resume(path: PathBuf, len: u64, fnv: &str) -> Result<Self, SearchError> {
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(&path)
+            .map_err(|e| {
+                SearchError::Refused(format!(
+                    "cannot open {} ({e}), which the checkpoint covers {len} bytes of; restore it, or start over with --force",
+                    path.display()
+                ))
+            })?;
+        let what = format!("checkpoint.json covers {len} bytes of {}", path.display());
+        match checkpoint::prefix_hash(&mut file, len).map_err(io(&path))? {
+            None => Err(SearchError::Refused(format!(
+                "{what}, but the file is shorter: evaluations were lost or the file was replaced. Nothing was changed; restore it, or start over with --force"
+            ))),
+            Some(h) if h.hex() != fnv => Err(SearchError::Refused(format!(
+                "{what}, but those bytes have changed since (checksum {} ≠ {fnv} recorded). Nothing was changed; restore it, or start over with --force",
+                h.hex()
+            ))),
+            Some(h) => {
+                // What follows is a generation a kill left unrecorded.
+                file.set_len(len).map_err(io(&path))?;
+                use std::io::{Seek, SeekFrom};
+                file.seek(SeekFrom::End(0)).map_err(io(&path))?;
+                Ok(Self {
+                    file,
+                    path,
+                    staged: csv::Writer::from_writer(Vec::new()),
+                    len,
+                    fnv: h,
+                })
+            }
+        }
+    }
+
+    fn write_record<I, T>(&mut self, record: I) -> Result<(), SearchError>
+    where
+        I: IntoIterator<Item = T>,
+        T: AsRef<[u8]>,
+    {
+        self.staged.write_record(record).map_err(csv_io(&self.path))
+    }
+
+    fn flush(&mut self) -> Result<(), SearchError> {
+        let staged = std::mem::replace(&mut self.staged, csv::Writer::from_writer(Vec::new()));
+        let bytes = staged
+            .into_inner()
+            .map_err(|e| io(&self.path)(e.into_error()))?;
+        self.file.write_all(&bytes).map_err(io(&self.path))?;
+        self.len += bytes.len() as u64;
+        self.fnv.update(&bytes);
+        Ok(())
+    }
+
+    fn sync(&mut self) -> Result<(), SearchError> {
+        self.file.sync_data().map_err(io(&self.path))
+    }
+}
+
 /// Streams evaluations.csv and progress.csv.
 struct Writers {
-    evaluations: csv::Writer<BufWriter<File>>,
-    progress: csv::Writer<BufWriter<File>>,
-    dir: PathBuf,
+    evaluations: LineFile,
+    progress: LineFile,
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SearchError + '_ {
@@ -115,72 +286,81 @@ pub fn header(study: &Study) -> Vec<String> {
 impl Writers {
     fn new(dir: &Path, study: &Study) -> Result<Self, SearchError> {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
-        let open = |name: &str| -> Result<csv::Writer<BufWriter<File>>, SearchError> {
-            let p = dir.join(name);
-            let f = File::create(&p).map_err(io(&p))?;
-            Ok(csv::Writer::from_writer(BufWriter::new(f)))
-        };
-        let mut evaluations = open("evaluations.csv")?;
-        evaluations
-            .write_record(header(study))
-            .map_err(csv_io(dir))?;
-        let mut progress = open("progress.csv")?;
-        progress
-            .write_record([
-                "generation",
-                "phase",
-                "evaluations",
-                "best",
-                "mean",
-                "feasible_share",
-                "hypervolume",
-            ])
-            .map_err(csv_io(dir))?;
+        let mut evaluations = LineFile::create(dir.join("evaluations.csv"))?;
+        evaluations.write_record(header(study))?;
+        let mut progress = LineFile::create(dir.join("progress.csv"))?;
+        progress.write_record([
+            "generation",
+            "phase",
+            "evaluations",
+            "best",
+            "mean",
+            "feasible_share",
+            "hypervolume",
+        ])?;
         Ok(Self {
             evaluations,
             progress,
-            dir: dir.to_path_buf(),
         })
     }
 
-    fn evaluation(
-        &mut self,
-        study: &Study,
-        e: &Evaluated,
-        index: usize,
-    ) -> Result<(), SearchError> {
-        self.evaluations
-            .write_record(record(study, e, index))
-            .map_err(csv_io(&self.dir))
+    fn evaluation(&mut self, study: &Study, e: &Evaluated) -> Result<(), SearchError> {
+        self.evaluations.write_record(record(study, e))
     }
 
     fn progress(&mut self, p: &Progress) -> Result<(), SearchError> {
-        self.progress
-            .write_record([
-                p.generation.to_string(),
-                p.phase.to_string(),
-                p.evaluations.to_string(),
-                cell(p.best),
-                cell(p.mean),
-                cell(p.feasible_share),
-                cell(p.hypervolume),
-            ])
-            .map_err(csv_io(&self.dir))
+        self.progress.write_record([
+            p.generation.to_string(),
+            p.phase.to_string(),
+            p.evaluations.to_string(),
+            cell(p.best),
+            cell(p.mean),
+            cell(p.feasible_share),
+            cell(p.hypervolume),
+        ])
     }
 
-    /// Pushes both files to the OS after each generation.
+    /// Pushes both files to the OS after each generation, whole lines only.
     fn flush(&mut self) -> Result<(), SearchError> {
-        self.evaluations.flush().map_err(io(&self.dir))?;
-        self.progress.flush().map_err(io(&self.dir))
+        self.evaluations.flush()?;
+        self.progress.flush()
+    }
+
+    /// Reopens both files where `cp` left them.
+    fn resume(dir: &Path, cp: &SearchCheckpoint) -> Result<Self, SearchError> {
+        Ok(Self {
+            evaluations: LineFile::resume(
+                dir.join("evaluations.csv"),
+                cp.evaluations_bytes,
+                &cp.evaluations_fnv,
+            )?,
+            progress: LineFile::resume(
+                dir.join("progress.csv"),
+                cp.progress_bytes,
+                &cp.progress_fnv,
+            )?,
+        })
+    }
+
+    /// Flushes durably and records the files' state in `cp`.
+    fn commit(&mut self, cp: &mut SearchCheckpoint) -> Result<(), SearchError> {
+        self.flush()?;
+        self.evaluations.sync()?;
+        self.progress.sync()?;
+        cp.evaluations_bytes = self.evaluations.len;
+        cp.evaluations_fnv = self.evaluations.fnv.hex();
+        cp.progress_bytes = self.progress.len;
+        cp.progress_fnv = self.progress.fnv.hex();
+        Ok(())
     }
 }
 
 /// A full CSV record of one evaluation.
-pub fn record(study: &Study, e: &Evaluated, index: usize) -> Vec<String> {
+pub fn record(study: &Study, e: &Evaluated) -> Vec<String> {
     let mut r = vec![
         e.generation.to_string(),
         e.phase.to_string(),
-        index.to_string(),
+        e.index.to_string(),
     ];
     r.extend(e.candidate.values.iter().map(|&v| cell(v)));
     let robot = &e.candidate.scenario.model.robot;
@@ -235,16 +415,24 @@ fn evaluate(
                     .collect(),
                 _ => vec![f64::INFINITY; study.objectives.len()],
             };
+            let fitness = Fitness {
+                objectives,
+                violation,
+            };
+            let scatter = outcome
+                .as_ref()
+                .filter(|_| fitness.feasible())
+                .map(|o| (o.metrics.mean_vt * 1000.0, o.metrics.cost_of_transport));
             Evaluated {
+                index: 0,
                 generation,
                 phase,
                 candidate,
                 outcome,
                 constraints,
-                fitness: Fitness {
-                    objectives,
-                    violation,
-                },
+                fitness,
+                scatter,
+                restored: false,
             }
         })
         .collect())
@@ -265,22 +453,58 @@ fn optimizer(study: &Study, start: &[f64], start_fitness: &Fitness) -> Box<dyn O
     }
 }
 
-/// Runs a study, writing into `dir` as it goes.
+/// Runs a study, writing into `dir` as it goes, or continues the one
+/// `resume` describes. `stop` is polled between generations (SIGINT/SIGTERM
+/// set it): the summary is then of what is done.
 pub fn run(
     study: &Study,
     evaluator: &mut dyn Evaluator,
     dir: &Path,
+    stop: &AtomicBool,
+    resume: Option<SearchCheckpoint>,
     mut on_generation: impl FnMut(&Progress),
 ) -> Result<Summary, SearchError> {
     let started = Instant::now();
-    let mut writers = Writers::new(dir, study)?;
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let resume = resume.filter(|cp| cp.evaluations_bytes > 0);
+    let mut checkpoint = SearchCheckpoint {
+        study_hash: study.hash(),
+        info: RunInfo::new(evaluator),
+        evaluations_bytes: 0,
+        evaluations_fnv: Fnv::default().hex(),
+        progress_bytes: 0,
+        progress_fnv: Fnv::default().hex(),
+        generations: Vec::new(),
+    };
+    let (mut writers, replay) = match resume {
+        Some(cp) => {
+            let w = Writers::resume(dir, &cp)?;
+            checkpoint = SearchCheckpoint {
+                info: checkpoint.info,
+                ..cp
+            };
+            let replay = std::mem::take(&mut checkpoint.generations);
+            (w, replay)
+        }
+        None => {
+            // Claim the folder first: a run killed from here on resumes.
+            checkpoint.write(dir)?;
+            (Writers::new(dir, study)?, Vec::new())
+        }
+    };
+    let resumed = checkpoint.evaluations_bytes > 0;
     let mut all: Vec<Evaluated> = Vec::new();
     let history = Vec::new();
 
-    // Generation 0: the scenario's own (current) design.
+    // Generation 0: the scenario's own (current) design (simulated again on
+    // resume, not written again).
     let start = study.space.unit_of(&study.scenario);
     let current = evaluate(study, evaluator, std::slice::from_ref(&start), 0, "current")?.remove(0);
-    writers.evaluation(study, &current, 0)?;
+    if !resumed {
+        writers.evaluation(study, &current)?;
+        writers.commit(&mut checkpoint)?;
+        checkpoint.write(dir)?;
+    }
     all.push(current.clone());
     let hv_reference = (study.objectives.len() == 2).then(|| {
         study.hv_reference.unwrap_or_else(|| {
@@ -307,6 +531,10 @@ pub fn run(
         generation: 0,
         hv_reference,
         on_generation: &mut on_generation,
+        stop,
+        dir,
+        checkpoint,
+        replay: replay.into(),
     };
     let mut global = optimizer(study, &start, &current.fitness);
     search.phase(
@@ -315,8 +543,9 @@ pub fn run(
         study.generations,
         study.evaluations,
     )?;
-    let global_best = best_of(&search.all).clone();
-    if study.polish && study.objectives.len() == 1 {
+    let global_index = best_of(&search.all).index;
+    if study.polish && study.objectives.len() == 1 && !stop.load(Ordering::SeqCst) {
+        let global_best = &search.all[global_index];
         let mut polish = PatternSearch::new(
             &global_best.candidate.unit,
             global_best.fitness.clone(),
@@ -325,31 +554,55 @@ pub fn run(
         search.phase(
             &mut polish,
             "polish",
-            Some(search.generation + study.polish_generations),
+            Some(search.generation.saturating_add(study.polish_generations)),
             None,
         )?;
     }
+    if !search.replay.is_empty() {
+        return Err(SearchError::Refused(format!(
+            "the checkpoint in {} records more generations than this study runs: the study changed; start over with --force or use a new --out",
+            dir.display()
+        )));
+    }
     let Search {
+        evaluator,
         mut writers,
-        all,
+        mut all,
         history,
         generation,
         ..
     } = search;
     writers.flush()?;
 
-    let best = best_of(&all).clone();
-    let pareto = if study.objectives.len() == 2 {
-        pareto_set(&all)
+    // The designs the outputs describe in full, simulated again where they
+    // were replayed from the checkpoint.
+    let best_index = best_of(&all).index;
+    let pareto_indices: Vec<usize> = if study.objectives.len() == 2 {
+        pareto_set(&all).iter().map(|e| e.index).collect()
     } else {
         Vec::new()
     };
-    let scatter = all
-        .iter()
-        .filter(|e| e.fitness.feasible())
-        .filter_map(|e| e.outcome.as_ref())
-        .map(|o| (o.metrics.mean_vt * 1000.0, o.metrics.cost_of_transport))
+    let mut needed: Vec<usize> = [best_index, global_index]
+        .into_iter()
+        .chain(pareto_indices.iter().copied())
+        .filter(|&i| all[i].restored && all[i].candidate.simulable())
         .collect();
+    needed.sort_unstable();
+    needed.dedup();
+    if !needed.is_empty() {
+        let batch: Vec<_> = needed
+            .iter()
+            .map(|&i| all[i].candidate.scenario.clone())
+            .collect();
+        let outcomes = evaluator.evaluate(&batch, &mut |_| {})?;
+        for (&i, o) in needed.iter().zip(outcomes) {
+            all[i].outcome = Some(o);
+        }
+    }
+    let best = all[best_index].clone();
+    let global_best = all[global_index].clone();
+    let pareto = pareto_indices.iter().map(|&i| all[i].clone()).collect();
+    let scatter = all.iter().filter_map(|e| e.scatter).collect();
     Ok(Summary {
         current,
         best,
@@ -361,6 +614,7 @@ pub fn run(
         hv_reference,
         history,
         scatter,
+        interrupted: stop.load(Ordering::SeqCst),
     })
 }
 
@@ -374,6 +628,11 @@ struct Search<'a> {
     generation: u32,
     hv_reference: Option<[f64; 2]>,
     on_generation: &'a mut dyn FnMut(&Progress),
+    stop: &'a AtomicBool,
+    dir: &'a Path,
+    checkpoint: SearchCheckpoint,
+    /// Recorded generations still to replay.
+    replay: std::collections::VecDeque<Vec<Recorded>>,
 }
 
 impl Search<'_> {
@@ -389,7 +648,8 @@ impl Search<'_> {
         loop {
             let budget_left = last_generation.is_none_or(|g| self.generation < g)
                 && evaluations.is_none_or(|e| self.all.len() < e);
-            if !budget_left || opt.converged() {
+            let stopped = self.replay.is_empty() && self.stop.load(Ordering::SeqCst);
+            if !budget_left || opt.converged() || stopped {
                 return Ok(());
             }
             let points = opt.ask();
@@ -397,19 +657,70 @@ impl Search<'_> {
                 return Ok(());
             }
             self.generation += 1;
-            let fresh = evaluate(self.study, self.evaluator, &points, self.generation, phase)?;
+            let (fresh, replayed) = match self.replay.pop_front() {
+                Some(rec) => (self.restore(&points, rec, phase)?, true),
+                None => (
+                    evaluate(self.study, self.evaluator, &points, self.generation, phase)?,
+                    false,
+                ),
+            };
             let fitness: Vec<Fitness> = fresh.iter().map(|e| e.fitness.clone()).collect();
             opt.tell(&fitness);
-            self.record(fresh, phase)?;
+            self.record(fresh, phase, replayed)?;
         }
     }
 
-    /// Appends a generation to the files and the progress history.
-    fn record(&mut self, fresh: Vec<Evaluated>, phase: &'static str) -> Result<(), SearchError> {
+    /// A recorded generation, for the points the optimiser asks again.
+    fn restore(
+        &self,
+        points: &[Vec<f64>],
+        rec: Vec<Recorded>,
+        phase: &'static str,
+    ) -> Result<Vec<Evaluated>, SearchError> {
+        if rec.len() != points.len() || points.iter().zip(&rec).any(|(p, r)| bits(p) != r.unit) {
+            return Err(SearchError::Refused(format!(
+                "replaying the checkpoint in {} gave other designs than it records at generation {}: the study or pamsnake changed; start over with --force or use a new --out",
+                self.dir.display(),
+                self.generation
+            )));
+        }
+        Ok(points
+            .iter()
+            .zip(rec)
+            .map(|(u, r)| Evaluated {
+                index: 0,
+                generation: self.generation,
+                phase,
+                candidate: self.study.space.candidate(&self.study.base, u),
+                outcome: None,
+                constraints: floats(&r.constraints),
+                fitness: Fitness {
+                    objectives: floats(&r.objectives),
+                    violation: f64::from_bits(r.violation),
+                },
+                scatter: r
+                    .scatter
+                    .map(|[a, b]| (f64::from_bits(a), f64::from_bits(b))),
+                restored: true,
+            })
+            .collect())
+    }
+
+    /// Appends a generation to the files (unless `replayed`: they hold it),
+    /// the checkpoint and the progress history.
+    fn record(
+        &mut self,
+        mut fresh: Vec<Evaluated>,
+        phase: &'static str,
+        replayed: bool,
+    ) -> Result<(), SearchError> {
         let study = self.study;
         let offset = self.all.len();
-        for (k, e) in fresh.iter().enumerate() {
-            self.writers.evaluation(study, e, offset + k)?;
+        for (k, e) in fresh.iter_mut().enumerate() {
+            e.index = offset + k;
+            if !replayed {
+                self.writers.evaluation(study, e)?;
+            }
         }
         let feasible: Vec<f64> = fresh
             .iter()
@@ -456,9 +767,15 @@ impl Search<'_> {
             feasible_share: feasible.len() as f64 / fresh.len().max(1) as f64,
             hypervolume: hv,
         };
-        self.writers.progress(&p)?;
-        self.writers.flush()?;
-        (self.on_generation)(&p);
+        self.checkpoint
+            .generations
+            .push(fresh.iter().map(Recorded::of).collect());
+        if !replayed {
+            self.writers.progress(&p)?;
+            self.writers.commit(&mut self.checkpoint)?;
+            self.checkpoint.write(self.dir)?;
+            (self.on_generation)(&p);
+        }
         self.history.push(p);
         Ok(())
     }

@@ -69,6 +69,8 @@ pub struct Study {
     pub hv_reference: Option<[f64; 2]>,
     /// The `[search]` section as written, for `run.json`.
     pub search_text: String,
+    /// Non-fatal findings about the base scenario, for stderr.
+    pub warnings: Vec<String>,
 }
 
 const SEARCH_KEYS: [&str; 12] = [
@@ -368,10 +370,34 @@ impl Study {
                 }
             }
         }
-        let seed = integer("seed", 0)?.unwrap_or(1) as u64;
-        let population = integer("population", 4)?.map(|p| p as usize);
-        let generations = integer("generations", 1)?.map(|g| g as u32);
-        let evaluations = integer("evaluations", 1)?.map(|e| e as usize);
+        // Counts are checked against their type, never wrapped (2^32 + 1
+        // generations must not become 1).
+        let bounded = |key: &str, min: i64, max: u64| -> Result<Option<u64>, ConfigError> {
+            match integer(key, min)? {
+                Some(v) if v as u64 > max => {
+                    let o = value(key).and_then(|(_, o)| o);
+                    Err(fail(
+                        key,
+                        &o,
+                        format!("`search.{key}` = {v} is more than the maximum {max}"),
+                    ))
+                }
+                v => Ok(v.map(|v| v as u64)),
+            }
+        };
+        let seed = bounded("seed", 0, u64::MAX)?.unwrap_or(1);
+        let population = bounded("population", 4, u32::MAX as u64)?.map(|p| p as usize);
+        let generations = bounded("generations", 1, u32::MAX as u64)?.map(|g| g as u32);
+        let evaluations = bounded("evaluations", 1, u32::MAX as u64)?.map(|e| e as usize);
+        if let Some(p) = population {
+            let links = loaded.scenario.model.robot.links;
+            crate::limits::check_batch_memory("`search.population`", p as u64, links).map_err(
+                |m| {
+                    let o = value("population").and_then(|(_, o)| o);
+                    fail("population", &o, m)
+                },
+            )?;
+        }
         if generations.is_none() && evaluations.is_none() {
             return Err(err(
                 "generations",
@@ -385,7 +411,8 @@ impl Study {
                 "the pattern-search polish is for single-objective studies".into(),
             ));
         }
-        let polish_generations = integer("polish_generations", 1)?.unwrap_or(40) as u32;
+        let polish_generations =
+            bounded("polish_generations", 1, u32::MAX as u64)?.unwrap_or(40) as u32;
         let search_text = search.to_string();
         Ok(Study {
             origin: source.origin.clone(),
@@ -402,7 +429,33 @@ impl Study {
             polish_generations,
             hv_reference,
             search_text,
+            warnings: loaded.warnings.clone(),
         })
+    }
+
+    /// A 64-bit FNV-1a hash of everything that defines the evaluations, for
+    /// the resume check.
+    pub fn hash(&self) -> String {
+        let canonical = format!(
+            "{}\n{:?}\n{:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
+            self.scenario.to_toml(),
+            self.space.variables,
+            self.space.derive_h2,
+            self.space.h2_bounds,
+            self.space.slip_tolerance,
+            self.algorithm,
+            self.objectives,
+            self.population,
+            self.generations,
+            self.evaluations,
+            self.seed,
+            self.polish,
+            self.polish_generations,
+            self.hv_reference,
+        );
+        let mut h = crate::sweep::checkpoint::Fnv::default();
+        h.update(canonical.as_bytes());
+        h.hex()
     }
 
     /// Overrides the seed (from `--seed`).
