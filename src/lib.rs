@@ -1,7 +1,7 @@
 //! pamsnake: design optimisation for snake robots driven by pneumatic
 //! artificial muscles.
 //!
-//! The layout follows the data: the model of `MODEL.md` ([`model`], f64, the
+//! The layout follows the data: the model of docs/model.md ([`model`], f64, the
 //! reference), its time integration ([`integration`]), what is measured
 //! ([`metrics`]), scenario files ([`scenario`]), outputs people read
 //! ([`report`]) and the command line ([`cli`]).

@@ -1,9 +1,9 @@
-//! The measured quantities of MODEL.md §6, accumulated sample by sample.
+//! The measured quantities of docs/model.md §6, accumulated sample by sample.
 
 use crate::model::{Params, Probe, Robot};
 use crate::real::Real;
 
-/// Every metric of MODEL.md §6, in SI units.
+/// Every metric of docs/model.md §6, in SI units.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Metrics {
     /// Mean tangential speed along the heading, the forward speed (m/s).

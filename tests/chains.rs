@@ -1,4 +1,4 @@
-//! The muscle–spring chain of MODEL.md §2: span and slope against anchors
+//! The muscle–spring chain of docs/model.md §2: span and slope against anchors
 //! built from link frames, the tension clamp, and all four states in one run.
 
 use std::collections::HashSet;

@@ -247,7 +247,9 @@ const RESUMABLE: [&str; 14] = [
 fn optimize_resumed_after_repeated_sigkill_writes_the_same_evaluations() {
     let dir = tempfile::tempdir().unwrap();
     let whole = dir.path().join("whole");
+    let started = std::time::Instant::now();
     let o = optimize(&whole, &RESUMABLE);
+    let wall_ms = started.elapsed().as_secs_f64() * 1000.0;
     assert!(o.status.success(), "{}", text(&o.stderr));
     let out = dir.path().join("killed");
     let mut rng = pamsnake::rng::Rng::new(10);
@@ -264,7 +266,11 @@ fn optimize_resumed_after_repeated_sigkill_writes_the_same_evaluations() {
         }
         first = false;
         let mut child = c.spawn().unwrap();
-        std::thread::sleep(Duration::from_millis(rng.range(50.0, 150.0) as u64));
+        // Kills timed from the measured run, so that many land mid-run on
+        // fast and slow machines alike (each resumed run replays what is
+        // done, then goes on).
+        let (lo, hi) = ((wall_ms / 40.0).max(20.0), (wall_ms / 12.0).max(40.0));
+        std::thread::sleep(Duration::from_millis(rng.range(lo, hi) as u64));
         if child.try_wait().unwrap().is_some() {
             let o = child.wait_with_output().unwrap();
             assert!(o.status.success(), "{}", text(&o.stderr));

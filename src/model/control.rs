@@ -1,4 +1,4 @@
-//! PD joint-torque control with a travelling-wave target (MODEL.md §3, (25)–(28)).
+//! PD joint-torque control with a travelling-wave target (docs/model.md §3, (25)–(28)).
 
 use super::{Gait, Params};
 use crate::real::Real;

@@ -1,4 +1,4 @@
-//! Planar kinematics of MODEL.md §1: link angles (2), joints, centres of
+//! Planar kinematics of docs/model.md §1: link angles (2), joints, centres of
 //! mass (11)–(12) and their Jacobians.
 //!
 //! In its body frame each link points along +y and +x is its right side, so a

@@ -1,4 +1,4 @@
-//! The planar N-link snake of `MODEL.md` §1–§4: parameters, kinematics,
+//! The planar N-link snake of docs/model.md §1–§4: parameters, kinematics,
 //! muscle–spring chains, control, friction and the equations of motion.
 //!
 //! Everything here is SI and f64; this is the reference every other backend

@@ -61,7 +61,7 @@ impl Robot {
     }
 }
 
-/// Anisotropic, regularised Coulomb friction (MODEL.md §4).
+/// Anisotropic, regularised Coulomb friction (docs/model.md §4).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Ground {
     /// Sideways (normal) coefficient μn (default 0.5).
@@ -90,7 +90,7 @@ impl Default for Ground {
     }
 }
 
-/// The travelling-wave joint target `φj,d = α sin(ω t + (j−1) β)` (MODEL.md §3).
+/// The travelling-wave joint target `φj,d = α sin(ω t + (j−1) β)` (docs/model.md §3).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Gait {
     /// Amplitude α (rad, default π/12).
@@ -112,7 +112,7 @@ impl Gait {
     }
 }
 
-/// PD joint-torque gains (MODEL.md §3).
+/// PD joint-torque gains (docs/model.md §3).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Control {
     /// Proportional gain kp (N·m/rad, default 29).

@@ -1,4 +1,4 @@
-//! Scenario files: every parameter of MODEL.md as TOML in the paper's units,
+//! Scenario files: every parameter of docs/model.md as TOML in the paper's units,
 //! with `--set section.key=value` overrides and errors that name file, line
 //! and the nearest valid key.
 

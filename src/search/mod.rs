@@ -1,4 +1,4 @@
-//! Design search (MODEL.md §7, the paper's §IV): ask/tell optimisers that
+//! Design search (docs/model.md §7, the paper's §IV): ask/tell optimisers that
 //! propose a whole generation at once — one evaluator call, one GPU
 //! dispatch — over a design space whose equality constraint holds by
 //! construction, with constraints handled by feasibility rules.
