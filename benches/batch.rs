@@ -1,13 +1,13 @@
 //! Criterion benches of batched evaluation: a batch of 64 two-link designs
-//! (0.1 s each) on the CPU backend with all threads, and on the GPU kernels
-//! where an adapter exists (lavapipe counts). Design-steps per second is
-//! the throughput. `cargo bench --bench batch`
+//! (0.1 s each, stiff integrator) on the CPU backend with all threads, and
+//! on the f64 GPU kernel where an adapter exists (lavapipe counts). The
+//! throughput is designs per second (criterion's elements). `cargo bench
+//! --bench batch`
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use pamsnake::backends::cpu::CpuEvaluator;
 use pamsnake::backends::gpu::GpuEvaluator;
 use pamsnake::backends::{Evaluator, Precision};
-use pamsnake::integration::Schedule;
 use pamsnake::scenario::Scenario;
 
 fn batch() -> Vec<Scenario> {
@@ -24,18 +24,14 @@ fn batch() -> Vec<Scenario> {
 
 fn batches(c: &mut Criterion) {
     let designs = batch();
-    let steps: u64 = designs
-        .iter()
-        .map(|s| Schedule::new(&s.model, &s.sim).n_steps)
-        .sum();
     let mut group = c.benchmark_group("batch_64x2links");
     group.sample_size(10);
-    group.throughput(Throughput::Elements(steps));
+    group.throughput(Throughput::Elements(designs.len() as u64));
     let mut cpu = CpuEvaluator::new(None);
     group.bench_function("cpu", |b| {
         b.iter(|| cpu.evaluate(&designs, &mut |_| {}).unwrap())
     });
-    for p in [Precision::F32, Precision::F64] {
+    for p in [Precision::F64] {
         match GpuEvaluator::new(p, false) {
             Ok(mut gpu) => {
                 group.bench_function(format!("gpu_{}", p.name()), |b| {
