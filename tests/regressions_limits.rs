@@ -363,3 +363,44 @@ fn a_run_estimated_over_an_hour_is_warned_about_first() {
         "{first}"
     );
 }
+
+/// The step rule used to loop forever (or run 1.8e19 RK4 steps) on absurd
+/// masses and steps; every design now has a bounded cost: the stiff
+/// integrator's attempts and RK4's grid are both capped by sim.max_steps.
+#[test]
+fn absurd_steps_and_masses_end_with_a_status_not_a_hang() {
+    let base = [
+        "simulate",
+        "--json",
+        "--set",
+        "sim.duration_s=1",
+        "--set",
+        "sim.settle_s=0.5",
+    ];
+    for (integrator, set) in [
+        ("rk4", "robot.m_kg=1e-300"),
+        ("rk4", "sim.max_dt_s=1e-300"),
+        ("rk4", "sim.dt_s=5e-324"),
+        ("rk4", "robot.h1_mm=1e300"),
+        ("stiff", "robot.h1_mm=1e300"),
+        ("stiff", "robot.m_kg=1e-300"),
+    ] {
+        let started = std::time::Instant::now();
+        let chosen = format!("sim.integrator=\"{integrator}\"");
+        let mut args = base.to_vec();
+        args.extend(["--set", &chosen, "--set", set]);
+        let o = pamsnake(&args);
+        assert!(
+            o.status.success(),
+            "{integrator} {set}: {}",
+            text(&o.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_ne!(v["status"], "ok", "{integrator} {set}: {v}");
+        assert!(v["mean_vt_mm_s"].is_null(), "{integrator} {set}: {v}");
+        assert!(
+            started.elapsed().as_secs() < 20,
+            "{integrator} {set} took too long"
+        );
+    }
+}

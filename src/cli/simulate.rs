@@ -8,7 +8,8 @@ use anyhow::Context;
 use super::{create_file, BadInput};
 use crate::backends::{self, BackendKind, Precision, Request};
 use crate::integration::{
-    simulate, simulate_rk4, simulate_stiff, Integrator, Outcome, SampleGrid, Schedule, StepRule,
+    over_budget, simulate, simulate_rk4, simulate_stiff, Integrator, Outcome, SampleGrid, Schedule,
+    StepRule,
 };
 use crate::metrics::COLUMNS;
 use crate::model::Dynamics;
@@ -125,12 +126,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         Integrator::Rk4 => {
             let schedule = Schedule::new(&scenario.model, &scenario.sim);
-            let initial = vec![0.0; 2 * scenario.model.robot.dofs()];
-            simulate_rk4(&scenario.model, &schedule, &initial, |n, t, y, d| {
-                if recording && (n.is_multiple_of(args.every) || n == schedule.n_steps) {
-                    record(t, y, d);
+            match over_budget(&schedule, &scenario.sim) {
+                Some(o) => o,
+                None => {
+                    let initial = vec![0.0; 2 * scenario.model.robot.dofs()];
+                    simulate_rk4(&scenario.model, &schedule, &initial, |n, t, y, d| {
+                        if recording && (n.is_multiple_of(args.every) || n == schedule.n_steps) {
+                            record(t, y, d);
+                        }
+                    })
                 }
-            })
+            }
         }
     };
     if let (Some(e), Some(p)) = (write_error, &args.trajectory) {

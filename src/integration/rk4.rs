@@ -122,12 +122,33 @@ pub fn simulate_rk4(
     }
 }
 
+/// The outcome of an RK4 design whose grid needs more than `sim.max_steps`
+/// steps (or has no usable step at all): status step_limit at t = 0, before
+/// any work — RK4's one bound on a design's cost.
+pub fn over_budget(schedule: &Schedule, sim: &SimSettings) -> Option<Outcome> {
+    let usable = schedule.dt > 0.0 && schedule.dt.is_finite();
+    (!usable || schedule.n_steps > sim.max_steps).then(|| Outcome {
+        status: Status::StepLimit { at: 0.0 },
+        metrics: Metrics::nan(),
+        stats: Stats {
+            integrator: Integrator::Rk4,
+            steps: 0,
+            rejected_steps: 0,
+            rhs_evaluations: 0,
+            rk4: Some(*schedule),
+        },
+    })
+}
+
 /// Simulates `model` from rest at the origin with the integrator `sim` names.
 pub fn simulate(model: &Model, sim: &SimSettings) -> Outcome {
     match sim.integrator {
         Integrator::Stiff => super::stiff::simulate_stiff(model, sim, false, |_, _, _| {}),
         Integrator::Rk4 => {
             let schedule = Schedule::new(model, sim);
+            if let Some(o) = over_budget(&schedule, sim) {
+                return o;
+            }
             let initial = vec![0.0; 2 * model.robot.dofs()];
             simulate_rk4(model, &schedule, &initial, |_, _, _, _| {})
         }

@@ -51,8 +51,9 @@ pub struct SimSettings {
     pub atol: f64,
     /// Sample spacing of the metrics' grid (s, default 1e-3).
     pub sample_s: f64,
-    /// Most step attempts of the stiff integrator for one design (default
-    /// 1e7); a design that needs more ends with status `step_limit`.
+    /// Most step attempts of the stiff integrator for one design, and most
+    /// steps of RK4's grid (default 1e7); a design that needs more ends with
+    /// status `step_limit` (RK4's before it starts).
     pub max_steps: u64,
     /// RK4's step rule (default auto).
     pub dt: StepRule,

@@ -274,7 +274,7 @@ pub static KEYS: &[KeySpec] = &[
         "sim",
         "max_steps",
         Count,
-        "most step attempts of the stiff integrator per design, then status step_limit (default 10000000)",
+        "most step attempts of the stiff integrator per design, and most steps of RK4's grid; beyond it the design ends with status step_limit (default 10000000)",
         |s, x| s.sim.max_steps = x as u64,
         |s| s.sim.max_steps as f64
     ),
