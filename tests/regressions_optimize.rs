@@ -9,6 +9,13 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_pamsnake"))
 }
 
+/// Exit 2 with `message` on stderr.
+fn refused(o: &std::process::Output, message: &str) {
+    let e = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains(message), "{message:?} not in {e}");
+}
+
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
@@ -95,12 +102,7 @@ fn optimize_into_a_used_out_is_refused_without_force() {
     assert!(optimize(dir.path(), &SMALL).status.success());
     let before = std::fs::read(dir.path().join("evaluations.csv")).unwrap();
     let o = optimize(dir.path(), &SMALL);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("already holds files"),
-        "{}",
-        text(&o.stderr)
-    );
+    refused(&o, "already holds files");
     assert_eq!(
         std::fs::read(dir.path().join("evaluations.csv")).unwrap(),
         before
@@ -114,11 +116,9 @@ fn optimize_into_a_used_out_is_refused_without_force() {
 fn generations_beyond_u32_are_refused_not_wrapped() {
     let dir = tempfile::tempdir().unwrap();
     let o = optimize(dir.path(), &["--set", "search.generations=4294967297"]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("`search.generations` = 4294967297 is more than the maximum"),
-        "{}",
-        text(&o.stderr)
+    refused(
+        &o,
+        "`search.generations` = 4294967297 is more than the maximum",
     );
 }
 
@@ -332,12 +332,7 @@ fn optimize_resume_after_sigint_continues_byte_for_byte() {
     let mut other = RESUMABLE.to_vec();
     other.extend(["--resume", "--seed", "7"]);
     let o = optimize(&out, &other);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("holds a run of a different study"),
-        "{}",
-        text(&o.stderr)
-    );
+    refused(&o, "holds a run of a different study");
 }
 
 #[test]
@@ -351,11 +346,6 @@ fn optimize_resume_refuses_an_altered_evaluations_csv() {
     t[at] = if t[at] == b'1' { b'2' } else { b'1' };
     std::fs::write(&p, &t).unwrap();
     let o = optimize(&out, &[&SMALL[..], &["--resume"]].concat());
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("have changed since"),
-        "{}",
-        text(&o.stderr)
-    );
+    refused(&o, "have changed since");
     assert_eq!(std::fs::read(&p).unwrap(), t, "the file was changed");
 }

@@ -28,6 +28,13 @@ fn sweep(out: &Path, extra: &[&str]) -> Output {
         .unwrap()
 }
 
+/// Exit 2 with `message` on stderr.
+fn refused(o: &std::process::Output, message: &str) {
+    let e = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains(message), "{message:?} not in {e}");
+}
+
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
@@ -92,12 +99,7 @@ fn merge_into_one_of_its_inputs_is_refused_and_leaves_it_whole() {
         ])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("is one of the folders being merged"),
-        "{}",
-        text(&o.stderr)
-    );
+    refused(&o, "is one of the folders being merged");
     assert_eq!(std::fs::read(run.join("results.csv")).unwrap(), before);
 }
 
@@ -119,12 +121,7 @@ fn merge_of_a_damaged_header_is_an_error_not_a_panic() {
         ])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("damaged or foreign header"),
-        "{}",
-        text(&o.stderr)
-    );
+    refused(&o, "damaged or foreign header");
 }
 
 #[test]
@@ -223,12 +220,7 @@ fn resume_refuses_a_shorter_results_csv() {
     let t = std::fs::read(&p).unwrap();
     std::fs::write(&p, &t[..t.len() - 50]).unwrap();
     let o = sweep(&run, &["--resume"]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("rows were lost"),
-        "{}",
-        text(&o.stderr)
-    );
+    refused(&o, "rows were lost");
     assert_eq!(
         std::fs::read(&p).unwrap(),
         &t[..t.len() - 50],
@@ -245,12 +237,7 @@ fn resume_refuses_a_deleted_results_csv() {
     stop_after(&run, 40);
     std::fs::remove_file(run.join("results.csv")).unwrap();
     let o = sweep(&run, &["--resume"]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("rows were lost"),
-        "{}",
-        text(&o.stderr)
-    );
+    refused(&o, "rows were lost");
 }
 
 #[test]
@@ -265,12 +252,7 @@ fn resume_refuses_an_altered_results_csv() {
     t[at] = if t[at] == b'1' { b'2' } else { b'1' };
     std::fs::write(&p, &t).unwrap();
     let o = sweep(&run, &["--resume"]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("have changed"),
-        "{}",
-        text(&o.stderr)
-    );
+    refused(&o, "have changed");
 }
 
 #[test]
@@ -284,12 +266,7 @@ fn resume_refuses_a_results_csv_longer_than_one_chunk_past_the_checkpoint() {
     // checkpoint) are dropped and redone; more than that is refused.
     std::fs::write(run.join("results.csv"), &full).unwrap();
     let o = sweep(&run, &["--resume"]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("more lines after them"),
-        "{}",
-        text(&o.stderr)
-    );
+    refused(&o, "more lines after them");
     assert_eq!(std::fs::read(run.join("results.csv")).unwrap(), full);
 }
 
@@ -302,12 +279,7 @@ fn a_missing_checkpoint_beside_results_is_refused_not_overwritten() {
     let before = std::fs::read(run.join("results.csv")).unwrap();
     for extra in [&[][..], &["--resume"][..]] {
         let o = sweep(&run, extra);
-        assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-        assert!(
-            text(&o.stderr).contains("no checkpoint.json"),
-            "{}",
-            text(&o.stderr)
-        );
+        refused(&o, "no checkpoint.json");
         assert_eq!(std::fs::read(run.join("results.csv")).unwrap(), before);
     }
 }
@@ -376,11 +348,9 @@ fn resume_on_another_backend_or_precision_is_refused_without_force() {
     gpu["precision"] = "f32".into();
     std::fs::write(run.join("run.json"), gpu.to_string()).unwrap();
     let o = sweep(&run, &["--resume"]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("started with backend gpu (now cpu), precision f32 (now f64)"),
-        "{}",
-        text(&o.stderr)
+    refused(
+        &o,
+        "started with backend gpu (now cpu), precision f32 (now f64)",
     );
     let o = sweep(&run, &["--resume", "--force"]);
     assert!(o.status.success(), "{}", text(&o.stderr));
