@@ -127,6 +127,24 @@ mod tests {
     }
 
     #[test]
+    fn lu_solves_a_nonsymmetric_system() {
+        let mut a = vec![5.0, 1.0, -0.5, 2.0, 4.0, 1.0, -1.0, 0.3, 3.0];
+        let x = [0.7, -1.3, 2.0];
+        let mut b: Vec<f64> = (0..3)
+            .map(|i| (0..3).map(|j| a[i * 3 + j] * x[j]).sum())
+            .collect();
+        assert!(lu_factor(&mut a, 3));
+        lu_solve(&a, 3, &mut b);
+        for i in 0..3 {
+            assert!((b[i] - x[i]).abs() < 1e-14, "{b:?}");
+        }
+        let mut singular = vec![0.0, 1.0, 1.0, 0.0];
+        assert!(!lu_factor(&mut singular, 2));
+        let mut nan = vec![f64::NAN, 0.0, 0.0, 1.0];
+        assert!(!lu_factor(&mut nan, 2));
+    }
+
+    #[test]
     fn rejects_indefinite_and_nan() {
         let mut a = vec![1.0, 2.0, 2.0, 1.0];
         assert!(cholesky_solve(&mut a, 2, &mut [1.0, 1.0]).is_err());
