@@ -1,12 +1,12 @@
 //! The `pamsnake` command line.
 
-mod backend_args;
+pub mod backend_args;
 mod bench;
 mod check;
 mod devices;
-mod optimize;
+pub mod optimize;
 mod simulate;
-mod sweep;
+pub mod sweep;
 
 use std::process::ExitCode;
 

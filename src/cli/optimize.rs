@@ -1,6 +1,8 @@
 //! `pamsnake optimize`: the paper's design optimisation, or any study file.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
 use super::backend_args::BackendArgs;
 use super::BadInput;
@@ -45,7 +47,37 @@ fn fresh_dir(stem: &str) -> PathBuf {
         .expect("an unused name")
 }
 
+/// How a study run ended: its folder, and whether a signal (or the
+/// caller's stop flag) cut it short after a generation.
+#[derive(Clone, Debug)]
+pub struct Finished {
+    pub dir: PathBuf,
+    pub interrupted: bool,
+    pub generations: u32,
+    pub evaluations: usize,
+}
+
 pub fn run_cmd(args: Args) -> anyhow::Result<()> {
+    let done = execute(args, &|| super::sweep::stop_on_signals())?;
+    if done.interrupted {
+        eprintln!(
+            "interrupted after generation {} ({} evaluations); best.csv, table.md and run.json describe what was done; continue with: {}",
+            done.generations,
+            done.evaluations,
+            super::sweep::resume_command(&done.dir)
+        );
+        std::process::exit(130);
+    }
+    Ok(())
+}
+
+/// What `pamsnake optimize` does, without exiting: `stop` makes the flag
+/// that, once set, ends the run after the current generation (the command
+/// registers SIGINT/SIGTERM; a library caller passes its own).
+pub fn execute(
+    args: Args,
+    stop: &dyn Fn() -> anyhow::Result<Arc<AtomicBool>>,
+) -> anyhow::Result<Finished> {
     let study = Study::load(args.study.as_deref(), &args.set)?.with_seed(args.seed);
     for w in &study.warnings {
         eprintln!("warning: {w}");
@@ -123,7 +155,7 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
         }
         _ => None,
     };
-    let stop = super::sweep::stop_on_signals()?;
+    let stop = stop()?;
     let budget = match (study.evaluations, study.generations) {
         (Some(e), _) => Some(e as f64),
         (None, Some(g)) => study.population.map(|p| {
@@ -249,14 +281,10 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
     )?;
     println!("{table}");
     println!("outputs in {}", dir.display());
-    if summary.interrupted {
-        eprintln!(
-            "interrupted after generation {} ({} evaluations); best.csv, table.md and run.json describe what was done; continue with: {}",
-            summary.generations,
-            summary.evaluations,
-            super::sweep::resume_command(&dir)
-        );
-        std::process::exit(130);
-    }
-    Ok(())
+    Ok(Finished {
+        dir,
+        interrupted: summary.interrupted,
+        generations: summary.generations,
+        evaluations: summary.evaluations,
+    })
 }

@@ -7,12 +7,10 @@ use anyhow::Context;
 
 use super::{create_file, BadInput};
 use crate::backends::{self, BackendKind, Precision, Request};
-use crate::integration::{
-    simulate, simulate_rk4, simulate_stiff, Integrator, Outcome, SampleGrid, Schedule, StepRule,
-};
+use crate::integration::{simulate, Integrator, Outcome, Schedule, StepRule};
 use crate::metrics::COLUMNS;
-use crate::model::Dynamics;
-use crate::report::{json, plot, trajectory::TrajectoryWriter, Snapshot};
+use crate::report::trajectory::{simulate_recording, TrajectoryWriter};
+use crate::report::{json, plot};
 use crate::scenario::Scenario;
 
 #[derive(clap::Args, Debug)]
@@ -101,9 +99,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let recording = writer.is_some() || args.plot.is_some();
     let mut snaps = Vec::new();
     let mut write_error = None;
-    let robot = scenario.model.robot.clone();
-    let mut record = |t: f64, y: &[f64], dynamics: &Dynamics<f64>| {
-        let snap = Snapshot::capture(t, y, &robot, dynamics);
+    let outcome = simulate_recording(&scenario, args.every, recording, |snap| {
         if let Some(w) = writer.as_mut() {
             if let Err(e) = w.write(&snap) {
                 write_error.get_or_insert(e);
@@ -112,27 +108,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if args.plot.is_some() {
             snaps.push(snap);
         }
-    };
-    let outcome = match scenario.sim.integrator {
-        Integrator::Stiff => {
-            let grid = SampleGrid::new(&scenario.sim);
-            simulate_stiff(&scenario.model, &scenario.sim, recording, |t, y, d| {
-                let k = (t / grid.sample_s).round() as u64;
-                if recording && (k.is_multiple_of(args.every) || k == grid.last) {
-                    record(t, y, d);
-                }
-            })
-        }
-        Integrator::Rk4 => {
-            let schedule = Schedule::new(&scenario.model, &scenario.sim);
-            let initial = vec![0.0; 2 * scenario.model.robot.dofs()];
-            simulate_rk4(&scenario.model, &schedule, &initial, |n, t, y, d| {
-                if recording && (n.is_multiple_of(args.every) || n == schedule.n_steps) {
-                    record(t, y, d);
-                }
-            })
-        }
-    };
+    });
     if let (Some(e), Some(p)) = (write_error, &args.trajectory) {
         return Err(BadInput(format!("cannot write {}: {e}", p.display())).into());
     }

@@ -124,7 +124,37 @@ pub(crate) fn stop_on_signals() -> anyhow::Result<Arc<AtomicBool>> {
     Ok(stop)
 }
 
+/// How a sweep run ended: its folder, the rows written, the designs of this
+/// shard, and whether a signal (or the caller's stop flag) cut it short.
+#[derive(Clone, Debug)]
+pub struct Finished {
+    pub dir: PathBuf,
+    pub interrupted: bool,
+    pub rows: u64,
+    pub total: u64,
+}
+
 pub fn run_cmd(args: Args) -> anyhow::Result<()> {
+    let done = execute(args, &stop_on_signals)?;
+    if done.interrupted {
+        eprintln!(
+            "interrupted after {} of {} designs (all written); continue with: {}",
+            done.rows,
+            done.total,
+            resume_command(&done.dir)
+        );
+        std::process::exit(130);
+    }
+    Ok(())
+}
+
+/// What `pamsnake sweep` does, without exiting: `stop` makes the flag that,
+/// once set, ends the run after the current chunk (the command registers
+/// SIGINT/SIGTERM; a library caller passes its own).
+pub fn execute(
+    args: Args,
+    stop: &dyn Fn() -> anyhow::Result<Arc<AtomicBool>>,
+) -> anyhow::Result<Finished> {
     let dir = match (&args.out, args.resume) {
         (Some(d), _) => d.clone(),
         (None, true) => {
@@ -165,7 +195,7 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
         None => Shard::ALL,
     };
     let mut evaluator = args.backend.open()?;
-    let stop = stop_on_signals()?;
+    let stop = stop()?;
     let total = shard.len(spec.count());
     if let Some(w) = crate::limits::long_run_warning(total as f64, &spec.scenario) {
         eprintln!("warning: {w}");
@@ -223,14 +253,12 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
     })?;
     bar.finish_and_clear();
     match ending {
-        Ending::Interrupted(cp) => {
-            eprintln!(
-                "interrupted after {} of {total} designs (all written); continue with: {}",
-                cp.rows,
-                resume_command(&dir)
-            );
-            std::process::exit(130);
-        }
+        Ending::Interrupted(cp) => Ok(Finished {
+            dir,
+            interrupted: true,
+            rows: cp.rows,
+            total,
+        }),
         Ending::Complete(cp) => {
             let files = if shard.count == 1 {
                 heatmap::write_all(&spec, &dir).map_err(BadInput)?
@@ -254,9 +282,14 @@ pub fn run_cmd(args: Args) -> anyhow::Result<()> {
                     shard.index, shard.count
                 );
             }
+            Ok(Finished {
+                dir,
+                interrupted: false,
+                rows: cp.rows,
+                total,
+            })
         }
     }
-    Ok(())
 }
 
 pub fn merge_cmd(args: MergeArgs) -> anyhow::Result<()> {

@@ -3,6 +3,45 @@
 use std::io::Write;
 
 use super::{cell, Snapshot};
+use crate::integration::{simulate_rk4, simulate_stiff, Integrator, Outcome, SampleGrid, Schedule};
+use crate::model::Dynamics;
+use crate::scenario::Scenario;
+
+/// Simulates `scenario` on the f64 reference and hands `record` the
+/// snapshot of every `every`-th sample (stiff) or step (rk4), and of the
+/// last one: the rows of `simulate --trajectory`. With `recording` false
+/// nothing is captured (the run is then the plain reference run).
+pub fn simulate_recording(
+    scenario: &Scenario,
+    every: u64,
+    recording: bool,
+    mut record: impl FnMut(Snapshot),
+) -> Outcome {
+    let robot = &scenario.model.robot;
+    let mut take = |t: f64, y: &[f64], dynamics: &Dynamics<f64>| {
+        record(Snapshot::capture(t, y, robot, dynamics));
+    };
+    match scenario.sim.integrator {
+        Integrator::Stiff => {
+            let grid = SampleGrid::new(&scenario.sim);
+            simulate_stiff(&scenario.model, &scenario.sim, recording, |t, y, d| {
+                let k = (t / grid.sample_s).round() as u64;
+                if recording && (k.is_multiple_of(every) || k == grid.last) {
+                    take(t, y, d);
+                }
+            })
+        }
+        Integrator::Rk4 => {
+            let schedule = Schedule::new(&scenario.model, &scenario.sim);
+            let initial = vec![0.0; 2 * robot.dofs()];
+            simulate_rk4(&scenario.model, &schedule, &initial, |n, t, y, d| {
+                if recording && (n.is_multiple_of(every) || n == schedule.n_steps) {
+                    take(t, y, d);
+                }
+            })
+        }
+    }
+}
 
 /// Column names for a robot of `links` links.
 pub fn header(links: usize) -> Vec<String> {

@@ -67,6 +67,23 @@ impl Setting {
         })
     }
 
+    /// The assignment `key = value` of a TOML value, checked as a file's or
+    /// `--set`'s would be (type, integer counts, finiteness, names), with
+    /// the same messages; `origin` says where it came from.
+    pub fn from_value(
+        key: &'static KeySpec,
+        value: &toml_edit::Value,
+        origin: &str,
+    ) -> Result<Self, ConfigError> {
+        let value = convert(key, value).map_err(|m| ConfigError::at(origin, None, m))?;
+        Ok(Self {
+            key,
+            value,
+            origin: origin.to_string(),
+            line: None,
+        })
+    }
+
     /// An assignment made by the program itself (a sweep, a search).
     pub fn new(key: &'static KeySpec, value: f64, origin: &str) -> Self {
         Self {

@@ -83,14 +83,20 @@ pub fn scenario_for(
     if !derive_h2 {
         return (values, scenario);
     }
+    settings.push(derived_h2(&scenario));
+    (values, Scenario::assemble(&settings))
+}
+
+/// The setting `h2_mm = (lm0_mm + ls0_mm)/2` for the lm0 and ls0 of
+/// `scenario`, computed in mm as [`scenario_for`] does for searches and sweeps.
+pub fn derived_h2(scenario: &Scenario) -> Setting {
     let r = &scenario.model.robot;
     let h2 = (r.lm0 * 1000.0 + r.ls0 * 1000.0) / 2.0;
-    settings.push(Setting::new(
+    Setting::new(
         schema::find("robot", "h2_mm").expect("h2_mm"),
         h2,
         "derived",
-    ));
-    (values, Scenario::assemble(&settings))
+    )
 }
 
 /// Names of every constraint a study reports, in order.
