@@ -112,15 +112,16 @@ fn wait_for<T: Send>(
             (rx, got)
         });
         rx = back;
+        // Checked whether or not the result came: a batch of fast chunks
+        // must still see Ctrl-C between them.
+        if let Err(e) = py.check_signals() {
+            if !on_signal() {
+                return Err(e);
+            }
+        }
         match got {
             Ok(v) => return Ok(v),
-            Err(RecvTimeoutError::Timeout) => {
-                if let Err(e) = py.check_signals() {
-                    if !on_signal() {
-                        return Err(e);
-                    }
-                }
-            }
+            Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => {
                 return Err(PyRuntimeError::new_err(
                     "pamsnake's worker thread ended without a result",
@@ -585,7 +586,8 @@ impl Column {
 /// What a design row became: a scenario, or why not.
 enum Row {
     Design(Box<Scenario>),
-    Invalid(scenario::ConfigError),
+    /// Refused by the scenario checks, with the derived h2 (mm) if any.
+    Invalid(scenario::ConfigError, f64),
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -681,7 +683,20 @@ fn evaluate<'py>(
                     }
                     Ok(match Scenario::build(&settings) {
                         Ok(l) => Row::Design(Box::new(l.scenario)),
-                        Err(e) => Row::Invalid(e),
+                        Err(mut e) => {
+                            // Say which row, also where the key at fault is not a column.
+                            if !e.origin.as_deref().is_some_and(|o| o.starts_with("designs[")) {
+                                let from = match (&e.origin, e.line) {
+                                    (Some(o), Some(l)) => format!(" ({o}:{l})"),
+                                    (Some(o), None) => format!(" ({o})"),
+                                    _ => String::new(),
+                                };
+                                e.origin = Some(format!("designs row {i}{from}"));
+                                e.line = None;
+                            }
+                            let h2 = Scenario::assemble(&settings).model.robot.h2 * 1000.0;
+                            Row::Invalid(e, h2)
+                        }
                     })
                 })
                 .collect::<Result<Vec<Row>, scenario::ConfigError>>()
@@ -697,12 +712,11 @@ fn evaluate<'py>(
                     slot.push(Some(batch.len()));
                     batch.push(*s);
                 }
-                Row::Invalid(e) if skip => {
-                    h2.push(f64::NAN);
+                Row::Invalid(_, h) if skip => {
+                    h2.push(h);
                     slot.push(None);
-                    let _ = e;
                 }
-                Row::Invalid(e) => {
+                Row::Invalid(e, _) => {
                     return Err(config_error(py, &e));
                 }
             }
