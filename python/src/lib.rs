@@ -27,7 +27,7 @@ use pamsnake::cli::{BadInput, Cli, Command};
 use pamsnake::integration::Outcome;
 use pamsnake::metrics::COLUMNS;
 use pamsnake::report::trajectory;
-use pamsnake::scenario::{self, Kind, KeySpec, Scenario, Setting, Source, Value, KEYS};
+use pamsnake::scenario::{self, KeySpec, Kind, Scenario, Setting, Source, Value, KEYS};
 
 // ---------------------------------------------------------------- errors
 
@@ -175,7 +175,11 @@ fn resolve_key(name: &str) -> Result<&'static KeySpec, String> {
         ));
     }
     let hint = scenario::nearest(name, KEYS.iter().map(|k| k.name))
-        .and_then(|n| scenario::key_by_name(n).map(|k| k.path()).or(Some(n.to_string())))
+        .and_then(|n| {
+            scenario::key_by_name(n)
+                .map(|k| k.path())
+                .or(Some(n.to_string()))
+        })
         .map(|s| format!(" (did you mean `{s}`?)"))
         .unwrap_or_default();
     Err(format!(
@@ -186,10 +190,14 @@ fn resolve_key(name: &str) -> Result<&'static KeySpec, String> {
 /// A Python value as the TOML value a file would hold.
 fn toml_value(v: &Bound<'_, PyAny>) -> Result<toml_edit::Value, String> {
     if v.is_instance_of::<PyBool>() {
-        return Ok(toml_edit::Value::from(v.extract::<bool>().map_err(|e| e.to_string())?));
+        return Ok(toml_edit::Value::from(
+            v.extract::<bool>().map_err(|e| e.to_string())?,
+        ));
     }
     if v.is_instance_of::<PyFloat>() {
-        return Ok(toml_edit::Value::from(v.extract::<f64>().map_err(|e| e.to_string())?));
+        return Ok(toml_edit::Value::from(
+            v.extract::<f64>().map_err(|e| e.to_string())?,
+        ));
     }
     if let Ok(s) = v.cast::<PyString>() {
         return Ok(toml_edit::Value::from(s.to_string()));
@@ -219,8 +227,14 @@ fn value_to_py<'py>(py: Python<'py>, key: &KeySpec, value: Value) -> PyResult<Bo
 
 // ---------------------------------------------------------------- Scenario
 
-/// A complete design to simulate: the model of docs/model.md with its
-/// simulation settings (see pamsnake.Scenario for the documentation).
+/// A complete design: the model of docs/model.md with its simulation settings.
+///
+/// ``Scenario(overrides=None, **kwargs)``: the defaults (the paper's two-link
+/// module) with keys set as in scenario files, ``section.key`` or a key name
+/// unique across sections: ``Scenario({"robot.h1_mm": 100.0})``,
+/// ``Scenario(h1_mm=100.0, links=4)``. Values in the files' units; counts are
+/// ints, names and ``"auto"`` strings. Bad keys or values raise
+/// ``pamsnake.ConfigError`` with the message ``--set`` gives.
 #[pyclass(name = "Scenario", module = "pamsnake._native", frozen)]
 #[derive(Clone)]
 struct PyScenario {
@@ -252,8 +266,8 @@ impl PyScenario {
                 })?;
                 let repr = v.repr().map(|r| r.to_string()).unwrap_or_default();
                 let origin = format!("Scenario({name}={repr})");
-                let key = resolve_key(&name)
-                    .map_err(|m| raise_config(py, &m, Some(&origin), None))?;
+                let key =
+                    resolve_key(&name).map_err(|m| raise_config(py, &m, Some(&origin), None))?;
                 let value = toml_value(&v).map_err(|t| {
                     raise_config(
                         py,
@@ -262,7 +276,8 @@ impl PyScenario {
                         None,
                     )
                 })?;
-                let s = Setting::from_value(key, &value, &origin).map_err(|e| config_error(py, &e))?;
+                let s =
+                    Setting::from_value(key, &value, &origin).map_err(|e| config_error(py, &e))?;
                 settings.push(s);
             }
         }
@@ -282,6 +297,8 @@ impl PyScenario {
         guard(|| Self::with_overrides(py, Vec::new(), [overrides, kwargs]))
     }
 
+    /// A scenario file (TOML, the paper's units; any subset of keys), then the
+    /// overrides. Errors name the file and line, as the command line's do.
     #[staticmethod]
     #[pyo3(signature = (path, overrides=None, **kwargs))]
     fn from_toml(
@@ -297,6 +314,7 @@ impl PyScenario {
         })
     }
 
+    /// A copy with more keys set (applied after this scenario's own).
     #[pyo3(signature = (overrides=None, **kwargs))]
     fn replace(
         &self,
@@ -307,15 +325,18 @@ impl PyScenario {
         guard(|| Self::with_overrides(py, self.settings.clone(), [overrides, kwargs]))
     }
 
+    /// Every key's value as a complete scenario file.
     fn to_toml(&self) -> String {
         self.scenario.to_toml()
     }
 
+    /// One key's value in its file unit (int for counts, str for names and "auto").
     fn get<'py>(&self, py: Python<'py>, key: &str) -> PyResult<Bound<'py, PyAny>> {
         let k = resolve_key(key).map_err(|m| raise_config(py, &m, None, None))?;
         value_to_py(py, k, (k.read)(&self.scenario))
     }
 
+    /// Every key as ``section.key`` → value, in the files' order.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         for (k, v) in self.scenario.values() {
@@ -333,11 +354,13 @@ impl PyScenario {
         Ok(d)
     }
 
+    /// The plausibility warnings the command line prints for this scenario.
     #[getter]
     fn warnings(&self) -> Vec<String> {
         self.warnings.clone()
     }
 
+    /// ``robot.links``.
     #[getter]
     fn links(&self) -> usize {
         self.scenario.model.robot.links
@@ -421,7 +444,9 @@ fn start_worker(py: Python<'_>, request: RequestKey) -> PyResult<Worker> {
         })
         .map_err(|e| PyRuntimeError::new_err(format!("cannot start a thread: {e}")))?;
     let (kind, describe) = wait_for(py, opened_rx, || false)?
-        .map_err(|p| PyRuntimeError::new_err(format!("pamsnake panicked opening the backend: {p}")))?
+        .map_err(|p| {
+            PyRuntimeError::new_err(format!("pamsnake panicked opening the backend: {p}"))
+        })?
         .map_err(|e| backend_error(py, &e))?;
     Ok(Worker {
         request,
@@ -518,10 +543,7 @@ fn run_batch(
         let tail = rest.split_off(chunk.min(rest.len()));
         let part = std::mem::replace(&mut rest, tail);
         let (reply, rx) = mpsc::channel();
-        let job = Job {
-            batch: part,
-            reply,
-        };
+        let job = Job { batch: part, reply };
         if let Err(mpsc::SendError(job)) = w.jobs.send(job) {
             // The worker ended (after a panic): a fresh one takes the job.
             w = worker(py, request, true)?;
@@ -531,7 +553,9 @@ fn run_batch(
         }
         let outcomes = wait_for(py, rx, || false)?
             .map_err(|p| {
-                PyRuntimeError::new_err(format!("pamsnake panicked evaluating a batch (a bug; please report it): {p}"))
+                PyRuntimeError::new_err(format!(
+                    "pamsnake panicked evaluating a batch (a bug; please report it): {p}"
+                ))
             })?
             .map_err(|e| backend_error(py, &e))?;
         out.extend(outcomes);
@@ -635,7 +659,10 @@ fn evaluate<'py>(
                     None,
                 ));
             }
-            if specs.iter().any(|(k, _, _): &(&KeySpec, _, _)| k.path() == key.path()) {
+            if specs
+                .iter()
+                .any(|(k, _, _): &(&KeySpec, _, _)| k.path() == key.path())
+            {
                 return Err(raise_config(
                     py,
                     &format!("`{}` is given twice", key.path()),
@@ -659,49 +686,55 @@ fn evaluate<'py>(
         }
         let base = scenario.settings.clone();
         // Building the rows is pure Rust: without the GIL.
-        let built: Vec<Row> = py.detach(|| {
-            (0..rows)
-                .map(|i| {
-                    let mut settings = base.clone();
-                    for (key, name, column) in &specs {
-                        let origin = format!("designs[{name:?}][{i}]");
-                        let value = column.value(i).map_err(|t| {
-                            scenario::ConfigError::at(
-                                &origin,
-                                None,
-                                format!("`{}` must be a number or a name, not {t}", key.path()),
-                            )
-                        });
-                        match value.and_then(|v| Setting::from_value(key, &v, &origin)) {
-                            Ok(s) => settings.push(s),
-                            Err(e) => return Err(e),
-                        }
-                    }
-                    if derive_h2 {
-                        let h2 = pamsnake::search::space::derived_h2(&Scenario::assemble(&settings));
-                        settings.push(h2);
-                    }
-                    Ok(match Scenario::build(&settings) {
-                        Ok(l) => Row::Design(Box::new(l.scenario)),
-                        Err(mut e) => {
-                            // Say which row, also where the key at fault is not a column.
-                            if !e.origin.as_deref().is_some_and(|o| o.starts_with("designs[")) {
-                                let from = match (&e.origin, e.line) {
-                                    (Some(o), Some(l)) => format!(" ({o}:{l})"),
-                                    (Some(o), None) => format!(" ({o})"),
-                                    _ => String::new(),
-                                };
-                                e.origin = Some(format!("designs row {i}{from}"));
-                                e.line = None;
+        let built: Vec<Row> = py
+            .detach(|| {
+                (0..rows)
+                    .map(|i| {
+                        let mut settings = base.clone();
+                        for (key, name, column) in &specs {
+                            let origin = format!("designs[{name:?}][{i}]");
+                            let value = column.value(i).map_err(|t| {
+                                scenario::ConfigError::at(
+                                    &origin,
+                                    None,
+                                    format!("`{}` must be a number or a name, not {t}", key.path()),
+                                )
+                            });
+                            match value.and_then(|v| Setting::from_value(key, &v, &origin)) {
+                                Ok(s) => settings.push(s),
+                                Err(e) => return Err(e),
                             }
-                            let h2 = Scenario::assemble(&settings).model.robot.h2 * 1000.0;
-                            Row::Invalid(e, h2)
                         }
+                        if derive_h2 {
+                            let h2 =
+                                pamsnake::search::space::derived_h2(&Scenario::assemble(&settings));
+                            settings.push(h2);
+                        }
+                        Ok(match Scenario::build(&settings) {
+                            Ok(l) => Row::Design(Box::new(l.scenario)),
+                            Err(mut e) => {
+                                // Say which row, also where the key at fault is not a column.
+                                if !e
+                                    .origin
+                                    .as_deref()
+                                    .is_some_and(|o| o.starts_with("designs["))
+                                {
+                                    let from = match (&e.origin, e.line) {
+                                        (Some(o), Some(l)) => format!(" ({o}:{l})"),
+                                        (Some(o), None) => format!(" ({o})"),
+                                        _ => String::new(),
+                                    };
+                                    e.origin = Some(format!("designs row {i}{from}"));
+                                    e.line = None;
+                                }
+                                let h2 = Scenario::assemble(&settings).model.robot.h2 * 1000.0;
+                                Row::Invalid(e, h2)
+                            }
+                        })
                     })
-                })
-                .collect::<Result<Vec<Row>, scenario::ConfigError>>()
-        })
-        .map_err(|e| config_error(py, &e))?;
+                    .collect::<Result<Vec<Row>, scenario::ConfigError>>()
+            })
+            .map_err(|e| config_error(py, &e))?;
         let mut batch = Vec::new();
         let mut slot = Vec::with_capacity(rows);
         let mut h2 = Vec::with_capacity(rows);
@@ -745,15 +778,24 @@ fn evaluate<'py>(
             .map(|s| s.and_then(|j| outcomes[j].status.at()).unwrap_or(f64::NAN))
             .collect();
         d.set_item("failed_at_s", PyArray1::from_vec(py, failed))?;
-        d.set_item("integrator", strs(&|o| o.stats.integrator.name().to_string(), ""))?;
+        d.set_item(
+            "integrator",
+            strs(&|o| o.stats.integrator.name().to_string(), ""),
+        )?;
         let ints = |f: &dyn Fn(&Outcome) -> u64| -> Vec<i64> {
             slot.iter()
                 .map(|s| s.map_or(0, |j| f(&outcomes[j]) as i64))
                 .collect()
         };
         d.set_item("steps", PyArray1::from_vec(py, ints(&|o| o.stats.steps)))?;
-        d.set_item("rejected_steps", PyArray1::from_vec(py, ints(&|o| o.stats.rejected_steps)))?;
-        d.set_item("rhs_evaluations", PyArray1::from_vec(py, ints(&|o| o.stats.rhs_evaluations)))?;
+        d.set_item(
+            "rejected_steps",
+            PyArray1::from_vec(py, ints(&|o| o.stats.rejected_steps)),
+        )?;
+        d.set_item(
+            "rhs_evaluations",
+            PyArray1::from_vec(py, ints(&|o| o.stats.rhs_evaluations)),
+        )?;
         if derive_h2 {
             d.set_item("h2_mm", PyArray1::from_vec(py, h2))?;
         }
@@ -782,20 +824,28 @@ fn describe_backend(
 /// units; NaN where the CSV cell is empty) and the chains' state names.
 #[pyfunction]
 #[pyo3(signature = (scenario, every))]
-fn simulate<'py>(py: Python<'py>, scenario: &PyScenario, every: u64) -> PyResult<Bound<'py, PyDict>> {
+fn simulate<'py>(
+    py: Python<'py>,
+    scenario: &PyScenario,
+    every: u64,
+) -> PyResult<Bound<'py, PyDict>> {
     guard(|| {
         if every == 0 {
             return Err(raise_config(py, "every must be at least 1", None, None));
         }
         let s = scenario.scenario.clone();
         let links = s.model.robot.links;
-        let rows = on_thread(py, || false, move || {
-            let mut rows = Vec::new();
-            let outcome = trajectory::simulate_recording(&s, every, true, |snap| {
-                rows.push(trajectory::row(&snap));
-            });
-            (rows, outcome)
-        })?;
+        let rows = on_thread(
+            py,
+            || false,
+            move || {
+                let mut rows = Vec::new();
+                let outcome = trajectory::simulate_recording(&s, every, true, |snap| {
+                    rows.push(trajectory::row(&snap));
+                });
+                (rows, outcome)
+            },
+        )?;
         let (rows, outcome) = rows;
         let header = trajectory::header(links);
         let d = PyDict::new(py);
