@@ -181,7 +181,7 @@ pub struct Stiff<R: Real> {
     u: [Vec<R>; 4],
     /// `1 / (atol·scale + rtol·|y|)` per component.
     weight: Vec<R>,
-    /// M, K and diag P at `y` (the linearisation point).
+    /// M, K and P at `y` (the linearisation point), full n×n.
     mass: Vec<R>,
     damping: Vec<R>,
     stiffness: Vec<R>,
@@ -326,13 +326,18 @@ impl<R: Real> Stiff<R> {
     }
 
     /// Copies `f`'s linearisation (M, K, P) from the dynamics in `lanes`.
+    /// M and K are kept in full (mirrored from the dynamics' lower
+    /// triangles) so the step's loops read them without index juggling.
     fn keep_linearisation(&mut self, lanes: R::Mask) {
-        let d = &self.dynamics;
-        for (dst, &src) in self.mass.iter_mut().zip(d.mass()) {
-            *dst = R::select(lanes, src, *dst);
-        }
-        for (dst, &src) in self.damping.iter_mut().zip(&d.lin.damping) {
-            *dst = R::select(lanes, src, *dst);
+        let (d, n) = (&self.dynamics, self.n);
+        for a in 0..n {
+            for b in 0..n {
+                let low = if b <= a { a * n + b } else { b * n + a };
+                let m = &mut self.mass[a * n + b];
+                *m = R::select(lanes, d.mass()[low], *m);
+                let k = &mut self.damping[a * n + b];
+                *k = R::select(lanes, d.lin.damping[low], *k);
+            }
         }
         for (dst, &src) in self.stiffness.iter_mut().zip(&d.lin.stiffness) {
             *dst = R::select(lanes, src, *dst);
@@ -348,14 +353,9 @@ impl<R: Real> Stiff<R> {
         let (z, one) = (R::zero(), R::splat(1.0));
         let hg = h * R::splat(tab.gamma);
         let inv_hg = one / hg;
-        // W = M/(hγ) + K + hγ P (M and K symmetric, stored as lower triangles).
-        for a in 0..n {
-            for b in 0..n {
-                let (lo, hi) = if b <= a { (a, b) } else { (b, a) };
-                self.w[a * n + b] = self.mass[lo * n + hi] * inv_hg
-                    + self.damping[lo * n + hi]
-                    + hg * self.stiffness[a * n + b];
-            }
+        // W = M/(hγ) + K + hγ P.
+        for c in 0..n * n {
+            self.w[c] = self.mass[c] * inv_hg + self.damping[c] + hg * self.stiffness[c];
         }
         let mut ok = lu_factor(&mut self.w, n);
         let mut converged = R::Mask::splat(true);
@@ -392,8 +392,7 @@ impl<R: Real> Stiff<R> {
                 for a in 0..n {
                     let (mut mv, mut pq) = (z, z);
                     for b in 0..n {
-                        let (lo, hi) = if b <= a { (a, b) } else { (b, a) };
-                        mv += self.mass[lo * n + hi] * self.fs[n + b];
+                        mv += self.mass[a * n + b] * self.fs[n + b];
                         pq += self.stiffness[a * n + b] * self.fs[b];
                     }
                     self.rhs[a] = (mv - hg * pq) * inv_hg;
