@@ -4,6 +4,14 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     quiet_mesa();
+    // Rust ignores SIGPIPE, so printing into a closed pipe (`pamsnake … |
+    // head`) would panic; the default action ends the process quietly, as
+    // for any other command-line tool.
+    #[cfg(unix)]
+    // SAFETY: called before any thread exists; SIG_DFL is a valid handler.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     pamsnake::cli::run(pamsnake::cli::Cli::parse())
 }
 
