@@ -116,3 +116,45 @@ impl Real for f64 {
         }
     }
 }
+
+impl Real for f32 {
+    type Mask = bool;
+
+    fn splat(x: f64) -> Self {
+        x as f32
+    }
+    fn sqrt(self) -> Self {
+        f32::sqrt(self)
+    }
+    fn abs(self) -> Self {
+        f32::abs(self)
+    }
+    fn min(self, other: Self) -> Self {
+        f32::min(self, other)
+    }
+    fn max(self, other: Self) -> Self {
+        f32::max(self, other)
+    }
+    fn sin_cos(self) -> (Self, Self) {
+        f32::sin_cos(self)
+    }
+    fn tanh(self) -> Self {
+        f32::tanh(self)
+    }
+    fn lt(self, other: Self) -> bool {
+        self < other
+    }
+    fn le(self, other: Self) -> bool {
+        self <= other
+    }
+    fn finite(self) -> bool {
+        self.is_finite()
+    }
+    fn select(mask: bool, a: Self, b: Self) -> Self {
+        if mask {
+            a
+        } else {
+            b
+        }
+    }
+}

@@ -48,7 +48,7 @@ pub const F32_TOLERANCE_FLOOR: f64 = 1e-5;
 
 /// The smallest friction regularisation ε (m/s) the f32 kernel serves. At
 /// the default 1e-6 m/s its Newton iteration and error test drown in f32
-/// roundoff of the link velocities (sums of terms ~100× larger than ε):
+/// roundoff of the link velocities (sums of terms far larger than ε):
 /// measured on lavapipe, the module's 0.4 s took 41 600 steps and 23 400
 /// rejections against the reference's 464 and 6, and slip_rms came out
 /// 700× too large; at 1e-5 m/s it takes the reference's 419 steps.
