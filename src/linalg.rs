@@ -138,7 +138,7 @@ mod tests {
         for i in 0..3 {
             assert!((b[i] - x[i]).abs() < 1e-14, "{b:?}");
         }
-        let mut singular = vec![0.0, 1.0, 1.0, 0.0];
+        let mut singular = vec![0.0f64, 1.0, 1.0, 0.0];
         assert!(!lu_factor(&mut singular, 2));
         let mut nan = vec![f64::NAN, 0.0, 0.0, 1.0];
         assert!(!lu_factor(&mut nan, 2));
