@@ -533,6 +533,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     keep_linearisation();
     let fresh = st.steps == 0u && st.rejected == 0u && st.k == 1u && st.acc_samples <= 0.0;
     if (st.status == STATUS_RUNNING && fresh) { stiff_sample(t, 0u); }
+    // A grid with no point after t = 0 is done at the start.
+    if (st.status == STATUS_RUNNING && st.k > d.last) { st.status = STATUS_DONE; }
     var attempts = 0u;
     loop {
         if (st.status != STATUS_RUNNING || attempts >= slice.attempts) { break; }

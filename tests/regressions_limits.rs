@@ -404,3 +404,98 @@ fn absurd_steps_and_masses_end_with_a_status_not_a_hang() {
         );
     }
 }
+
+/// A sweep checked only its box's corners: designs inside it with settle
+/// past the duration, or off the sample grid, came back `ok` with wrong
+/// metrics. Every design is now checked, and an invalid one is a row that
+/// says `invalid`, never a result.
+#[test]
+fn swept_designs_that_are_not_valid_scenarios_are_rows_marked_invalid() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("s.toml");
+    std::fs::write(
+        &p,
+        "[sim]\nduration_s = 0.3\nsettle_s = 0.1\n\n[sweep]\nsampler = \"grid\"\npoints = 3\n\n\
+         [sweep.variables]\nsettle_s = [0.1, 0.2]\nduration_s = [0.15, 0.25]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("run");
+    let o = pamsnake(&["sweep", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("is invalid and is not simulated"),
+        "{}",
+        text(&o.stderr)
+    );
+    let rows = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let mut lines = rows.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (settle, duration, status) = (col("settle_s"), col("duration_s"), col("status"));
+    let (mut seen, mut invalid) = (0, 0);
+    for line in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        let s: f64 = cells[settle].parse().unwrap();
+        let d: f64 = cells[duration].parse().unwrap();
+        // Both corners are valid; inside the box settle may reach the duration.
+        let expected = if s >= d { "invalid" } else { "ok" };
+        assert_eq!(cells[status], expected, "settle {s}, duration {d}: {line}");
+        seen += 1;
+        invalid += usize::from(expected == "invalid");
+    }
+    assert_eq!((seen, invalid), (9, 3));
+}
+
+/// A number for a name-valued key (`sim.integrator = 1`) used to be
+/// ignored silently.
+#[test]
+fn a_number_for_the_integrator_is_refused_not_ignored() {
+    refused(
+        &["simulate", "--set", "sim.integrator=1"],
+        &["`sim.integrator` must be one of", "not the number 1"],
+    );
+}
+
+/// bench and check skipped the scenario checks: a 1e-9-s bench ran 1 ms
+/// and reported it as 1e-9 s; `check --duration-s 1e9` never ended.
+#[test]
+fn bench_and_check_durations_must_make_valid_designs() {
+    refused(
+        &[
+            "bench",
+            "--links",
+            "2",
+            "--batch",
+            "2",
+            "--duration-s",
+            "1e-9",
+            "--rk4-duration-s",
+            "0",
+        ],
+        &["does not make a valid design", "fewer than 3 samples"],
+    );
+    refused(
+        &[
+            "check",
+            "--backend",
+            "cpu",
+            "--designs",
+            "4",
+            "--duration-s",
+            "1e9",
+        ],
+        &["does not make valid designs", "more than 1e9"],
+    );
+    refused(
+        &[
+            "check",
+            "--backend",
+            "cpu",
+            "--designs",
+            "4",
+            "--duration-s",
+            "0.3333",
+        ],
+        &["whole numbers of samples"],
+    );
+}

@@ -125,6 +125,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 Integrator::Rk4 => continue,
             };
             let mut designs = batch(links, args.batch, duration, integrator);
+            // The designs must be valid scenarios (whole samples in the window, …).
+            if let Err((_, why)) = designs[0].validate() {
+                return Err(super::BadInput(format!(
+                    "--duration-s {duration} (for {}) does not make a valid design: {why}",
+                    integrator.name()
+                ))
+                .into());
+            }
             // RK4's steps for one whole design of --duration-s.
             let whole = batch(links, 1, args.duration_s, integrator);
             let whole_steps = Schedule::new(&whole[0].model, &whole[0].sim).n_steps as f64;

@@ -48,6 +48,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .into());
     }
     let mut batch = random_batch(args.seed, args.designs, &[2, 4, 8], args.duration_s);
+    if let Some((_, why)) = batch.iter().find_map(|s| s.validate().err()) {
+        return Err(super::BadInput(format!(
+            "--duration-s {} does not make valid designs: {why}",
+            args.duration_s
+        ))
+        .into());
+    }
     if candidate.precision() == crate::backends::Precision::F32 {
         // The f32 kernel serves ε ≥ F32_MIN_EPS only: check it there.
         let eps = crate::backends::gpu::F32_MIN_EPS;

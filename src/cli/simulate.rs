@@ -82,6 +82,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let outcome = evaluator
             .evaluate(std::slice::from_ref(&scenario), &mut |_| {})?
             .remove(0);
+        if evaluator.precision() == Precision::F32 {
+            eprintln!(
+                "note: the f32 kernel ran with rtol and atol of at least {:e}",
+                crate::backends::gpu::F32_TOLERANCE_FLOOR
+            );
+        }
         report(&args, &scenario, &outcome);
         return Ok(());
     }
@@ -154,6 +160,9 @@ fn converge(args: &Args, s: &Scenario) -> anyhow::Result<()> {
     tight.sim.atol /= 100.0;
     tight.sim.sample_s /= 2.0;
     tight.model.ground.eps /= 10.0;
+    // Tighter tolerances take more steps: the tightened run's step budget
+    // grows with them (rtol/100 costs about 100^(1/3) ≈ 5× the steps).
+    tight.sim.max_steps = tight.sim.max_steps.saturating_mul(100);
     if tight.sim.integrator == Integrator::Rk4 {
         tight.sim.dt = match tight.sim.dt {
             StepRule::Fixed(dt) => StepRule::Fixed(dt / 2.0),
@@ -180,15 +189,24 @@ fn converge(args: &Args, s: &Scenario) -> anyhow::Result<()> {
             .collect();
         println!("{}", serde_json::Value::Array(v));
     } else {
-        println!(
-            "convergence: rtol {:e} → {:e}, sample_s {:e} → {:e} s, ε {:e} → {:e} mm/s",
-            s.sim.rtol,
-            tight.sim.rtol,
-            s.sim.sample_s,
-            tight.sim.sample_s,
+        let eps = format!(
+            "ε {:e} → {:e} mm/s",
             s.model.ground.eps * 1e3,
             tight.model.ground.eps * 1e3
         );
+        match s.sim.integrator {
+            Integrator::Stiff => println!(
+                "convergence: rtol {:e} → {:e}, sample_s {:e} → {:e} s, {eps}",
+                s.sim.rtol, tight.sim.rtol, s.sim.sample_s, tight.sim.sample_s
+            ),
+            Integrator::Rk4 => println!(
+                "convergence: rk4's step {}, {eps}",
+                match s.sim.dt {
+                    StepRule::Fixed(dt) => format!("{dt:e} → {:e} s", dt / 2.0),
+                    StepRule::Auto => "auto (it follows ε)".into(),
+                }
+            ),
+        }
         println!(
             "  {:<19} {:>14} {:>14} {:>10}",
             "metric", "value", "tightened", "change"

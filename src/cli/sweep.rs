@@ -266,7 +266,7 @@ pub fn execute(
                 Vec::new()
             };
             println!(
-                "{} designs: {} simulated ({} diverged), {} skipped (h2 > h1/2); results in {}",
+                "{} designs: {} simulated ({} ended early: diverged, step limit or underflow), {} not simulated (h2 > h1/2, or invalid); results in {}",
                 cp.rows,
                 cp.rows - cp.skipped,
                 cp.diverged,

@@ -248,6 +248,8 @@ impl<R: Real> Stiff<R> {
         self.keep_linearisation(R::Mask::splat(true));
         code = sel(ok, code, R::splat(DIVERGED));
         self.sample_at(t, ok, z, ctl, from_start, acc, &mut observe);
+        // A grid with no point after t = 0 is done at the start.
+        code = sel(ok & k.gt(ctl.last), R::splat(DONE), code);
         loop {
             let running = code.le(R::splat(RUNNING));
             if !running.any() {

@@ -203,6 +203,13 @@ fn convert(key: &KeySpec, value: &toml_edit::Value) -> Result<Value, String> {
             ));
         }
     };
+    if let Kind::Name(names) = key.kind {
+        let names: Vec<String> = names.iter().map(|n| format!("\"{n}\"")).collect();
+        return Err(format!(
+            "`{path}` must be one of {}, not the number {x}",
+            names.join(", ")
+        ));
+    }
     if !x.is_finite() {
         return Err(format!("`{path}` must be finite, not {x}"));
     }
@@ -456,6 +463,15 @@ impl Scenario {
     /// duration that samples less than one period after settling.
     pub fn plausibility(&self) -> Vec<String> {
         let mut out = Vec::new();
+        if self.sim.integrator == Integrator::Stiff {
+            for (key, x) in [("sim.rtol", self.sim.rtol), ("sim.atol", self.sim.atol)] {
+                if x > LOOSE_TOLERANCE {
+                    out.push(format!(
+                        "`{key}` = {x} is loose: metrics are good to about that much at best (the default is 1e-6)"
+                    ));
+                }
+            }
+        }
         let gait = &self.model.gait;
         let amplitude = gait.amplitude.to_degrees().abs();
         if amplitude > MAX_PLAUSIBLE_AMPLITUDE_DEG {
@@ -515,6 +531,9 @@ impl Scenario {
         out
     }
 }
+
+/// Tolerances above this are warned about as loose.
+pub const LOOSE_TOLERANCE: f64 = 1e-3;
 
 /// The largest number of samples one design may take (a bound on the work
 /// per design, and what fits the GPU kernel's counters).

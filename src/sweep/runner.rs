@@ -260,6 +260,17 @@ fn check_info(dir: &Path, info: &RunInfo, force: bool) -> Result<(), SweepError>
     )))
 }
 
+/// Whether a swept design is a valid scenario, leaving aside h2 > h1/2
+/// (which `sweep.constraints` decides): an invalid one is not simulated and
+/// its row says `invalid`.
+fn valid_design(s: &crate::scenario::Scenario) -> Result<(), String> {
+    match s.validate() {
+        Ok(_) => Ok(()),
+        Err((path, message)) if path == "robot.h2_mm" && message.contains("exceeds h1/2") => Ok(()),
+        Err((_, message)) => Err(message),
+    }
+}
+
 /// Runs (or resumes) `spec`'s `shard` into `dir`. `stop` is polled between
 /// chunks (SIGINT/SIGTERM set it); `progress(done, total)` after each.
 /// `provenance` is written when the run claims a fresh folder.
@@ -363,6 +374,7 @@ pub fn run(
     let total = shard.len(spec.count());
     let chunk = spec.chunk as u64;
     progress(cp.rows.min(total), total);
+    let mut warned_invalid = false;
     while cp.rows < total {
         if stop.load(Ordering::SeqCst) {
             return Ok(Ending::Interrupted(cp));
@@ -371,8 +383,22 @@ pub fn run(
         let ks = first..(first + chunk).min(total);
         let indices: Vec<u64> = ks.map(|k| shard.nth(k)).collect();
         let designs: Vec<_> = indices.iter().map(|&i| spec.design(i)).collect();
+        // Every design is checked as a scenario file would be (the corners
+        // checked up front do not cover, say, settle > duration inside the
+        // box); h2 > h1/2 alone follows `sweep.constraints`.
+        let checked: Vec<_> = designs.iter().map(|d| valid_design(&d.scenario)).collect();
+        if let Some((i, Err(why))) = checked.iter().enumerate().find(|(_, c)| c.is_err()) {
+            if !warned_invalid {
+                eprintln!(
+                    "warning: design {} is invalid and is not simulated (its row says so): {why}",
+                    indices[i]
+                );
+                warned_invalid = true;
+            }
+        }
+        let valid: Vec<bool> = checked.iter().map(Result::is_ok).collect();
         let run_me: Vec<usize> = (0..designs.len())
-            .filter(|&i| designs[i].geometric_ok || !spec.skip_infeasible)
+            .filter(|&i| valid[i] && (designs[i].geometric_ok || !spec.skip_infeasible))
             .collect();
         let batch: Vec<_> = run_me
             .iter()
@@ -385,7 +411,7 @@ pub fn run(
         }
         let mut w = csv::Writer::from_writer(Vec::new());
         let (mut skipped, mut diverged) = (0, 0);
-        for ((index, d), o) in indices.iter().zip(&designs).zip(&by) {
+        for (((index, d), o), &ok) in indices.iter().zip(&designs).zip(&by).zip(&valid) {
             let mut r = vec![index.to_string()];
             r.extend(d.values.iter().map(|&v| cell(v)));
             if spec.derive_h2 {
@@ -396,7 +422,10 @@ pub fn run(
                 Some(o) if !o.status.is_ok() => diverged += 1,
                 Some(_) => {}
             }
-            r.extend(outcome_cells(o.as_ref(), "skipped"));
+            r.extend(outcome_cells(
+                o.as_ref(),
+                if ok { "skipped" } else { "invalid" },
+            ));
             w.write_record(r)
                 .map_err(|e| SweepError::Io(e.to_string()))?;
         }
