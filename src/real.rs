@@ -75,86 +75,54 @@ pub trait Real:
     }
 }
 
-impl Real for f64 {
-    type Mask = bool;
+/// A plain float is one lane: comparisons are `bool`s.
+macro_rules! scalar_real {
+    ($t:ty) => {
+        impl Real for $t {
+            type Mask = bool;
 
-    fn splat(x: f64) -> Self {
-        x
-    }
-    fn sqrt(self) -> Self {
-        f64::sqrt(self)
-    }
-    fn abs(self) -> Self {
-        f64::abs(self)
-    }
-    fn min(self, other: Self) -> Self {
-        f64::min(self, other)
-    }
-    fn max(self, other: Self) -> Self {
-        f64::max(self, other)
-    }
-    fn sin_cos(self) -> (Self, Self) {
-        f64::sin_cos(self)
-    }
-    fn tanh(self) -> Self {
-        f64::tanh(self)
-    }
-    fn lt(self, other: Self) -> bool {
-        self < other
-    }
-    fn le(self, other: Self) -> bool {
-        self <= other
-    }
-    fn finite(self) -> bool {
-        self.is_finite()
-    }
-    fn select(mask: bool, a: Self, b: Self) -> Self {
-        if mask {
-            a
-        } else {
-            b
+            fn splat(x: f64) -> Self {
+                x as $t
+            }
+            fn sqrt(self) -> Self {
+                <$t>::sqrt(self)
+            }
+            fn abs(self) -> Self {
+                <$t>::abs(self)
+            }
+            fn min(self, other: Self) -> Self {
+                <$t>::min(self, other)
+            }
+            fn max(self, other: Self) -> Self {
+                <$t>::max(self, other)
+            }
+            fn sin_cos(self) -> (Self, Self) {
+                <$t>::sin_cos(self)
+            }
+            fn tanh(self) -> Self {
+                <$t>::tanh(self)
+            }
+            fn lt(self, other: Self) -> bool {
+                self < other
+            }
+            fn le(self, other: Self) -> bool {
+                self <= other
+            }
+            fn finite(self) -> bool {
+                self.is_finite()
+            }
+            fn select(mask: bool, a: Self, b: Self) -> Self {
+                if mask {
+                    a
+                } else {
+                    b
+                }
+            }
         }
-    }
+    };
 }
 
-impl Real for f32 {
-    type Mask = bool;
-
-    fn splat(x: f64) -> Self {
-        x as f32
-    }
-    fn sqrt(self) -> Self {
-        f32::sqrt(self)
-    }
-    fn abs(self) -> Self {
-        f32::abs(self)
-    }
-    fn min(self, other: Self) -> Self {
-        f32::min(self, other)
-    }
-    fn max(self, other: Self) -> Self {
-        f32::max(self, other)
-    }
-    fn sin_cos(self) -> (Self, Self) {
-        f32::sin_cos(self)
-    }
-    fn tanh(self) -> Self {
-        f32::tanh(self)
-    }
-    fn lt(self, other: Self) -> bool {
-        self < other
-    }
-    fn le(self, other: Self) -> bool {
-        self <= other
-    }
-    fn finite(self) -> bool {
-        self.is_finite()
-    }
-    fn select(mask: bool, a: Self, b: Self) -> Self {
-        if mask {
-            a
-        } else {
-            b
-        }
-    }
-}
+// f64 is the reference; f32 runs the same code for the f32 kernel's
+// diagnostics (`examples/f32_friction_limit.rs`).
+scalar_real!(f64);
+scalar_real!(f32);
