@@ -7,7 +7,7 @@
 //
 // Prepended at load time (src/backends/gpu/shader.rs):
 //   - real_f32.wgsl or real_f64.wgsl: `alias Real`, REAL_BIG, r_sin, r_cos, r_tanh;
-//   - `MAX_LINKS`, the tableau and the controller's constants, generated
+//   - `MAX_LINKS`, the status codes, the tableau and the controller's constants, generated
 //     from src/integration/stiff.rs (one source for both twins).
 //
 // State layout: y = [q, q̇], q = [x, y, θ1, φ1 … φ(N−1)], n = N + 2.
@@ -18,14 +18,10 @@ const MAX_PACKED: u32 = MAX_DOFS * (MAX_DOFS + 1u) / 2u;
 const MAX_SCHUR: u32 = MAX_LINKS * (MAX_LINKS + 1u) / 2u;
 const MAX_SQUARE: u32 = MAX_DOFS * MAX_DOFS;
 
-const STATUS_RUNNING: u32 = 0u;
-const STATUS_DONE: u32 = 1u;
-const STATUS_DIVERGED: u32 = 2u;
-const STATUS_STEP_LIMIT: u32 = 3u;
-const STATUS_UNDERFLOW: u32 = 4u;
-// The driver stopped running the shader's loops (llvmpipe does after about
-// 65 535 iterations per invocation): the state is garbage, never a result.
-const STATUS_FAULT: u32 = 5u;
+// STATUS_RUNNING … STATUS_FAULT are generated from the host's
+// `integration::outcome::code`. STATUS_FAULT: the driver stopped running the
+// shader's loops (llvmpipe does after about 65 535 iterations per
+// invocation): the state is garbage, never a result.
 
 // What `evaluate` computes.
 const MODE_DERIVATIVE: u32 = 0u;  // dy = f(t, ys) and the probe

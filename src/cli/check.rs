@@ -39,19 +39,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     crate::limits::check_batch_memory("--designs", args.designs as u64, 8)
         .map_err(super::BadInput)?;
-    let mut candidate = args.backend.open()?;
-    if args.backend.backend == BackendKind::Auto && candidate.kind() == BackendKind::Cpu {
-        return Err(super::BadInput(format!(
-            "--backend auto found no hardware GPU and would compare {} with itself, which proves nothing; run check with --backend gpu (software adapters included) on a machine with a GPU adapter",
-            candidate.describe()
-        ))
-        .into());
-    }
+    // Bad input fails before a GPU is opened (which can take seconds).
     let mut batch = random_batch(args.seed, args.designs, &[2, 4, 8], args.duration_s);
     if let Some((_, why)) = batch.iter().find_map(|s| s.validate().err()) {
         return Err(super::BadInput(format!(
             "--duration-s {} does not make valid designs: {why}",
             args.duration_s
+        ))
+        .into());
+    }
+    let mut candidate = args.backend.open()?;
+    if args.backend.backend == BackendKind::Auto && candidate.kind() == BackendKind::Cpu {
+        return Err(super::BadInput(format!(
+            "--backend auto found no hardware GPU and would compare {} with itself, which proves nothing; run check with --backend gpu (software adapters included) on a machine with a GPU adapter",
+            candidate.describe()
         ))
         .into());
     }

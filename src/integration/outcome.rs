@@ -19,7 +19,31 @@ pub enum Status {
     StepUnderflow { at: f64 },
 }
 
+/// A design's status as a number, shared by the lanes of the stiff
+/// integrator (held in R) and the WGSL kernel's `State.status` (u32).
+pub mod code {
+    pub const RUNNING: u32 = 0;
+    pub const DONE: u32 = 1;
+    pub const DIVERGED: u32 = 2;
+    pub const STEP_LIMIT: u32 = 3;
+    pub const UNDERFLOW: u32 = 4;
+    /// The GPU driver cut the kernel short: never a result.
+    pub const FAULT: u32 = 5;
+}
+
 impl Status {
+    /// The status a finished design's code stands for, with the time a
+    /// failed one stopped; None while running or after a fault.
+    pub fn from_code(c: u32, at: f64) -> Option<Status> {
+        match c {
+            code::DONE => Some(Status::Ok),
+            code::DIVERGED => Some(Status::Diverged { at }),
+            code::STEP_LIMIT => Some(Status::StepLimit { at }),
+            code::UNDERFLOW => Some(Status::StepUnderflow { at }),
+            _ => None,
+        }
+    }
+
     /// The name in output files.
     pub fn name(&self) -> &'static str {
         match self {

@@ -40,6 +40,7 @@
 //! its own time, step, error test and samples; control flow asks masks.
 //! Twin: `stiff_run`, `stiff_attempt` and `stiff_sample` in shaders/simulate.wgsl.
 
+use super::outcome::code;
 use super::{Outcome, SampleGrid, SimSettings, Stats, Status};
 use crate::linalg::{lu_factor, lu_solve};
 use crate::metrics::{Accumulator, Metrics};
@@ -110,11 +111,11 @@ pub const FIRST_STEP: f64 = 1e-5;
 pub const UNDERFLOW: f64 = 1e-13;
 
 /// Lane codes of a design's status while it runs.
-const RUNNING: f64 = 0.0;
-const DONE: f64 = 1.0;
-const DIVERGED: f64 = 2.0;
-const STEP_LIMIT: f64 = 3.0;
-const UNDERFLOWED: f64 = 4.0;
+const RUNNING: f64 = code::RUNNING as f64;
+const DONE: f64 = code::DONE as f64;
+const DIVERGED: f64 = code::DIVERGED as f64;
+const STEP_LIMIT: f64 = code::STEP_LIMIT as f64;
+const UNDERFLOWED: f64 = code::UNDERFLOW as f64;
 
 /// The per-lane tolerances and grid of one pack.
 #[derive(Clone, Copy, Debug)]
@@ -385,7 +386,9 @@ impl<R: Real> Stiff<R> {
                 if !active.any() {
                     break;
                 }
-                ok = ok & self.dynamics.derivative(ti, &self.ys, &mut self.fs);
+                // Only lanes still iterating can fail here; a lane that stalled
+                // or converged is not evaluated at a stage it will not use.
+                ok = ok & (self.dynamics.derivative(ti, &self.ys, &mut self.fs) | !active);
                 rhs += R::select(active, one, z);
                 // −G = base + hγ f(Z) − Z = [g_q, g_v]; solve for the update.
                 for c in 0..2 * n {
@@ -479,17 +482,6 @@ impl<R: Real> Stiff<R> {
     }
 }
 
-impl<R: Real> Finish<R> {
-    fn lane_status(code: f64, at: f64) -> Status {
-        match code {
-            c if c == DONE => Status::Ok,
-            c if c == STEP_LIMIT => Status::StepLimit { at },
-            c if c == UNDERFLOWED => Status::StepUnderflow { at },
-            _ => Status::Diverged { at },
-        }
-    }
-}
-
 /// Simulates `model` with the stiff integrator from rest at the origin,
 /// calling `observe(t_k, y_k, dynamics)` at every grid point from t = 0
 /// when `from_start` (trajectories), else only at the samples.
@@ -503,7 +495,9 @@ pub fn simulate_stiff(
     let ctl = Control::splat(sim);
     let mut acc = Accumulator::default();
     let fin = stiff.run(&ctl, from_start, &mut acc, |t, y, d, _| observe(t, y, d));
-    let status = Finish::<f64>::lane_status(fin.code, fin.at);
+    // A lane only leaves the loop with a final code.
+    let status =
+        Status::from_code(fin.code as u32, fin.at).unwrap_or(Status::Diverged { at: fin.at });
     let grid = SampleGrid::new(sim);
     let metrics = if status.is_ok() {
         acc.finish(&model.robot, model.ground.g, grid.sampled_time)

@@ -6,10 +6,7 @@
 use bytemuck::{Pod, Zeroable};
 
 use super::context::GpuContext;
-use super::layout::{
-    DesignF32, DesignF64, DesignParams, GpuState, StateF32, StateF64, StateHost, STATUS_DIVERGED,
-    STATUS_DONE, STATUS_STEP_LIMIT, STATUS_UNDERFLOW,
-};
+use super::layout::{DesignF32, DesignF64, DesignParams, GpuState, StateF32, StateF64, StateHost};
 use super::{LINK_BUCKETS, MAX_LINKS};
 use crate::backends::{BackendError, BackendKind, Evaluator, Precision, Progress};
 use crate::integration::{Integrator, Outcome, SampleGrid, Stats, Status};
@@ -323,19 +320,12 @@ fn outcome(state: &StateHost, scenario: &Scenario) -> Result<Outcome, BackendErr
         rhs_evaluations: state.rhs as u64,
         rk4: None,
     };
-    let at = state.at;
-    let status = match state.status {
-        STATUS_DONE => Status::Ok,
-        STATUS_DIVERGED => Status::Diverged { at },
-        STATUS_STEP_LIMIT => Status::StepLimit { at },
-        STATUS_UNDERFLOW => Status::StepUnderflow { at },
-        _ => {
-            return Err(BackendError::DeviceLost(format!(
-                "the kernel could not finish a design (stopped at t = {} s after {} steps): \
-                 the driver cut the shader short (try fewer step attempts per dispatch)",
-                state.t, state.steps
-            )))
-        }
+    let Some(status) = Status::from_code(state.status, state.at) else {
+        return Err(BackendError::DeviceLost(format!(
+            "the kernel could not finish a design (stopped at t = {} s after {} steps): \
+             the driver cut the shader short (try fewer step attempts per dispatch)",
+            state.t, state.steps
+        )));
     };
     let metrics = if status.is_ok() {
         let grid = SampleGrid::new(&scenario.sim);

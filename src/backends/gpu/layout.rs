@@ -5,6 +5,7 @@
 
 use bytemuck::{Pod, Zeroable};
 
+use crate::integration::outcome::code;
 use crate::integration::stiff::FIRST_STEP;
 use crate::integration::{SampleGrid, SimSettings};
 use crate::metrics::{Accumulator, Sample};
@@ -13,13 +14,6 @@ use crate::scenario::Scenario;
 
 /// State arrays are sized for the largest variant: 2 (16 + 2).
 pub const STATE_LEN: usize = 36;
-
-pub const STATUS_RUNNING: u32 = 0;
-pub const STATUS_DONE: u32 = 1;
-pub const STATUS_DIVERGED: u32 = 2;
-pub const STATUS_STEP_LIMIT: u32 = 3;
-pub const STATUS_UNDERFLOW: u32 = 4;
-pub const STATUS_FAULT: u32 = 5;
 
 /// One design for the kernel, in f64 before conversion to its precision:
 /// the model's numbers and the stiff integrator's settings.
@@ -176,7 +170,7 @@ macro_rules! gpu_layout {
                     k: 1,
                     rhs: 1,
                     grew: 1,
-                    status: STATUS_RUNNING,
+                    status: code::RUNNING,
                     ..Self::zeroed()
                 }
             }

@@ -22,6 +22,7 @@ pub fn prelude(precision: Precision) -> &'static str {
 /// The constants the kernel shares with the CPU twin, written from the Rust
 /// ones (src/integration/stiff.rs), so the two cannot drift apart.
 pub fn shared_constants(precision: Precision, max_links: usize) -> String {
+    use crate::integration::outcome::code;
     use crate::integration::stiff::*;
     let tab = Tableau::kvaerno3();
     let real = |x: f64| format!("{x:e}");
@@ -37,6 +38,12 @@ pub fn shared_constants(precision: Precision, max_links: usize) -> String {
     };
     format!(
         "const MAX_LINKS: u32 = {max_links}u;\n\
+         const STATUS_RUNNING: u32 = {running}u;\n\
+         const STATUS_DONE: u32 = {done}u;\n\
+         const STATUS_DIVERGED: u32 = {diverged}u;\n\
+         const STATUS_STEP_LIMIT: u32 = {limit}u;\n\
+         const STATUS_UNDERFLOW: u32 = {underflow_code}u;\n\
+         const STATUS_FAULT: u32 = {fault}u;\n\
          const GAMMA: Real = {gamma};\n\
          var<private> tab_c: array<Real, 4> = {c};\n\
          var<private> tab_a: array<array<Real, 4>, 4> = array<array<Real, 4>, 4>({a});\n\
@@ -49,6 +56,12 @@ pub fn shared_constants(precision: Precision, max_links: usize) -> String {
          const GROW: Real = {grow};\n\
          const UNDERFLOW: Real = {underflow};\n\
          const ANGLE_STEP: Real = {angle};\n",
+        running = code::RUNNING,
+        done = code::DONE,
+        diverged = code::DIVERGED,
+        limit = code::STEP_LIMIT,
+        underflow_code = code::UNDERFLOW,
+        fault = code::FAULT,
         gamma = real(tab.gamma),
         c = row(&tab.c),
         a = tab.a.iter().map(row).collect::<Vec<_>>().join(", "),
