@@ -44,6 +44,13 @@ fn optimize(out: &Path, extra: &[&str]) -> Output {
         .unwrap()
 }
 
+/// Lines in a file so far (0 while it does not exist).
+fn lines(path: &Path) -> usize {
+    std::fs::read(path)
+        .map(|t| t.iter().filter(|&&b| b == b'\n').count())
+        .unwrap_or(0)
+}
+
 /// Rows of a CSV file by the value of their `index` column.
 fn rows(path: &Path) -> (csv::StringRecord, Vec<csv::StringRecord>) {
     let mut r = csv::Reader::from_path(path).unwrap();
@@ -247,10 +254,9 @@ const RESUMABLE: [&str; 14] = [
 fn optimize_resumed_after_repeated_sigkill_writes_the_same_evaluations() {
     let dir = tempfile::tempdir().unwrap();
     let whole = dir.path().join("whole");
-    let started = std::time::Instant::now();
     let o = optimize(&whole, &RESUMABLE);
-    let wall_ms = started.elapsed().as_secs_f64() * 1000.0;
     assert!(o.status.success(), "{}", text(&o.stderr));
+    let total = lines(&whole.join("evaluations.csv"));
     let out = dir.path().join("killed");
     let mut rng = pamsnake::rng::Rng::new(10);
     let mut kills = 0;
@@ -265,13 +271,22 @@ fn optimize_resumed_after_repeated_sigkill_writes_the_same_evaluations() {
             c.arg("--resume");
         }
         first = false;
+        // Kills timed by the run's own progress, not by a clock measured on
+        // another run (a busy machine slows one and not the other): a
+        // random 1–16 evaluations after this run's first new one, so kills
+        // land in the replay, mid-generation and mid-write. Near the end
+        // the run is left to finish.
+        let before = lines(&out.join("evaluations.csv"));
+        let near_end = before + 24 >= total;
+        let target = before + 1 + rng.below(16);
         let mut child = c.spawn().unwrap();
-        // Kills timed from the measured run, so that many land mid-run on
-        // fast and slow machines alike (each resumed run replays what is
-        // done, then goes on).
-        let (lo, hi) = ((wall_ms / 40.0).max(20.0), (wall_ms / 12.0).max(40.0));
-        std::thread::sleep(Duration::from_millis(rng.range(lo, hi) as u64));
-        if child.try_wait().unwrap().is_some() {
+        while !near_end
+            && lines(&out.join("evaluations.csv")) < target
+            && child.try_wait().unwrap().is_none()
+        {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        if near_end || child.try_wait().unwrap().is_some() {
             let o = child.wait_with_output().unwrap();
             assert!(o.status.success(), "{}", text(&o.stderr));
             break;
@@ -279,8 +294,9 @@ fn optimize_resumed_after_repeated_sigkill_writes_the_same_evaluations() {
         child.kill().unwrap(); // SIGKILL
         child.wait().unwrap();
         kills += 1;
-        assert!(kills < 200, "no progress across kills");
+        assert!(kills < 400, "no progress across kills");
     }
+    eprintln!("{kills} kills landed mid-run");
     assert!(kills >= 10, "only {kills} kills landed mid-run");
     for f in ["evaluations.csv", "progress.csv", "best.csv"] {
         assert!(

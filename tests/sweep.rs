@@ -106,24 +106,38 @@ const SLOWER: [&str; 6] = [
     "cpu",
 ];
 
+/// Rows in `results.csv` so far (0 while it does not exist).
+fn rows_written(dir: &Path) -> usize {
+    std::fs::read_to_string(dir.join("results.csv"))
+        .map(|t| t.lines().count().saturating_sub(1))
+        .unwrap_or(0)
+}
+
 #[test]
 fn sigkill_at_random_moments_loses_and_duplicates_nothing() {
+    // Kills are timed by the run's own progress, not by a clock measured on
+    // another run: on a fast or a busy machine alike, each run is killed a
+    // random 1–4 chunks plus a random fraction of a chunk after it started
+    // writing, so kills land mid-chunk, mid-write and between chunks.
+    const CHUNK: usize = 3;
+    const TOTAL: usize = 121;
     let work = tempfile::tempdir().unwrap();
-    let study = with_chunk(work.path(), 3);
+    let study = with_chunk(work.path(), CHUNK as u32);
     let reference = work.path().join("reference");
-    let started = std::time::Instant::now();
     let o = bin()
         .args(["sweep", &study, "--out", reference.to_str().unwrap()])
         .args(SLOWER)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o.stderr));
-    // Kill times scale with this machine's speed: up to a third of a run.
-    let full_ms = started.elapsed().as_secs_f64() * 1000.0;
     let out = work.path().join("killed");
     let mut rng = Rng::new(2026);
     let mut kills = 0;
-    for attempt in 0..40 {
+    for attempt in 0..60 {
+        let before = rows_written(&out);
+        if before + 5 * CHUNK >= TOTAL {
+            break; // too little left to kill a run mid-way
+        }
         let mut c = bin();
         c.args(["sweep", &study, "--out", out.to_str().unwrap()])
             .args(SLOWER)
@@ -133,18 +147,24 @@ fn sigkill_at_random_moments_loses_and_duplicates_nothing() {
             c.arg("--resume");
         }
         let mut child = c.spawn().unwrap();
-        std::thread::sleep(Duration::from_millis(
-            rng.range(0.02 * full_ms, 0.33 * full_ms) as u64,
-        ));
+        let target = before + CHUNK * (1 + rng.below(4));
+        let started = std::time::Instant::now();
+        while rows_written(&out) < target && child.try_wait().unwrap().is_none() {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        // Up to one more chunk's worth of time (as long as it took so far
+        // per chunk), so the kill falls anywhere inside the next chunk.
+        let per_chunk = started.elapsed().as_secs_f64() / (1 + (target - before) / CHUNK) as f64;
+        std::thread::sleep(Duration::from_secs_f64(rng.range(0.0, per_chunk)));
         if child.try_wait().unwrap().is_none() {
             child.kill().unwrap(); // SIGKILL
             kills += 1;
         }
-        let status = child.wait().unwrap();
-        if status.success() {
+        if child.wait().unwrap().success() {
             break;
         }
     }
+    eprintln!("{kills} kills landed mid-run");
     assert!(kills >= 3, "only {kills} kills landed mid-run");
     // A last resume finishes whatever is left (and is a no-op if complete).
     let o = bin()
