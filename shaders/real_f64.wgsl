@@ -9,12 +9,10 @@ alias Real = f64;
 
 const REAL_BIG: Real = 1e300;
 
-// π/2 split in three parts for Cody–Waite reduction (fdlibm's pio2_1,
-// pio2_2, pio2_3): k·P1 and k·P2 are exact for |k| < 2^20.
-const PIO2_1: f64 = 1.57079632673412561417e+00;
-const PIO2_2: f64 = 6.07710050630396597660e-11;
-const PIO2_3: f64 = 2.02226624879595063154e-21;
-const TWO_OVER_PI: f64 = 6.36619772367581382433e-01;
+// PIO2_1..3 (π/2 in three parts for Cody–Waite reduction: k·P1 and k·P2
+// are exact for |k| < 2^20), TWO_OVER_PI, LN2_HI, LN2_LO, INV_LN2 and
+// TANH_SATURATES are generated from src/real/math.rs, whose functions are the
+// twins of these (same formulas, same order of operations).
 
 // sin r and cos r on |r| ≤ π/4 by their Taylor series (the first omitted
 // terms are below 1e-19 there).
@@ -56,28 +54,32 @@ fn r_cos(x: f64) -> f64 {
     return sin_kernel(rq.x);
 }
 
-const LN2_HI: f64 = 6.93147180369123816490e-01;
-const LN2_LO: f64 = 1.90821492927058770002e-10;
-const INV_LN2: f64 = 1.44269504088896338700e+00;
-
-// exp(y) − 1 for 0 ≤ y ≤ 40, to full relative precision near 0:
-// y = k ln2 + r, |r| ≤ ln2/2, expm1(r) by its Taylor series (the polynomial
-// never forms 1 + r, so small y keep their digits).
-fn expm1_pos(y: f64) -> f64 {
+// exp(y) − 1 for |y| ≤ 2·TANH_SATURATES, to full relative precision near 0:
+// y = k ln2 + r, |r| ≤ ln2/2, expm1 r = r + r²·(1/2 + r/6 + …), and
+// 2^k (1 + p) − 1 = 2^k p + (2^k − 1), both terms exact. Twin: `expm1`.
+fn expm1(y: f64) -> f64 {
     let k = round(y * INV_LN2);
     let r = (y - k * LN2_HI) - k * LN2_LO;
-    let p = r * (1.0 + r * (1.0 / 2.0 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0 + r * (1.0 / 40320.0 + r * (1.0 / 362880.0 + r * (1.0 / 3628800.0 + r * (1.0 / 39916800.0 + r * (1.0 / 479001600.0 + r * (1.0 / 6227020800.0 + r * (1.0 / 87178291200.0))))))))))))));
-    if (k == 0.0) { return p; }
-    // exp(y) − 1 = 2^k (p + 1) − 1.
-    return ldexp(p + 1.0, i32(k)) - 1.0;
+    let q = 1.0 / 2.0 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0 + r * (1.0 / 40320.0 + r * (1.0 / 362880.0 + r * (1.0 / 3628800.0 + r * (1.0 / 39916800.0 + r * (1.0 / 479001600.0 + r * (1.0 / 6227020800.0 + r * (1.0 / 87178291200.0))))))))))));
+    let p = r + r * r * q;
+    let one: f64 = 1.0;
+    let s = ldexp(one, i32(k));
+    return s * p + (s - 1.0);
 }
 
-// tanh x = sign(x) · e / (e + 2), e = expm1(2|x|); |x| > 19 rounds to ±1.
+// tanh as fdlibm splits it: −e/(e + 2), e = expm1(−2|x|), below |x| = 1;
+// 1 − 2/(e + 2), e = expm1(2|x|), above; ±1 beyond TANH_SATURATES. Twin: `tanh`.
 fn r_tanh(x: f64) -> f64 {
     let a = abs(x);
     let one: f64 = 1.0;
-    if (a > 19.0) { return select(-one, one, x > 0.0); }
-    let e = expm1_pos(2.0 * a);
-    let t = e / (e + 2.0);
+    if (a > TANH_SATURATES) { return select(-one, one, x >= 0.0); }
+    var t: f64;
+    if (a < 1.0) {
+        let e = expm1(-2.0 * a);
+        t = -e / (e + 2.0);
+    } else {
+        let e = expm1(2.0 * a);
+        t = 1.0 - 2.0 / (e + 2.0);
+    }
     return select(-t, t, x >= 0.0);
 }

@@ -96,6 +96,22 @@ fn run(ctx: &GpuContext, precision: Precision, xs: &[f64]) -> Vec<[f64; 3]> {
     vals.chunks(3).map(|c| [c[0], c[1], c[2]]).collect()
 }
 
+/// Distance in units in the last place (0 for equal values, ±0 included).
+fn ulps(a: f64, b: f64) -> u64 {
+    if a == b || (a.is_nan() && b.is_nan()) {
+        return 0;
+    }
+    let key = |x: f64| {
+        let i = x.to_bits() as i64;
+        if i < 0 {
+            i64::MIN - i
+        } else {
+            i
+        }
+    };
+    key(a).abs_diff(key(b))
+}
+
 fn inputs() -> Vec<f64> {
     let mut xs: Vec<f64> = (-2000..=2000).map(|i| i as f64 * 0.01).collect(); // ±20 rad
     xs.extend((-300..=300).map(|i| i as f64 * 1.7)); // up to ±510 rad: long runs at high ω
@@ -114,7 +130,24 @@ fn f64_transcendentals_match_rust() {
     let xs = inputs();
     let out = run(gpu.context(), Precision::F64, &xs);
     let mut worst = [0.0f64; 3];
+    let (mut identical, mut worst_ulps) = ([0usize; 3], [0u64; 3]);
     for (x, got) in xs.iter().zip(&out) {
+        // The twin of src/real/math.rs: the same formulas as the CPU's own,
+        // so at most the last bit differs (a device compiler may fuse a
+        // multiply-add that the CPU rounds twice; lavapipe does in tanh).
+        let (s, c) = pamsnake::real::math::sin_cos(*x);
+        let ours = [s, c, pamsnake::real::math::tanh(*x)];
+        for k in 0..3 {
+            let apart = ulps(got[k], ours[k]);
+            identical[k] += (apart == 0) as usize;
+            worst_ulps[k] = worst_ulps[k].max(apart);
+            assert!(
+                apart <= 1,
+                "k={k} x={x}: device {:e}, CPU {:e}",
+                got[k],
+                ours[k]
+            );
+        }
         let want = [x.sin(), x.cos(), x.tanh()];
         for k in 0..3 {
             // Absolute error for sin/cos (values ≤ 1; reduction of |x| ≤ 1e4
@@ -135,8 +168,12 @@ fn f64_transcendentals_match_rust() {
         }
     }
     eprintln!(
-        "worst errors: sin {:e}, cos {:e}, tanh (relative) {:e}",
-        worst[0], worst[1], worst[2]
+        "worst errors: sin {:e}, cos {:e}, tanh (relative) {:e}; bit-identical to the CPU's \
+         sin/cos/tanh in {identical:?} of {} (worst {worst_ulps:?} ulps)",
+        worst[0],
+        worst[1],
+        worst[2],
+        xs.len()
     );
 }
 

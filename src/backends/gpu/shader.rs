@@ -11,11 +11,12 @@ pub const SIMULATE: &str = include_str!("../../../shaders/simulate.wgsl");
 pub const REAL_F32: &str = include_str!("../../../shaders/real_f32.wgsl");
 pub const REAL_F64: &str = include_str!("../../../shaders/real_f64.wgsl");
 
-/// The precision prelude alone (for kernels that test the math functions).
-pub fn prelude(precision: Precision) -> &'static str {
+/// The precision prelude alone (for kernels that test the math functions);
+/// the f64 one with its constants written from src/real/math.rs.
+pub fn prelude(precision: Precision) -> String {
     match precision {
-        Precision::F32 => REAL_F32,
-        Precision::F64 => REAL_F64,
+        Precision::F32 => REAL_F32.to_string(),
+        Precision::F64 => format!("{}{REAL_F64}", crate::real::math::wgsl_constants()),
     }
 }
 
