@@ -5,7 +5,7 @@
 //! --bench batch`
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use pamsnake::backends::cpu::CpuEvaluator;
+use pamsnake::backends::cpu::{CpuEvaluator, Isa};
 use pamsnake::backends::gpu::GpuEvaluator;
 use pamsnake::backends::{Evaluator, Precision};
 use pamsnake::scenario::Scenario;
@@ -27,8 +27,16 @@ fn batches(c: &mut Criterion) {
     let mut group = c.benchmark_group("batch_64x2links");
     group.sample_size(10);
     group.throughput(Throughput::Elements(designs.len() as u64));
-    let mut cpu = CpuEvaluator::new(None);
-    group.bench_function("cpu", |b| {
+    // Every lane width the CPU runs on one thread (width 1 is the scalar
+    // reference), and the widest on all cores.
+    for isa in Isa::supported() {
+        let mut cpu = CpuEvaluator::new(Some(1), isa);
+        group.bench_function(format!("cpu_1thread_{}lanes", isa.lanes()), |b| {
+            b.iter(|| cpu.evaluate(&designs, &mut |_| {}).unwrap())
+        });
+    }
+    let mut cpu = CpuEvaluator::new(None, Isa::widest());
+    group.bench_function("cpu_all_threads", |b| {
         b.iter(|| cpu.evaluate(&designs, &mut |_| {}).unwrap())
     });
     for p in [Precision::F64] {

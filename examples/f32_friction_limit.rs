@@ -6,14 +6,12 @@
 //! `cargo run --release --example f32_friction_limit [EPS_M_S] [TOL]`
 use pamsnake::integration::stiff::{Control, Stiff};
 use pamsnake::integration::SimSettings;
-use pamsnake::metrics::Accumulator;
 use pamsnake::model::{Model, Params};
 use pamsnake::real::Real;
 
 fn run<R: Real>(m: &Model, sim: &SimSettings, p: Params<R>) -> String {
-    let mut stiff = Stiff::<R>::new(p, m.robot.links);
-    let mut acc = Accumulator::<R>::default();
-    let f = stiff.run(&Control::<R>::splat(sim), false, &mut acc, |_, _, _, _| {});
+    let mut stiff = Stiff::<R>::new(p, m.robot.links, Control::<R>::splat(sim));
+    let f = stiff.run(false, |_, _, _, _| {});
     format!(
         "steps {:?}, rejected {:?}, right-hand sides {:?}",
         f.steps, f.rejected, f.rhs

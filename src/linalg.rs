@@ -11,6 +11,7 @@ pub struct NotPositiveDefinite;
 /// lower triangle is read and written). The mask is clear in lanes whose
 /// matrix is not positive definite or not finite; those lanes go on with a
 /// unit pivot, so they stay finite, and their results are to be discarded.
+#[inline(always)]
 pub fn cholesky_factor<R: Real>(a: &mut [R], n: usize) -> R::Mask {
     let mut ok = R::Mask::splat(true);
     let one = R::splat(1.0);
@@ -36,6 +37,7 @@ pub fn cholesky_factor<R: Real>(a: &mut [R], n: usize) -> R::Mask {
 }
 
 /// Solves `L Lᵀ x = b` with the factor of [`cholesky_factor`]; `b` becomes x.
+#[inline(always)]
 pub fn cholesky_solve_factored<R: Real>(l: &[R], n: usize, b: &mut [R]) {
     // Forward substitution L y = b, then back substitution Lᵀ x = y.
     for i in 0..n {
@@ -59,6 +61,7 @@ pub fn cholesky_solve_factored<R: Real>(l: &[R], n: usize, b: &mut [R]) {
 /// symmetric positive definite part, as the stiff integrator's
 /// `M/(hγ) + K + hγP` is; the mask is clear in lanes where a pivot is zero
 /// or not finite (those go on with a unit pivot and are to be discarded).
+#[inline(always)]
 pub fn lu_factor<R: Real>(a: &mut [R], n: usize) -> R::Mask {
     let mut ok = R::Mask::splat(true);
     let one = R::splat(1.0);
@@ -81,6 +84,7 @@ pub fn lu_factor<R: Real>(a: &mut [R], n: usize) -> R::Mask {
 }
 
 /// Solves `L U x = b` with the factors of [`lu_factor`]; `b` becomes x.
+#[inline(always)]
 pub fn lu_solve<R: Real>(lu: &[R], n: usize, b: &mut [R]) {
     for i in 0..n {
         let mut s = b[i];

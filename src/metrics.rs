@@ -141,6 +141,7 @@ impl<R: Real> Default for Accumulator<R> {
 impl<R: Real> Accumulator<R> {
     /// Adds the sample at time `t` in the lanes of `take`: the probe of the
     /// evaluation at `(t, y(t))` and the joint rates `φ̇j`.
+    #[inline(always)]
     pub fn add(&mut self, t: R, p: &Params<R>, probe: &Probe<R>, phi_dot: &[R], take: R::Mask) {
         let z = R::zero();
         let links = R::splat(probe.link_velocity.len() as f64);
@@ -203,6 +204,43 @@ impl<R: Real> Accumulator<R> {
             self.last_com[c] = keep(probe.com[c], self.last_com[c]);
         }
         self.samples = keep(self.samples + R::splat(1.0), self.samples);
+    }
+}
+
+impl<R: Real> Accumulator<R> {
+    /// Every field of `self` and `other` through `f`, into `Accumulator<U>`.
+    #[inline(always)]
+    fn zip<U: Real>(&self, other: &Self, f: impl Fn(R, R) -> U) -> Accumulator<U> {
+        let s = |a: &Sample<R>, b: &Sample<R>| Sample {
+            vt: f(a.vt, b.vt),
+            vn2: f(a.vn2, b.vn2),
+            power: f(a.power, b.power),
+            saturated: f(a.saturated, b.saturated),
+        };
+        let pair = |a: [R; 2], b: [R; 2]| [f(a[0], b[0]), f(a[1], b[1])];
+        Accumulator {
+            samples: f(self.samples, other.samples),
+            integral: s(&self.integral, &other.integral),
+            last: s(&self.last, &other.last),
+            last_t: f(self.last_t, other.last_t),
+            max_vt: f(self.max_vt, other.max_vt),
+            max_tension: f(self.max_tension, other.max_tension),
+            max_contraction: f(self.max_contraction, other.max_contraction),
+            first_com: pair(self.first_com, other.first_com),
+            last_com: pair(self.last_com, other.last_com),
+        }
+    }
+
+    /// Clears the lanes of `lanes`: a new design starts there.
+    #[inline(always)]
+    pub fn clear(&mut self, lanes: R::Mask) {
+        *self = self.zip(&Self::default(), |mine, zero| R::select(lanes, zero, mine));
+    }
+
+    /// Lane `i`'s sums alone.
+    #[inline(always)]
+    pub fn lane(&self, i: usize) -> Accumulator<f64> {
+        self.zip(self, |a, _| a.lane(i))
     }
 }
 

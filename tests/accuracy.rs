@@ -14,7 +14,7 @@
 //! - a design out of steps (`sim.max_steps`) ends with status step_limit and
 //!   NaN metrics, without disturbing its neighbours.
 
-use pamsnake::backends::cpu::CpuEvaluator;
+use pamsnake::backends::cpu::{CpuEvaluator, Isa};
 use pamsnake::backends::Evaluator;
 use pamsnake::integration::{simulate, Integrator, Outcome, SimSettings, Status, StepRule};
 use pamsnake::metrics::{Metrics, COLUMNS};
@@ -255,7 +255,7 @@ fn results_are_bit_identical_run_to_run_and_through_the_cpu_backend() {
     }
     let perm = Rng::new(7).permutation(batch.len());
     for threads in [1, 2] {
-        let mut cpu = CpuEvaluator::new(Some(threads));
+        let mut cpu = CpuEvaluator::new(Some(threads), Isa::widest());
         let whole = cpu.evaluate(&batch, &mut |_| {}).unwrap();
         for (i, o) in whole.iter().enumerate() {
             assert_eq!(bits(o), bits(&alone[i]), "{threads} thread(s): design {i}");

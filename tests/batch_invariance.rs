@@ -5,7 +5,7 @@
 mod common;
 
 use pamsnake::backends::check::random_batch;
-use pamsnake::backends::cpu::CpuEvaluator;
+use pamsnake::backends::cpu::{CpuEvaluator, Isa};
 use pamsnake::backends::{Evaluator, Precision};
 use pamsnake::integration::Outcome;
 use pamsnake::rng::Rng;
@@ -63,13 +63,13 @@ fn check(e: &mut dyn Evaluator) {
 
 #[test]
 fn cpu_results_do_not_depend_on_order_or_size() {
-    check(&mut CpuEvaluator::new(Some(2)));
+    check(&mut CpuEvaluator::new(Some(2), Isa::widest()));
     // And not on the thread count.
     let batch = random_batch(8, 12, &[2, 5], 0.1);
-    let a = CpuEvaluator::new(Some(1))
+    let a = CpuEvaluator::new(Some(1), Isa::widest())
         .evaluate(&batch, &mut |_| {})
         .unwrap();
-    let b = CpuEvaluator::new(Some(3))
+    let b = CpuEvaluator::new(Some(3), Isa::widest())
         .evaluate(&batch, &mut |_| {})
         .unwrap();
     assert!(a.iter().zip(&b).all(|(x, y)| same(x, y)));
@@ -114,10 +114,10 @@ fn auto_falls_back_to_the_cpu_when_the_gpu_fails_mid_run() {
     // A GPU that fails on every batch: llvmpipe with its slice cap lifted.
     gpu.llvmpipe = false;
     gpu.slice_attempts = 1_000_000;
-    let mut auto = Fallback::new(gpu, CpuEvaluator::new(Some(2)));
+    let mut auto = Fallback::new(gpu, CpuEvaluator::new(Some(2), Isa::widest()));
     let batch = random_batch(3, 6, &[8], 0.3);
     let out = auto.evaluate(&batch, &mut |_| {}).unwrap();
-    let reference = CpuEvaluator::new(Some(1))
+    let reference = CpuEvaluator::new(Some(1), Isa::widest())
         .evaluate(&batch, &mut |_| {})
         .unwrap();
     assert!(

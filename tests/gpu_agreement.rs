@@ -9,7 +9,7 @@
 mod common;
 
 use pamsnake::backends::check::{compare, random_batch, Agreement};
-use pamsnake::backends::cpu::CpuEvaluator;
+use pamsnake::backends::cpu::{CpuEvaluator, Isa};
 use pamsnake::backends::gpu::F32_MIN_EPS;
 use pamsnake::backends::{Evaluator, Precision};
 
@@ -21,7 +21,7 @@ fn agreement(precision: Precision) -> Option<Agreement> {
             s.model.ground.eps = F32_MIN_EPS;
         }
     }
-    let reference = CpuEvaluator::new(None)
+    let reference = CpuEvaluator::new(None, Isa::Scalar)
         .evaluate(&batch, &mut |_| {})
         .unwrap();
     let out = gpu.evaluate(&batch, &mut |_| {}).unwrap();

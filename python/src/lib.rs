@@ -414,6 +414,7 @@ fn start_worker(py: Python<'_>, request: RequestKey) -> PyResult<Worker> {
                     backend: request.0,
                     precision: request.1,
                     threads: request.2,
+                    lanes: None,
                 })
             });
             let mut evaluator = match opened {

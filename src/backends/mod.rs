@@ -1,6 +1,7 @@
 //! Batched evaluation: many designs in, one [`Outcome`] per design out,
-//! behind one interface with two backends — `cpu` (rayon over the f64
-//! reference) and `gpu` (WGSL through wgpu, one invocation per design).
+//! behind one interface with two backends — `cpu` (rayon over f64 SIMD
+//! lanes, each lane the f64 reference) and `gpu` (WGSL through wgpu, one
+//! invocation per design).
 //!
 //! Results never depend on batch order or size: every design is integrated
 //! on its own, and a diverged design stays in its slot.
@@ -103,6 +104,15 @@ pub struct Request {
     pub precision: Option<Precision>,
     /// CPU worker threads (None: all cores).
     pub threads: Option<usize>,
+    /// The CPU's lane width (None: the widest the CPU runs).
+    pub lanes: Option<cpu::Isa>,
+}
+
+impl Request {
+    /// The CPU's lane width.
+    pub fn lanes(&self) -> cpu::Isa {
+        self.lanes.unwrap_or_else(cpu::Isa::widest)
+    }
 }
 
 /// Opens the requested backend. `auto` takes a hardware GPU adapter when
@@ -111,7 +121,7 @@ pub struct Request {
 /// the returned note says which, in one line.
 pub fn open(request: Request) -> Result<(Box<dyn Evaluator>, Option<String>), BackendError> {
     let cpu = |why: Option<String>| -> (Box<dyn Evaluator>, Option<String>) {
-        let e = cpu::CpuEvaluator::new(request.threads);
+        let e = cpu::CpuEvaluator::new(request.threads, request.lanes());
         let note = why.map(|w| format!("{w}; using {}", e.describe()));
         (Box::new(e), note)
     };
@@ -128,7 +138,8 @@ pub fn open(request: Request) -> Result<(Box<dyn Evaluator>, Option<String>), Ba
             match gpu::GpuEvaluator::new(request.precision.unwrap_or(Precision::F64), true) {
                 Ok(e) => {
                     let note = format!("backend auto: using {}", e.describe());
-                    let fallback = Fallback::new(e, cpu::CpuEvaluator::new(request.threads));
+                    let fallback =
+                        Fallback::new(e, cpu::CpuEvaluator::new(request.threads, request.lanes()));
                     Ok((Box::new(fallback), Some(note)))
                 }
                 // The f64 reference is at least as precise as any requested precision.

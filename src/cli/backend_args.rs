@@ -1,6 +1,7 @@
-//! `--backend`, `--precision` and `--threads`, shared by every command that
-//! evaluates designs.
+//! `--backend`, `--precision`, `--threads` and `--lanes`, shared by every
+//! command that evaluates designs.
 
+use crate::backends::cpu::{isa, Isa};
 use crate::backends::{self, BackendError, BackendKind, Evaluator, Precision, Request};
 
 #[derive(clap::Args, Debug, Clone)]
@@ -16,6 +17,11 @@ pub struct BackendArgs {
     /// CPU worker threads (default: all cores; at most 4 × the cores).
     #[arg(long, allow_hyphen_values = true, value_parser = threads)]
     pub threads: Option<u32>,
+    /// CPU designs side by side in vector registers: auto (the widest the
+    /// CPU runs: 8 with AVX-512, 4 with AVX2+FMA, 2 with NEON), or
+    /// 1, 2, 4, 8. Every width gives the same results.
+    #[arg(long, value_parser = isa::parse_lanes)]
+    pub lanes: Option<Isa>,
 }
 
 impl BackendArgs {
@@ -24,6 +30,7 @@ impl BackendArgs {
             backend: self.backend,
             precision: self.precision,
             threads: self.threads.map(|t| t as usize),
+            lanes: self.lanes,
         }
     }
 

@@ -1,11 +1,13 @@
 //! `pamsnake bench`: whole designs per second and design-steps per second
-//! (designs × accepted steps ÷ wall seconds, friction and control on,
-//! upload and readback included) per backend and integrator. Compare
-//! ratios within one run: machines here are shared.
+//! (designs × accepted steps ÷ seconds, friction and control on, upload
+//! and readback included) per backend, lane width and integrator, by wall
+//! time and, for the CPU, by the process's on-CPU time (what a core did,
+//! whatever else the machine ran). Compare ratios within one run: machines
+//! here are shared.
 
 use std::time::Instant;
 
-use crate::backends::cpu::CpuEvaluator;
+use crate::backends::cpu::{isa, CpuEvaluator, Isa};
 use crate::backends::gpu::GpuEvaluator;
 use crate::backends::{Evaluator, Precision};
 use crate::integration::{Integrator, Schedule};
@@ -31,6 +33,10 @@ pub struct Args {
     /// Print a JSON list of results.
     #[arg(long)]
     pub json: bool,
+    /// Measure only this CPU lane width (auto, 1, 2, 4, 8); by default
+    /// every width the CPU runs on one thread, and the widest on all.
+    #[arg(long, value_parser = isa::parse_lanes)]
+    pub lanes: Option<Isa>,
 }
 
 #[derive(serde::Serialize)]
@@ -38,6 +44,9 @@ struct Row {
     backend: String,
     precision: &'static str,
     threads: Option<usize>,
+    /// The CPU's instruction set and lanes (None on a GPU).
+    isa: Option<&'static str>,
+    lanes: Option<usize>,
     device: String,
     integrator: &'static str,
     links: usize,
@@ -47,10 +56,24 @@ struct Row {
     /// Accepted steps over the batch.
     steps: u64,
     wall_s: f64,
+    /// On-CPU seconds of the process (CPU backend; None on a GPU).
+    cpu_s: Option<f64>,
+    /// Per wall second.
     design_steps_per_s: f64,
     /// Whole designs of `--duration-s` per second (for RK4, extrapolated
     /// from the measured run by the step count of a whole design).
     designs_per_s: f64,
+    /// Per on-CPU second: per core busy (CPU backend).
+    designs_per_cpu_s: Option<f64>,
+}
+
+/// On-CPU seconds of this process so far (user + system, all threads).
+fn cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes the struct it is given.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
+    let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    s(u.ru_utime) + s(u.ru_stime)
 }
 
 fn batch(links: usize, count: usize, duration: f64, integrator: Integrator) -> Vec<Scenario> {
@@ -104,15 +127,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             expected_s / 3600.0
         );
     }
-    let mut evaluators: Vec<(String, Box<dyn Evaluator>, Option<usize>)> = Vec::new();
-    let one = CpuEvaluator::new(Some(1));
-    let all = CpuEvaluator::new(None);
+    // (backend, evaluator, threads, lane width)
+    type Entry = (String, Box<dyn Evaluator>, Option<usize>, Option<Isa>);
+    let mut evaluators: Vec<Entry> = Vec::new();
+    let widths = match args.lanes {
+        Some(isa) => vec![isa],
+        None => Isa::supported(),
+    };
+    for &isa in &widths {
+        let one = CpuEvaluator::new(Some(1), isa);
+        evaluators.push(("cpu".into(), Box::new(one), Some(1), Some(isa)));
+    }
+    let all = CpuEvaluator::new(None, widths[0]);
     let threads = all.threads();
-    evaluators.push(("cpu".into(), Box::new(one), Some(1)));
-    evaluators.push(("cpu".into(), Box::new(all), Some(threads)));
+    if threads > 1 {
+        evaluators.push(("cpu".into(), Box::new(all), Some(threads), Some(widths[0])));
+    }
     for p in [Precision::F64, Precision::F32] {
         match GpuEvaluator::new(p, false) {
-            Ok(g) => evaluators.push(("gpu".into(), Box::new(g), None)),
+            Ok(g) => evaluators.push(("gpu".into(), Box::new(g), None, None)),
             Err(e) => eprintln!("skipping gpu {}: {e}", p.name()),
         }
     }
@@ -136,7 +169,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             // RK4's steps for one whole design of --duration-s.
             let whole = batch(links, 1, args.duration_s, integrator);
             let whole_steps = Schedule::new(&whole[0].model, &whole[0].sim).n_steps as f64;
-            for (name, e, threads) in evaluators.iter_mut() {
+            for (name, e, threads, isa) in evaluators.iter_mut() {
                 let gpu = name == "gpu";
                 if gpu && (integrator == Integrator::Rk4 || links > crate::backends::gpu::MAX_LINKS)
                 {
@@ -149,7 +182,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                             s.model.ground.eps.max(crate::backends::gpu::F32_MIN_EPS);
                     }
                 }
-                let t = Instant::now();
+                let (t, cpu0) = (Instant::now(), cpu_seconds());
                 let out = match e.evaluate(&designs, &mut |_| {}) {
                     Ok(out) => out,
                     Err(err) => {
@@ -158,15 +191,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     }
                 };
                 let wall = t.elapsed().as_secs_f64();
+                let cpu_s = (!gpu).then(|| cpu_seconds() - cpu0);
                 let steps: u64 = out.iter().map(|o| o.stats.steps).sum();
-                let designs_per_s = match integrator {
-                    Integrator::Stiff => args.batch as f64 / wall,
-                    Integrator::Rk4 => steps as f64 / wall / whole_steps,
+                let per_s = |seconds: f64| match integrator {
+                    Integrator::Stiff => args.batch as f64 / seconds,
+                    Integrator::Rk4 => steps as f64 / seconds / whole_steps,
                 };
                 let row = Row {
                     backend: name.clone(),
                     precision: e.precision().name(),
                     threads: *threads,
+                    isa: isa.map(Isa::name),
+                    lanes: isa.map(Isa::lanes),
                     device: e.device_name(),
                     integrator: integrator.name(),
                     links,
@@ -174,12 +210,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     measured_duration_s: duration,
                     steps,
                     wall_s: wall,
+                    cpu_s,
                     design_steps_per_s: steps as f64 / wall,
-                    designs_per_s,
+                    designs_per_s: per_s(wall),
+                    designs_per_cpu_s: cpu_s.map(per_s),
                 };
                 if !args.json {
+                    let per_cpu = row
+                        .designs_per_cpu_s
+                        .map(|d| format!(" {d:>10.3e} designs/cpu-s"))
+                        .unwrap_or_default();
                     println!(
-                        "N={:<2} {:<5} {:<4} {} {:<28} {:>10.3e} designs/s {:>10.3e} design-steps/s ({} designs × {} s, {:.2e} steps, {:.2} s)",
+                        "N={:<2} {:<5} {:<4} {} {:<40} {:>10.3e} designs/s{per_cpu} {:>10.3e} design-steps/s ({} designs × {} s, {:.2e} steps, {:.2} s)",
                         row.links, row.integrator, row.backend, row.precision, row.device, row.designs_per_s, row.design_steps_per_s, row.batch, row.measured_duration_s, row.steps as f64, row.wall_s
                     );
                 }

@@ -3,7 +3,7 @@
 
 use super::backend_args::BackendArgs;
 use crate::backends::check::{compare, random_batch, tolerance};
-use crate::backends::cpu::CpuEvaluator;
+use crate::backends::cpu::{CpuEvaluator, Isa};
 use crate::backends::{BackendKind, Evaluator};
 
 /// Shortest `--duration-s`: a few hundred samples after the settling fifth.
@@ -76,7 +76,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let out = candidate.evaluate(&batch, &mut |_| {})?;
     let t_candidate = t.elapsed().as_secs_f64();
     let t = std::time::Instant::now();
-    let reference = CpuEvaluator::new(None).evaluate(&batch, &mut |_| {})?;
+    // The reference is the scalar instance, one design at a time.
+    let reference = CpuEvaluator::new(None, Isa::Scalar).evaluate(&batch, &mut |_| {})?;
     let t_reference = t.elapsed().as_secs_f64();
     let agreement = compare(&out, &reference);
     let precision = candidate.precision();

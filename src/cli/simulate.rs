@@ -43,6 +43,10 @@ pub struct Args {
     /// GPU kernel arithmetic (default f64; f32 serves ε ≥ 0.01 mm/s).
     #[arg(long, value_enum)]
     pub precision: Option<Precision>,
+    /// Run the design in the CPU lane engine at this width (auto, 1, 2, 4,
+    /// 8) instead of the scalar reference; the metrics are the same bits.
+    #[arg(long, value_parser = crate::backends::cpu::isa::parse_lanes)]
+    pub lanes: Option<crate::backends::cpu::Isa>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -63,10 +67,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         return converge(&args, &scenario);
     }
-    if args.backend != BackendKind::Cpu || args.precision == Some(Precision::F32) {
+    if args.backend != BackendKind::Cpu
+        || args.precision == Some(Precision::F32)
+        || args.lanes.is_some()
+    {
         if args.trajectory.is_some() || args.plot.is_some() {
             return Err(BadInput(
-                "--trajectory and --plot come from the f64 reference: use --backend cpu".into(),
+                "--trajectory and --plot come from the scalar f64 reference: use --backend cpu without --lanes".into(),
             )
             .into());
         }
@@ -74,6 +81,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             backend: args.backend,
             precision: args.precision,
             threads: None,
+            lanes: args.lanes,
         };
         let (mut evaluator, note) = backends::open(request)?;
         if let Some(n) = note {

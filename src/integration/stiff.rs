@@ -130,6 +130,17 @@ pub struct Control<R> {
 }
 
 impl<R: Real> Control<R> {
+    /// Lane `i` takes the tolerances and grid of `sim`.
+    pub fn set_lane(&mut self, i: usize, sim: &SimSettings) {
+        let one = Control::<f64>::splat(sim);
+        self.rtol.set_lane(i, one.rtol);
+        self.atol.set_lane(i, one.atol);
+        self.sample_s.set_lane(i, one.sample_s);
+        self.first.set_lane(i, one.first);
+        self.last.set_lane(i, one.last);
+        self.max_steps.set_lane(i, one.max_steps);
+    }
+
     pub fn splat(sim: &SimSettings) -> Self {
         let grid = SampleGrid::new(sim);
         Self {
@@ -163,9 +174,47 @@ pub struct Finish<R> {
     pub rhs: R,
 }
 
+/// Where each lane's integration stands between steps.
+#[derive(Clone, Copy, Debug)]
+struct Lanes<R: Real> {
+    t: R,
+    h: R,
+    /// Status code (see the constants above); RUNNING until it ends.
+    code: R,
+    /// The time at which a failed lane stopped.
+    at: R,
+    steps: R,
+    rejected: R,
+    rhs: R,
+    /// Whether the last attempt was accepted (the step may grow).
+    grew: R::Mask,
+    /// The next grid point a step lands on.
+    k: R,
+    /// Lanes whose new state `(t_next, y1)` — a fresh start at rest, or an
+    /// accepted step — is linearised (and sampled) at the next
+    /// [`Stiff::step`], before its attempt: one evaluation site for both.
+    pending: R::Mask,
+    /// Lanes started since their last step: their state is t = 0, at rest.
+    fresh: R::Mask,
+    /// Pending lanes whose step landed on the grid point k.
+    landed: R::Mask,
+    t_next: R,
+}
+
 /// The stiff integrator with its buffers, for one design or one pack.
+///
+/// A pack's lanes are independent designs with the same link count, each
+/// at its own time: [`Stiff::start`] (re)starts the lanes of a mask from
+/// rest — a lane that has finished can take the next design of a queue
+/// while the others go on — and [`Stiff::step`] makes one step attempt in
+/// every running lane.
 pub struct Stiff<R: Real> {
     pub dynamics: Dynamics<R>,
+    /// Each lane's tolerances and sample grid.
+    pub ctl: Control<R>,
+    /// Each lane's metrics so far.
+    pub acc: Accumulator<R>,
+    lanes: Lanes<R>,
     tab: Tableau,
     n: usize,
     /// Per-component scale of the absolute tolerance.
@@ -191,19 +240,34 @@ pub struct Stiff<R: Real> {
 }
 
 impl<R: Real> Stiff<R> {
-    pub fn new(p: Params<R>, links: usize) -> Self {
+    /// Every lane with the numbers `p` and the tolerances and grid `ctl`;
+    /// no lane is running until [`Stiff::start`].
+    pub fn new(p: Params<R>, links: usize, ctl: Control<R>) -> Self {
         let n = links + 2;
         let z = R::zero();
-        let (one, h1) = (R::splat(1.0), p.h1);
-        // Lengths scale with h1, angles with 1 rad; rates per second.
-        let scale = (0..2 * n)
-            .map(|c| if c % n < 2 { h1 } else { one })
-            .collect();
-        Self {
+        let one = R::splat(1.0);
+        let mut stiff = Self {
             dynamics: Dynamics::with_params(p, links),
+            ctl,
+            acc: Accumulator::default(),
+            lanes: Lanes {
+                t: z,
+                h: z,
+                code: R::splat(DONE),
+                at: z,
+                steps: z,
+                rejected: z,
+                rhs: z,
+                grew: R::Mask::splat(true),
+                k: one,
+                pending: R::Mask::splat(false),
+                fresh: R::Mask::splat(false),
+                landed: R::Mask::splat(false),
+                t_next: z,
+            },
             tab: Tableau::kvaerno3(),
             n,
-            scale,
+            scale: vec![one; 2 * n],
             y: vec![z; 2 * n],
             f: vec![z; 2 * n],
             y1: vec![z; 2 * n],
@@ -218,51 +282,161 @@ impl<R: Real> Stiff<R> {
             stiffness: vec![z; n * n],
             w: vec![z; n * n],
             rhs: vec![z; n],
+        };
+        stiff.rescale();
+        stiff
+    }
+
+    /// Lane `i` takes the design `p` and the settings `sim` (its run starts
+    /// at the next [`Stiff::start`] that names it).
+    pub fn load(&mut self, i: usize, p: &Params<f64>, sim: &SimSettings) {
+        self.dynamics.set_lane(i, p);
+        self.ctl.set_lane(i, sim);
+        self.rescale();
+    }
+
+    /// The absolute tolerance's scales: lengths scale with h1, angles with
+    /// 1 rad; rates per second.
+    fn rescale(&mut self) {
+        let (n, h1) = (self.n, self.dynamics.params().h1);
+        for (c, s) in self.scale.iter_mut().enumerate() {
+            *s = if c % n < 2 { h1 } else { R::splat(1.0) };
         }
     }
 
-    /// Integrates from rest at the origin over the grid of `ctl`, calling
+    /// Lanes still integrating.
+    #[inline(always)]
+    pub fn running(&self) -> R::Mask {
+        self.lanes.code.le(R::splat(RUNNING))
+    }
+
+    /// How lane `i` ended (or stands) and what it cost.
+    #[inline(always)]
+    pub fn finish_of(&self, i: usize) -> Finish<f64> {
+        let l = &self.lanes;
+        Finish {
+            code: l.code.lane(i),
+            at: l.at.lane(i),
+            steps: l.steps.lane(i),
+            rejected: l.rejected.lane(i),
+            rhs: l.rhs.lane(i),
+        }
+    }
+
+    /// Integrates every lane from rest at the origin over its grid, calling
     /// `observe(t_k, y_k, dynamics, lanes)` at every grid point from
     /// `k = 0` (with `from_start`) or from the first sample on, the
     /// dynamics' probe describing `(t_k, y_k)`; the metrics' samples go
-    /// into `acc`. Steps end on every grid point, so a sample is a step's
-    /// end state and its probe is the next step's first stage.
+    /// into `self.acc`.
     pub fn run(
         &mut self,
-        ctl: &Control<R>,
         from_start: bool,
-        acc: &mut Accumulator<R>,
         mut observe: impl FnMut(R, &[R], &Dynamics<R>, R::Mask),
     ) -> Finish<R> {
+        self.start(R::Mask::splat(true));
+        while self.running().any() {
+            self.step(from_start, &mut observe);
+        }
+        let l = &self.lanes;
+        Finish {
+            code: l.code,
+            at: l.at,
+            steps: l.steps,
+            rejected: l.rejected,
+            rhs: l.rhs,
+        }
+    }
+
+    /// Starts the lanes of `started` from rest at the origin at t = 0, their
+    /// metrics cleared (the sample at t = 0 is taken, and shown to
+    /// `observe` with `from_start`, by the next [`Stiff::step`]); the other
+    /// lanes are left as they are.
+    pub fn start(&mut self, started: R::Mask) {
+        let (z, one) = (R::zero(), R::splat(1.0));
+        let sel = |a: R, b: R| R::select(started, a, b);
+        for y in &mut self.y1 {
+            *y = sel(z, *y);
+        }
+        self.acc.clear(started);
+        let l = &mut self.lanes;
+        l.t = sel(z, l.t);
+        l.t_next = sel(z, l.t_next);
+        l.h = sel(R::splat(FIRST_STEP).min(self.ctl.sample_s), l.h);
+        l.code = sel(R::splat(RUNNING), l.code);
+        l.at = sel(z, l.at);
+        l.steps = sel(z, l.steps);
+        l.rejected = sel(z, l.rejected);
+        l.rhs = sel(z, l.rhs);
+        l.grew = l.grew | started;
+        l.k = sel(one, l.k);
+        l.pending = l.pending | started;
+        l.fresh = l.fresh | started;
+    }
+
+    /// One step in every running lane: a lane whose state is new (fresh or
+    /// just accepted) is linearised there and sampled where it is on the
+    /// grid; a lane past its step budget ends with step_limit; then a step
+    /// attempt, whose accepted result is taken up by the next call, and
+    /// the next step size.
+    #[inline(always)]
+    pub fn step(
+        &mut self,
+        from_start: bool,
+        observe: &mut impl FnMut(R, &[R], &Dynamics<R>, R::Mask),
+    ) {
         let (z, one) = (R::zero(), R::splat(1.0));
         let sel = |m: R::Mask, a: R, b: R| R::select(m, a, b);
         let n = self.n;
-        self.y.fill(z);
-        let mut t = z;
-        let mut h = R::splat(FIRST_STEP).min(ctl.sample_s);
-        let (mut code, mut at) = (z, z);
-        let (mut steps, mut rejected, mut rhs) = (z, z, one);
-        let mut grew = R::Mask::splat(true);
-        // The next grid point a step lands on.
-        let mut k = one;
-        let ok = self.dynamics.linearise(t, &self.y, &mut self.f);
-        self.keep_linearisation(R::Mask::splat(true));
-        code = sel(ok, code, R::splat(DIVERGED));
-        self.sample_at(t, ok, z, ctl, from_start, acc, &mut observe);
-        // A grid with no point after t = 0 is done at the start.
-        code = sel(ok & k.gt(ctl.last), R::splat(DONE), code);
-        loop {
-            let running = code.le(R::splat(RUNNING));
-            if !running.any() {
-                break;
+        let ctl = self.ctl;
+        let Lanes {
+            mut t,
+            mut h,
+            mut code,
+            mut at,
+            mut steps,
+            mut rejected,
+            mut rhs,
+            mut grew,
+            mut k,
+            pending,
+            fresh,
+            landed,
+            t_next,
+        } = self.lanes;
+        let pending = pending & code.le(R::splat(RUNNING));
+        if pending.any() {
+            // The linearisation at the new state, whose probe is its sample.
+            let ok = self.dynamics.linearise(t_next, &self.y1, &mut self.f1);
+            rhs += sel(pending, one, z);
+            let broke = pending & !ok;
+            code = sel(broke, R::splat(DIVERGED), code);
+            at = sel(broke, t_next, at);
+            let moved = pending & ok;
+            for c in 0..2 * n {
+                self.y[c] = sel(moved, self.y1[c], self.y[c]);
+                self.f[c] = sel(moved, self.f1[c], self.f[c]);
             }
-            let limit = running & (steps + rejected).ge(ctl.max_steps);
-            code = sel(limit, R::splat(STEP_LIMIT), code);
-            at = sel(limit, t, at);
-            let running = running & !limit;
-            if !running.any() {
-                break;
+            self.keep_linearisation(moved);
+            t = sel(moved, t_next, t);
+            steps += sel(moved & !fresh, one, z);
+            // A fresh lane is at grid point 0; a step that landed, at k.
+            let sampled = moved & (fresh | landed);
+            if sampled.any() {
+                self.sample_at(t, sampled, sel(fresh, z, k), from_start, observe);
             }
+            k += sel(sampled & !fresh, one, z);
+            // A grid with no point after t = 0 is done at the start.
+            let done = sampled & k.gt(ctl.last);
+            code = sel(done, R::splat(DONE), code);
+        }
+        let running = code.le(R::splat(RUNNING));
+        let limit = running & (steps + rejected).ge(ctl.max_steps);
+        code = sel(limit, R::splat(STEP_LIMIT), code);
+        at = sel(limit, t, at);
+        let running = running & !limit;
+        let (mut pending, mut landed, mut t_next) =
+            (R::Mask::splat(false), R::Mask::splat(false), t_next);
+        if running.any() {
             let t_land = k * ctl.sample_s;
             // Stretch a step by up to 10% rather than leave a sliver before t_k.
             let lands = (R::splat(1.1) * h).ge(t_land - t);
@@ -272,38 +446,18 @@ impl<R: Real> Stiff<R> {
                 factorised: ok,
                 converged,
                 rhs: used,
-            } = self.attempt(t, h_try, ctl);
+            } = self.attempt(t, h_try);
             let t1 = sel(lands, t_land, t + h_try);
             let accept = running & ok & converged & err.le(one);
             let failed = running & !ok;
             code = sel(failed, R::splat(DIVERGED), code);
             at = sel(failed, t, at);
             rhs += sel(running, used, z);
-            let mut moved = accept;
-            if accept.any() {
-                // The next linearisation point, whose probe is the sample at t1.
-                let ok1 = self.dynamics.linearise(t1, &self.y1, &mut self.f1);
-                rhs += sel(accept, one, z);
-                let broke = accept & !ok1;
-                code = sel(broke, R::splat(DIVERGED), code);
-                at = sel(broke, t1, at);
-                moved = accept & ok1;
-                for c in 0..2 * n {
-                    self.y[c] = sel(moved, self.y1[c], self.y[c]);
-                    self.f[c] = sel(moved, self.f1[c], self.f[c]);
-                }
-                self.keep_linearisation(moved);
-                let sampled = moved & lands;
-                if sampled.any() {
-                    self.sample_at(t1, sampled, k, ctl, from_start, acc, &mut observe);
-                }
-                k += sel(sampled, one, z);
-            }
-            t = sel(moved, t1, t);
-            steps += sel(moved, one, z);
             rejected += sel(running & ok & !accept, one, z);
-            let done = moved & lands & k.gt(ctl.last);
-            code = sel(done, R::splat(DONE), code);
+            // The accepted state (in y1) is taken up by the next call.
+            pending = accept;
+            t_next = sel(accept, t1, t_next);
+            landed = accept & lands;
             // Next step: the error test's proposal (err = NaN or ∞ shrinks
             // most); a step cut short to land on the grid does not shrink h.
             let err = sel(err.finite(), err, R::splat(1e30));
@@ -311,26 +465,36 @@ impl<R: Real> Stiff<R> {
             let proposal = sel(converged, proposal, R::splat(NEWTON_SHRINK));
             let cap = sel(grew, R::splat(GROW), one);
             let next = h_try * proposal.max(R::splat(SHRINK)).min(cap);
-            let next = sel(moved & lands, next.max(h), next);
+            let next = sel(landed, next.max(h), next);
             h = sel(running, next, h);
             grew = accept | !running;
             let still = code.le(R::splat(RUNNING));
-            let tiny = still & h.lt(R::splat(UNDERFLOW) * t.abs().max(one));
+            let now = sel(accept, t1, t);
+            let tiny = still & h.lt(R::splat(UNDERFLOW) * now.abs().max(one));
             code = sel(tiny, R::splat(UNDERFLOWED), code);
-            at = sel(tiny, t, at);
+            at = sel(tiny, now, at);
         }
-        Finish {
+        self.lanes = Lanes {
+            t,
+            h,
             code,
             at,
             steps,
             rejected,
             rhs,
-        }
+            grew,
+            k,
+            pending,
+            fresh: R::Mask::splat(false),
+            landed,
+            t_next,
+        };
     }
 
     /// Copies `f`'s linearisation (M, K, P) from the dynamics in `lanes`.
     /// M and K are kept in full (mirrored from the dynamics' lower
     /// triangles) so the step's loops read them without index juggling.
+    #[inline(always)]
     fn keep_linearisation(&mut self, lanes: R::Mask) {
         let (d, n) = (&self.dynamics, self.n);
         for a in 0..n {
@@ -350,8 +514,10 @@ impl<R: Real> Stiff<R> {
     /// One step attempt of size h from `(t, y)`: `y1`, the scaled error
     /// norm, whether every system could be factorised, whether Newton
     /// converged on every stage, and the right-hand sides it took.
-    fn attempt(&mut self, t: R, h: R, ctl: &Control<R>) -> Attempt<R> {
+    #[inline(always)]
+    fn attempt(&mut self, t: R, h: R) -> Attempt<R> {
         let n = self.n;
+        let ctl = self.ctl;
         let tab = self.tab;
         let (z, one) = (R::zero(), R::splat(1.0));
         let hg = h * R::splat(tab.gamma);
@@ -453,22 +619,20 @@ impl<R: Real> Stiff<R> {
     /// Adds the probe of the last evaluation, at `(t_k, y)` on grid point
     /// k, to the metrics in the lanes at or past the first sample, and shows
     /// it to `observe` there (or, with `from_start`, at every grid point).
-    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn sample_at(
         &mut self,
         tk: R,
         lanes: R::Mask,
         k: R,
-        ctl: &Control<R>,
         from_start: bool,
-        acc: &mut Accumulator<R>,
         observe: &mut impl FnMut(R, &[R], &Dynamics<R>, R::Mask),
     ) {
         let n = self.n;
         let links = self.dynamics.links();
-        let take = lanes & k.ge(ctl.first);
+        let take = lanes & k.ge(self.ctl.first);
         let p = *self.dynamics.params();
-        acc.add(
+        self.acc.add(
             tk,
             &p,
             &self.dynamics.probe,
@@ -491,10 +655,18 @@ pub fn simulate_stiff(
     from_start: bool,
     mut observe: impl FnMut(f64, &[f64], &Dynamics<f64>),
 ) -> Outcome {
-    let mut stiff = Stiff::<f64>::new(Params::of(model), model.robot.links);
-    let ctl = Control::splat(sim);
-    let mut acc = Accumulator::default();
-    let fin = stiff.run(&ctl, from_start, &mut acc, |t, y, d, _| observe(t, y, d));
+    let mut stiff = Stiff::<f64>::new(Params::of(model), model.robot.links, Control::splat(sim));
+    let fin = stiff.run(from_start, |t, y, d, _| observe(t, y, d));
+    outcome(model, sim, &fin, &stiff.acc)
+}
+
+/// The outcome of one design from how its lane ended and its metrics.
+pub fn outcome(
+    model: &Model,
+    sim: &SimSettings,
+    fin: &Finish<f64>,
+    acc: &Accumulator<f64>,
+) -> Outcome {
     // A lane only leaves the loop with a final code.
     let status =
         Status::from_code(fin.code as u32, fin.at).unwrap_or(Status::Diverged { at: fin.at });

@@ -71,6 +71,7 @@ impl<R: Real> Default for ChainSide<R> {
 }
 
 /// Anchor span `d_s(φ)` and its slope `∂d_s/∂φ` for side s.
+#[inline(always)]
 pub fn span<R: Real>(s: f64, sin_phi: R, cos_phi: R, w: R, h2: R) -> (R, R) {
     let (one, two, s) = (R::splat(1.0), R::splat(2.0), R::splat(s));
     let d2 = two * w * w * (one - cos_phi)
@@ -82,18 +83,21 @@ pub fn span<R: Real>(s: f64, sin_phi: R, cos_phi: R, w: R, h2: R) -> (R, R) {
 }
 
 /// Tension of a chain whose muscle keeps its rest length, `k max(0, d − lm0 − ls0)`.
+#[inline(always)]
 pub fn passive_tension<R: Real>(p: &Params<R>, d: R) -> R {
     p.k * (d - p.lm0 - p.ls0).max(R::zero())
 }
 
 /// Largest tension an active chain can carry, with the muscle at
 /// `(1 − κ) lm0`: `k max(0, d − (1 − κ) lm0 − ls0)`.
+#[inline(always)]
 pub fn limit_tension<R: Real>(p: &Params<R>, d: R) -> R {
     p.k * (d - (R::splat(1.0) - p.contraction_limit) * p.lm0 - p.ls0).max(R::zero())
 }
 
 /// Resolves one chain: passive where `activated` is clear, otherwise an
 /// active chain asked for tension `command`, clamped to `[T_passive, T_max]`.
+#[inline(always)]
 pub fn resolve<R: Real>(
     p: &Params<R>,
     d: R,
@@ -118,6 +122,7 @@ pub fn resolve<R: Real>(
 impl<R: Real> ChainSide<R> {
     /// Muscle and spring lengths `(lm, ls)` (paper's (7)–(10)): a contracting
     /// muscle carries the tension, any other keeps its rest length.
+    #[inline(always)]
     pub fn lengths(&self, p: &Params<R>) -> (R, R) {
         let ls_active = p.ls0 + self.tension / p.k;
         let lm = R::select(self.contracting, self.d - ls_active, p.lm0);
@@ -126,6 +131,7 @@ impl<R: Real> ChainSide<R> {
     }
 
     /// Muscle contraction `(lm0 − lm)/lm0` of a contracting chain, 0 otherwise.
+    #[inline(always)]
     pub fn contraction(&self, p: &Params<R>) -> R {
         let c = (p.lm0 - self.lengths(p).0) / p.lm0;
         R::select(self.contracting, c, R::zero())

@@ -5,6 +5,7 @@ use crate::real::Real;
 
 /// Target angle and rate of joint `j` (1-based) at time t:
 /// `φj,d = α sin(ω t + (j−1) β)`, `φ̇j,d = α ω cos(ω t + (j−1) β)`.
+#[inline(always)]
 pub fn target(gait: &Gait, j: usize, t: f64) -> (f64, f64) {
     let (s, c) = (gait.omega * t + (j - 1) as f64 * gait.phase).sin_cos();
     (gait.amplitude * s, gait.amplitude * gait.omega * c)
@@ -33,11 +34,13 @@ impl<R: Real> Wave<R> {
     }
 
     /// `(sin ω t, cos ω t)`, shared by every joint at time t.
+    #[inline(always)]
     pub fn clock(&self, t: R) -> (R, R) {
         (self.omega * t).sin_cos()
     }
 
     /// Target angle and rate of joint `j` (1-based) from [`Wave::clock`].
+    #[inline(always)]
     pub fn target(&self, j: usize, clock: (R, R)) -> (R, R) {
         let (so, co) = self.offsets[j - 1];
         let (s, c) = clock;
@@ -48,17 +51,20 @@ impl<R: Real> Wave<R> {
 }
 
 /// PD torque (25): `τ = kp (φd − φ) + kd (φ̇d − φ̇)`.
+#[inline(always)]
 pub fn torque<R: Real>(p: &Params<R>, target: (R, R), phi: R, phi_dot: R) -> R {
     p.kp * (target.0 - phi) + p.kd * (target.1 - phi_dot)
 }
 
 /// The sides a torque activates: τ < 0 the right muscle (s = +1), τ > 0 the
 /// left (s = −1), τ = 0 neither.
+#[inline(always)]
 pub fn active_sides<R: Real>(tau: R) -> [R::Mask; 2] {
     [tau.lt(R::zero()), tau.gt(R::zero())]
 }
 
 /// Commanded tension (28): `|τ| / |∂d/∂φ|`, or 0 where the arm vanishes.
+#[inline(always)]
 pub fn command<R: Real>(tau: R, dd: R) -> R {
     R::select(dd.abs().lt(R::splat(1e-9)), R::zero(), tau.abs() / dd.abs())
 }

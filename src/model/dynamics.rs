@@ -124,36 +124,49 @@ impl<R: Real> Dynamics<R> {
         }
     }
 
+    #[inline(always)]
     pub fn params(&self) -> &Params<R> {
         &self.p
     }
 
+    /// Lane `i` takes the numbers `p` (its wave with them).
+    pub fn set_lane(&mut self, i: usize, p: &Params<f64>) {
+        self.p.set_lane(i, p);
+        self.wave = control::Wave::new(&self.p, self.links - 1);
+    }
+
+    #[inline(always)]
     pub fn links(&self) -> usize {
         self.links
     }
 
     /// Number of generalised coordinates n = N + 2.
+    #[inline(always)]
     pub fn dofs(&self) -> usize {
         self.n
     }
 
     /// The mass matrix of the last evaluation (row-major, lower triangle).
+    #[inline(always)]
     pub fn mass(&self) -> &[R] {
         &self.mass
     }
 
     /// The state derivative `dy = [q̇, q̈]` at time t, filling `self.probe`.
     /// The mask is clear in lanes whose mass matrix could not be factorised.
+    #[inline(always)]
     pub fn derivative(&mut self, t: R, y: &[R], dy: &mut [R]) -> R::Mask {
         self.evaluate(t, y, dy, false)
     }
 
     /// [`Dynamics::derivative`], and the linearisation `self.lin` at `(t, y)`;
     /// `self.mass()` is M(q) afterwards.
+    #[inline(always)]
     pub fn linearise(&mut self, t: R, y: &[R], dy: &mut [R]) -> R::Mask {
         self.evaluate(t, y, dy, true)
     }
 
+    #[inline(always)]
     fn evaluate(&mut self, t: R, y: &[R], dy: &mut [R], linearise: bool) -> R::Mask {
         let n = self.n;
         let (q, qd) = y.split_at(n);
@@ -178,20 +191,28 @@ impl<R: Real> Dynamics<R> {
 
     /// `P = −∂Q/∂q` by forward differences in the angles (columns 2…n−1;
     /// x and y move nothing). Overwrites the kinematics: call it first.
+    #[inline(always)]
     fn position_jacobian(&mut self, t: R, q: &[R], qd: &[R]) {
         let n = self.n;
-        self.forces(t, q, qd);
-        self.q_base.copy_from_slice(&self.rhs);
-        self.lin.stiffness.fill(R::zero());
         let step = R::splat(ANGLE_STEP);
-        for c in 2..n {
+        // Pass 1 is Q at q itself (coordinate 1, y, moves nothing), then
+        // one pass per angle: one call site of `forces`, so the inlined
+        // model appears once here.
+        for c in 1..n {
             let mut qp = std::mem::take(&mut self.q_step);
             qp.copy_from_slice(q);
-            qp[c] += step;
+            if c > 1 {
+                qp[c] += step;
+            }
             // The step actually taken, exact in the arithmetic at hand.
             let taken = qp[c] - q[c];
             self.forces(t, &qp, qd);
             self.q_step = qp;
+            if c == 1 {
+                self.q_base.copy_from_slice(&self.rhs);
+                self.lin.stiffness.fill(R::zero());
+                continue;
+            }
             for r in 0..n {
                 self.lin.stiffness[r * n + c] = (self.q_base[r] - self.rhs[r]) / taken;
             }
@@ -199,6 +220,7 @@ impl<R: Real> Dynamics<R> {
     }
 
     /// The generalised force Q(t, q, q̇) of friction and chains, into `rhs`.
+    #[inline(always)]
     fn forces(&mut self, t: R, q: &[R], qd: &[R]) {
         self.kinematics(q, qd);
         self.rhs.fill(R::zero());
@@ -210,6 +232,7 @@ impl<R: Real> Dynamics<R> {
     /// is always `N m I₂` (`Σ m J_iᵀ J_i` over identity columns), so (x, y)
     /// are eliminated first and only the N×N Schur complement
     /// `S = C − Bᵀ B / (N m)` of the angle block C is factorised.
+    #[inline(always)]
     fn solve_accelerations(&mut self) -> R::Mask {
         let (n, links) = (self.n, self.links);
         let total = self.mass[0];
@@ -236,6 +259,7 @@ impl<R: Real> Dynamics<R> {
     }
 
     /// Link angles and rates (2), (14), the Jacobians `J_i` and velocities ċ_i.
+    #[inline(always)]
     fn kinematics(&mut self, q: &[R], qd: &[R]) {
         let n = self.n;
         let h1 = self.p.h1;
@@ -277,6 +301,7 @@ impl<R: Real> Dynamics<R> {
     }
 
     /// `M = Σ_i (m J_iᵀ J_i + I j_iᵀ j_i)`, lower triangle.
+    #[inline(always)]
     fn assemble_mass(&mut self) {
         let (n, m, inertia) = (self.n, self.p.m, self.p.inertia);
         self.mass.fill(R::zero());
@@ -297,6 +322,7 @@ impl<R: Real> Dynamics<R> {
 
     /// `b = Σ_i m J_iᵀ (J̇_i q̇)`, with
     /// `J̇_i q̇ = −Σ_{k<i} h1 u(θk) θ̇k² − (h1/2) u(θi) θ̇i²`, into `rhs`.
+    #[inline(always)]
     fn assemble_bias(&mut self) {
         let (n, m, h1) = (self.n, self.p.m, self.p.h1);
         let half = R::splat(0.5) * h1;
@@ -318,6 +344,7 @@ impl<R: Real> Dynamics<R> {
     /// Friction (22)–(24) at each centre: `Q += J_iᵀ R(θi) (f_n, f_t)`; with
     /// `linearise`, its damping `K += Σ_i (k_n g_nᵀ g_n + k_t g_tᵀ g_t)`,
     /// `g_n = rᵀ J_i`, `g_t = uᵀ J_i` (the rows mapping q̇ to v_n and v_t).
+    #[inline(always)]
     fn add_friction(&mut self, linearise: bool) {
         let n = self.n;
         for i in 0..self.links {
@@ -355,6 +382,7 @@ impl<R: Real> Dynamics<R> {
     /// PD control (25)–(28) and the chains it drives: `Q_φj += −T_s ∂d_s/∂φ`.
     /// Linearised: an active (unclamped) chain makes `Q_φj = τj`, so kd
     /// enters K.
+    #[inline(always)]
     fn add_chains(&mut self, t: R, q: &[R], qd: &[R], linearise: bool) {
         let p = self.p;
         let clock = self.wave.clock(t);
@@ -389,6 +417,7 @@ impl<R: Real> Dynamics<R> {
     }
 
     /// Heading, centre of mass and forward speed (16)–(18).
+    #[inline(always)]
     fn observe_body(&mut self, q: &[R]) {
         let nl = R::splat(self.links as f64);
         let half = R::splat(0.5) * self.p.h1;
@@ -414,6 +443,7 @@ impl<R: Real> Dynamics<R> {
 }
 
 /// `K += k gᵀ g` for the row `g` (lower triangle), `g` staged in `buf`.
+#[inline(always)]
 fn damp_rows<R: Real>(
     damping: &mut [R],
     n: usize,

@@ -11,6 +11,7 @@ use crate::real::Real;
 /// the damping matrix stays positive semidefinite (it is negative only where
 /// `μb > 3 μf` and the slope is tiny anyway; an approximate Jacobian costs a
 /// W-method steps, never accuracy).
+#[inline(always)]
 pub fn body_force<R: Real>(p: &Params<R>, v_n: R, v_t: R) -> ([R; 2], [R; 2]) {
     let (half, one) = (R::splat(0.5), R::splat(1.0));
     let weight = p.m * p.g;

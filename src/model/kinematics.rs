@@ -8,11 +8,13 @@
 use crate::real::Real;
 
 /// World direction of a link at angle θ, `u(θ) = (−sin θ, cos θ)`.
+#[inline(always)]
 pub fn along<R: Real>(sin: R, cos: R) -> [R; 2] {
     [-sin, cos]
 }
 
 /// World direction of a link's right side (body +x), `(cos θ, sin θ)`.
+#[inline(always)]
 pub fn right<R: Real>(sin: R, cos: R) -> [R; 2] {
     [cos, sin]
 }

@@ -213,30 +213,86 @@ impl Params<f64> {
     }
 }
 
+/// How many numbers a design has.
+pub const PARAMS: usize = 19;
+
 impl<T: Copy> Params<T> {
-    /// Every field through `f` (a precision change, a splat into lanes).
-    pub fn map<U>(&self, f: impl Fn(T) -> U) -> Params<U> {
+    /// Every field, in declaration order.
+    pub fn fields(&self) -> [T; PARAMS] {
+        let Params {
+            h1,
+            h2,
+            w,
+            lm0,
+            ls0,
+            k,
+            m,
+            inertia,
+            contraction_limit,
+            mu_n,
+            mu_f,
+            mu_b,
+            eps,
+            g,
+            amplitude,
+            omega,
+            phase,
+            kp,
+            kd,
+        } = *self;
+        [
+            h1,
+            h2,
+            w,
+            lm0,
+            ls0,
+            k,
+            m,
+            inertia,
+            contraction_limit,
+            mu_n,
+            mu_f,
+            mu_b,
+            eps,
+            g,
+            amplitude,
+            omega,
+            phase,
+            kp,
+            kd,
+        ]
+    }
+
+    /// The inverse of [`Params::fields`].
+    pub fn from_fields(fields: [T; PARAMS]) -> Self {
+        let [h1, h2, w, lm0, ls0, k, m, inertia, contraction_limit, mu_n, mu_f, mu_b, eps, g, amplitude, omega, phase, kp, kd] =
+            fields;
         Params {
-            h1: f(self.h1),
-            h2: f(self.h2),
-            w: f(self.w),
-            lm0: f(self.lm0),
-            ls0: f(self.ls0),
-            k: f(self.k),
-            m: f(self.m),
-            inertia: f(self.inertia),
-            contraction_limit: f(self.contraction_limit),
-            mu_n: f(self.mu_n),
-            mu_f: f(self.mu_f),
-            mu_b: f(self.mu_b),
-            eps: f(self.eps),
-            g: f(self.g),
-            amplitude: f(self.amplitude),
-            omega: f(self.omega),
-            phase: f(self.phase),
-            kp: f(self.kp),
-            kd: f(self.kd),
+            h1,
+            h2,
+            w,
+            lm0,
+            ls0,
+            k,
+            m,
+            inertia,
+            contraction_limit,
+            mu_n,
+            mu_f,
+            mu_b,
+            eps,
+            g,
+            amplitude,
+            omega,
+            phase,
+            kp,
+            kd,
         }
+    }
+
+    /// Every field through `f` (a precision change, a splat into lanes).
+    pub fn map<U: Copy>(&self, f: impl Fn(T) -> U) -> Params<U> {
+        Params::from_fields(self.fields().map(f))
     }
 }
 
@@ -244,5 +300,14 @@ impl<R: Real> Params<R> {
     /// The numbers of `model` in every lane.
     pub fn splat(model: &Model) -> Self {
         Params::of(model).map(R::splat)
+    }
+
+    /// Lane `i` takes the numbers of `p`.
+    pub fn set_lane(&mut self, i: usize, p: &Params<f64>) {
+        let mut fields = self.fields();
+        for (dst, src) in fields.iter_mut().zip(p.fields()) {
+            dst.set_lane(i, src);
+        }
+        *self = Params::from_fields(fields);
     }
 }

@@ -3,7 +3,7 @@
 //! Every operation is the f64 operation applied to each lane, written as a
 //! loop over a fixed-size array that the compiler turns into one vector
 //! instruction (zmm for W = 8 under AVX-512, ymm for W = 4 under AVX2, xmm
-//! for W = 2 under SSE2 or NEON) wherever the code is compiled with that
+//! for W = 2 under NEON) wherever the code is compiled with that
 //! target feature — inside `crate::backends::lanes`' entry points, into which
 //! the integrator is inlined. No operation mixes lanes, and none is fused,
 //! so lane i of any width holds exactly what the scalar f64 instance
@@ -96,6 +96,7 @@ impl<const W: usize> Neg for Lanes<W> {
 
 macro_rules! mask_op {
     ($tr:ident, $f:ident, $op:tt) => {
+        #[allow(clippy::assign_op_pattern)]
         impl<const W: usize> $tr for LaneMask<W> {
             type Output = Self;
             #[inline(always)]
@@ -141,6 +142,10 @@ impl<const W: usize> Mask for LaneMask<W> {
     #[inline(always)]
     fn lane(self, i: usize) -> bool {
         self.0[i] != 0
+    }
+    #[inline(always)]
+    fn set_lane(&mut self, i: usize, b: bool) {
+        self.0[i] = (b as u64).wrapping_neg();
     }
 }
 

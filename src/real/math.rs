@@ -24,11 +24,11 @@ use super::Real;
 pub const PIO2_1: f64 = 1.570_796_326_734_125_6e0;
 pub const PIO2_2: f64 = 6.077_100_506_303_966e-11;
 pub const PIO2_3: f64 = 2.022_266_248_795_950_6e-21;
-pub const TWO_OVER_PI: f64 = 6.366_197_723_675_814e-1;
+pub const TWO_OVER_PI: f64 = std::f64::consts::FRAC_2_PI;
 /// ln 2 = LN2_HI + LN2_LO (fdlibm's ln2_hi, ln2_lo).
 pub const LN2_HI: f64 = 6.931_471_803_691_238e-1;
 pub const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-pub const INV_LN2: f64 = 1.442_695_040_888_963_4e0;
+pub const INV_LN2: f64 = std::f64::consts::LOG2_E;
 /// Beyond this |x|, tanh x rounds to ±1 in f64.
 pub const TANH_SATURATES: f64 = 19.0;
 /// Adding and subtracting 1.5·2^52 rounds to the nearest integer, ties to
@@ -52,6 +52,38 @@ pub fn wgsl_constants() -> String {
     .collect()
 }
 
+/// 1/(k+2)! for k = 0…12: expm1's series after `r`, divided by r².
+const EXPM1_TAIL: [f64; 13] = [
+    1.0 / 2.0,
+    1.0 / 6.0,
+    1.0 / 24.0,
+    1.0 / 120.0,
+    1.0 / 720.0,
+    1.0 / 5040.0,
+    1.0 / 40_320.0,
+    1.0 / 362_880.0,
+    1.0 / 3_628_800.0,
+    1.0 / 39_916_800.0,
+    1.0 / 479_001_600.0,
+    1.0 / 6_227_020_800.0,
+    1.0 / 87_178_291_200.0,
+];
+
+/// `a[0] + x·(a[1] + x·(… + x·a[n−1]))`, innermost first (the order of the
+/// nested WGSL expressions).
+#[inline(always)]
+fn horner<R: Real>(x: R, a: &[f64]) -> R {
+    // An index loop, not an iterator fold: it inlines into every caller
+    // (the lanes' target-feature entry points included).
+    let mut i = a.len() - 1;
+    let mut acc = R::splat(a[i]);
+    while i > 0 {
+        i -= 1;
+        acc = R::splat(a[i]) + x * acc;
+    }
+    acc
+}
+
 /// x rounded to the nearest integer, ties to even (|x| < 2^51).
 #[inline(always)]
 pub fn round_even<R: Real>(x: R) -> R {
@@ -68,7 +100,8 @@ fn sin_kernel<R: Real>(r: R) -> R {
         + z * (c(-1.0 / 6_227_020_800.0)
             + z * (c(1.0 / 1_307_674_368_000.0)
                 + z * (c(-1.0 / 355_687_428_096_000.0) + z * c(1.0 / 121_645_100_408_832_000.0))));
-    r + r * z
+    r + r
+        * z
         * (c(-1.0 / 6.0)
             + z * (c(1.0 / 120.0) + z * (c(-1.0 / 5040.0) + z * (c(1.0 / 362_880.0) + z * -p))))
 }
@@ -118,19 +151,7 @@ pub fn expm1<R: Real>(y: R) -> R {
     let r = (y - k * c(LN2_HI)) - k * c(LN2_LO);
     // expm1 r = r + r²·(1/2 + r/6 + …): the correction is small next to r,
     // so the sum rounds about once.
-    let q = c(1.0 / 2.0)
-        + r * (c(1.0 / 6.0)
-            + r * (c(1.0 / 24.0)
-                + r * (c(1.0 / 120.0)
-                    + r * (c(1.0 / 720.0)
-                        + r * (c(1.0 / 5040.0)
-                            + r * (c(1.0 / 40_320.0)
-                                + r * (c(1.0 / 362_880.0)
-                                    + r * (c(1.0 / 3_628_800.0)
-                                        + r * (c(1.0 / 39_916_800.0)
-                                            + r * (c(1.0 / 479_001_600.0)
-                                                + r * (c(1.0 / 6_227_020_800.0)
-                                                    + r * c(1.0 / 87_178_291_200.0))))))))))));
+    let q = horner(r, &EXPM1_TAIL);
     let p = r + r * r * q;
     // exp(y) − 1 = 2^k (1 + p) − 1 = 2^k p + (2^k − 1): both terms exact, one
     // rounding in the sum (and k = 0 gives p itself).
@@ -216,7 +237,14 @@ mod tests {
 
     #[test]
     fn rounding_is_ties_to_even() {
-        for (x, r) in [(0.5, 0.0), (1.5, 2.0), (2.5, 2.0), (-0.5, -0.0), (-1.5, -2.0), (3.7, 4.0)] {
+        for (x, r) in [
+            (0.5, 0.0),
+            (1.5, 2.0),
+            (2.5, 2.0),
+            (-0.5, -0.0),
+            (-1.5, -2.0),
+            (3.7, 4.0),
+        ] {
             assert_eq!(round_even(x), r, "{x}");
         }
     }

@@ -32,6 +32,8 @@ pub trait Mask:
     fn all(self) -> bool;
     /// Lane `i`'s flag.
     fn lane(self, i: usize) -> bool;
+    /// Sets lane `i`'s flag to `b`.
+    fn set_lane(&mut self, i: usize, b: bool);
 }
 
 impl Mask for bool {
@@ -50,6 +52,10 @@ impl Mask for bool {
     #[inline(always)]
     fn lane(self, _: usize) -> bool {
         self
+    }
+    #[inline(always)]
+    fn set_lane(&mut self, _: usize, b: bool) {
+        *self = b;
     }
 }
 
@@ -190,9 +196,5 @@ macro_rules! scalar_real {
 // `Lanes` width has them); f32 runs the same code with libm's for the f32
 // kernel's diagnostics (`examples/f32_friction_limit.rs`).
 scalar_real!(f64, math::sin_cos, math::tanh, pow2i_f64);
-scalar_real!(
-    f32,
-    f32::sin_cos,
-    f32::tanh,
-    |k: f32| pow2i_f64(k as f64) as f32
-);
+scalar_real!(f32, f32::sin_cos, f32::tanh, |k: f32| pow2i_f64(k as f64)
+    as f32);

@@ -1,0 +1,127 @@
+//! The CPU backend: the lane engine ([`pack`]) at the width of the machine
+//! ([`isa`]), rayon spreading packs over the cores. Designs with the stiff
+//! integrator run in lanes, a pack per link count; `sim.integrator = "rk4"`
+//! designs run one per task on the scalar reference.
+
+pub mod isa;
+pub mod pack;
+
+use rayon::prelude::*;
+
+pub use isa::Isa;
+
+use super::{BackendError, BackendKind, Evaluator, Precision, Progress};
+use crate::integration::{simulate, Integrator, Outcome};
+use crate::scenario::Scenario;
+
+/// rayon over lane packs.
+pub struct CpuEvaluator {
+    pool: rayon::ThreadPool,
+    isa: Isa,
+}
+
+/// Packs' worth of designs one task takes from a batch (more: less of each
+/// task's tail runs masked; fewer: the cores share the work more evenly).
+const PACKS_PER_TASK: usize = 4;
+
+impl CpuEvaluator {
+    /// A pool of `threads` workers (all cores when None) running `isa`'s lanes.
+    pub fn new(threads: Option<usize>, isa: Isa) -> Self {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.unwrap_or(0))
+            .build()
+            .expect("a rayon pool with a positive or default thread count");
+        Self { pool, isa }
+    }
+
+    pub fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    pub fn isa(&self) -> Isa {
+        self.isa
+    }
+
+    /// The outcomes of `part`, in order.
+    fn run(&self, part: &[Scenario]) -> Vec<Outcome> {
+        // Tasks: one per rk4 design, and runs of same-N stiff designs, at
+        // most PACKS_PER_TASK packs each but enough tasks for every thread.
+        let lanes = self.isa.lanes();
+        let per_task = part
+            .len()
+            .div_ceil(self.threads())
+            .clamp(lanes, lanes * PACKS_PER_TASK);
+        let mut by_links: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+        let mut tasks: Vec<Vec<usize>> = Vec::new();
+        for (i, s) in part.iter().enumerate() {
+            match s.sim.integrator {
+                Integrator::Rk4 => tasks.push(vec![i]),
+                Integrator::Stiff => by_links.entry(s.model.robot.links).or_default().push(i),
+            }
+        }
+        for group in by_links.values() {
+            tasks.extend(group.chunks(per_task).map(<[usize]>::to_vec));
+        }
+        let isa = self.isa;
+        let done: Vec<(Vec<usize>, Vec<Outcome>)> = self.pool.install(|| {
+            tasks
+                .into_par_iter()
+                .map(|task| {
+                    let designs: Vec<&Scenario> = task.iter().map(|&i| &part[i]).collect();
+                    let out = match designs[0].sim.integrator {
+                        Integrator::Rk4 => vec![simulate(&designs[0].model, &designs[0].sim)],
+                        Integrator::Stiff => pack::run(isa, &designs),
+                    };
+                    (task, out)
+                })
+                .collect()
+        });
+        let mut out: Vec<Option<Outcome>> = vec![None; part.len()];
+        for (task, outcomes) in done {
+            for (i, o) in task.into_iter().zip(outcomes) {
+                out[i] = Some(o);
+            }
+        }
+        out.into_iter()
+            .map(|o| o.expect("every design belongs to one task"))
+            .collect()
+    }
+}
+
+impl Evaluator for CpuEvaluator {
+    fn describe(&self) -> String {
+        format!("cpu f64 on {} thread(s), {}", self.threads(), self.isa)
+    }
+
+    fn kind(&self) -> BackendKind {
+        BackendKind::Cpu
+    }
+
+    fn precision(&self) -> Precision {
+        Precision::F64
+    }
+
+    fn device_name(&self) -> String {
+        format!("CPU, {} thread(s), {}", self.threads(), self.isa)
+    }
+
+    fn evaluate(
+        &mut self,
+        batch: &[Scenario],
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<Vec<Outcome>, BackendError> {
+        // Chunks keep progress reports coming on long batches.
+        let chunk = (self.threads() * self.isa.lanes() * 32).max(1);
+        let mut out = Vec::with_capacity(batch.len());
+        for part in batch.chunks(chunk) {
+            out.extend(self.run(part));
+            progress(Progress {
+                designs_done: out.len(),
+                designs_total: batch.len(),
+                slice: 1,
+                slices: 1,
+            });
+        }
+        Ok(out)
+    }
+}

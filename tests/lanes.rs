@@ -1,0 +1,143 @@
+//! The CPU lane engine: every width this CPU runs gives, for every design,
+//! the scalar f64 reference's outcome bit for bit — over batches that mix
+//! link counts, accepted and rejected steps, saturating chains, designs
+//! that diverge and designs that hit step_limit — whatever the pack, the
+//! order, the refills and the threads; one poisoned design in a pack of
+//! eight leaves its neighbours alone; `--lanes` refuses widths the CPU lacks.
+
+use std::process::Command;
+
+use pamsnake::backends::check::random_batch;
+use pamsnake::backends::cpu::{CpuEvaluator, Isa};
+use pamsnake::backends::Evaluator;
+use pamsnake::integration::{simulate, Outcome, Status};
+use pamsnake::rng::Rng;
+use pamsnake::scenario::Scenario;
+
+/// Status, statistics and every metric bitwise (NaN payloads aside).
+fn same(a: &Outcome, b: &Outcome) -> bool {
+    let bits = |o: &Outcome| {
+        o.metrics
+            .values()
+            .map(|x| if x.is_nan() { u64::MAX } else { x.to_bits() })
+    };
+    a.status == b.status && a.stats == b.stats && bits(a) == bits(b)
+}
+
+/// A batch with every way a lane can end, and designs of three link counts.
+fn mixed_batch() -> Vec<Scenario> {
+    let mut batch = random_batch(11, 45, &[2, 3, 5], 0.3);
+    // A wild target saturates the chains (and takes rejected steps); a NaN
+    // mass cannot be factorised; NaN friction is not a finite force.
+    batch[4].model.gait.amplitude = 1.2;
+    batch[9].model.robot.m = f64::NAN;
+    batch[13].model.ground.eps = f64::NAN;
+    batch[20].model.ground.mu_n = f64::NAN;
+    batch
+}
+
+fn reference(batch: &[Scenario]) -> Vec<Outcome> {
+    batch.iter().map(|s| simulate(&s.model, &s.sim)).collect()
+}
+
+#[test]
+fn every_width_gives_the_references_bits() {
+    let batch = mixed_batch();
+    let want = reference(&batch);
+    // The batch exercises what it claims to.
+    let ended = |f: fn(&Status) -> bool| want.iter().filter(|o| f(&o.status)).count();
+    assert!(ended(|s| matches!(s, Status::StepLimit { .. })) >= 2);
+    assert!(ended(|s| !s.is_ok() && !matches!(s, Status::StepLimit { .. })) >= 2);
+    assert!(want.iter().any(|o| o.stats.rejected_steps > 0));
+    assert!(want.iter().any(|o| o.metrics.saturated_fraction > 0.0));
+    let widths = Isa::supported();
+    eprintln!("widths on this CPU: {widths:?}");
+    for isa in widths {
+        for threads in [1, 2] {
+            let got = CpuEvaluator::new(Some(threads), isa)
+                .evaluate(&batch, &mut |_| {})
+                .unwrap();
+            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert!(
+                    same(g, w),
+                    "{isa}, {threads} thread(s): design {i} differs\n{g:?}\n{w:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn the_widest_pack_does_not_depend_on_order_or_refills() {
+    let batch = mixed_batch();
+    let want = reference(&batch);
+    let perm = Rng::new(5).permutation(batch.len());
+    let shuffled: Vec<Scenario> = perm.iter().map(|&i| batch[i].clone()).collect();
+    let mut e = CpuEvaluator::new(Some(1), Isa::widest());
+    let got = e.evaluate(&shuffled, &mut |_| {}).unwrap();
+    for (k, &i) in perm.iter().enumerate() {
+        assert!(same(&got[k], &want[i]), "design {i} differs when permuted");
+    }
+    // One design at a time: every other lane of its pack idles.
+    for i in [0, 9, 13] {
+        let alone = e.evaluate(&batch[i..=i], &mut |_| {}).unwrap();
+        assert!(same(&alone[0], &want[i]), "design {i} differs alone");
+    }
+}
+
+#[test]
+fn a_poisoned_design_leaves_its_pack_alone() {
+    let mut pack = random_batch(21, 8, &[4], 0.4);
+    let clean = reference(&pack);
+    pack[3].model.robot.m = f64::NAN;
+    pack[6].model.control.kp = 1e12;
+    let got = CpuEvaluator::new(Some(1), Isa::widest())
+        .evaluate(&pack, &mut |_| {})
+        .unwrap();
+    assert!(!got[3].status.is_ok(), "{:?}", got[3].status);
+    for i in [0, 1, 2, 4, 5, 7] {
+        assert!(same(&got[i], &clean[i]), "design {i} was disturbed");
+    }
+}
+
+#[test]
+fn lanes_the_cpu_lacks_are_refused() {
+    let bin = env!("CARGO_BIN_EXE_pamsnake");
+    let o = Command::new(bin)
+        .args(["simulate", "--lanes", "3"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("3 is not a lane width") && e.contains("1 (scalar)"),
+        "{e}"
+    );
+    if !Isa::supported().contains(&Isa::Avx512) {
+        let o = Command::new(bin)
+            .args(["bench", "--lanes", "8"])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&o.stderr).contains("AVX-512F"));
+    }
+    // Every width the CPU runs gives the same summary.
+    let mut printed = Vec::new();
+    for isa in Isa::supported() {
+        let o = Command::new(bin)
+            .args([
+                "simulate",
+                "--json",
+                "--set",
+                "sim.duration_s=1",
+                "--set",
+                "sim.settle_s=0.2",
+            ])
+            .args(["--lanes", &isa.lanes().to_string()])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        printed.push(o.stdout);
+    }
+    assert!(printed.windows(2).all(|w| w[0] == w[1]));
+}
