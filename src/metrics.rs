@@ -3,6 +3,9 @@
 use crate::model::{Params, Probe, Robot};
 use crate::real::Real;
 
+mod registry;
+pub use registry::{metric, names, Metric, Sense, Tolerance, METRICS};
+
 /// Every metric of docs/model.md §6, in SI units.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Metrics {
@@ -28,43 +31,15 @@ pub struct Metrics {
     pub saturated_fraction: f64,
 }
 
-/// Every metric: its name, its column in files (with the unit), and the
-/// factor from SI to that unit. The one list that CSV, JSON and objectives use.
-pub const COLUMNS: [(&str, &str, f64); 9] = [
-    ("mean_vt", "mean_vt_mm_s", 1000.0),
-    ("peak_vt", "peak_vt_mm_s", 1000.0),
-    ("net_speed", "net_speed_mm_s", 1000.0),
-    ("slip_rms", "slip_rms_mm_s", 1000.0),
-    ("work", "work_j", 1.0),
-    ("cost_of_transport", "cost_of_transport", 1.0),
-    ("max_tension", "max_tension_n", 1.0),
-    ("max_contraction", "max_contraction", 1.0),
-    ("saturated_fraction", "saturated_fraction", 1.0),
-];
-
 impl Metrics {
-    /// The metrics in the order of [`COLUMNS`], SI.
-    pub fn values(&self) -> [f64; 9] {
-        [
-            self.mean_vt,
-            self.peak_vt,
-            self.net_speed,
-            self.slip_rms,
-            self.work,
-            self.cost_of_transport,
-            self.max_tension,
-            self.max_contraction,
-            self.saturated_fraction,
-        ]
+    /// The metrics in the order of [`METRICS`], SI.
+    pub fn values(&self) -> [f64; METRICS.len()] {
+        METRICS.map(|m| (m.get)(self))
     }
 
     /// A metric by name, in its file unit (`mean_vt` in mm/s, …).
     pub fn in_file_units(&self, name: &str) -> Option<f64> {
-        COLUMNS
-            .iter()
-            .zip(self.values())
-            .find(|((n, _, _), _)| *n == name)
-            .map(|((_, _, k), v)| v * k)
+        metric(name).map(|m| m.in_file_units(self))
     }
 
     /// All metrics NaN: what a diverged design reports.

@@ -17,7 +17,7 @@
 use pamsnake::backends::cpu::CpuEvaluator;
 use pamsnake::backends::Evaluator;
 use pamsnake::integration::{simulate, Integrator, Outcome, SimSettings, Status, StepRule};
-use pamsnake::metrics::{Metrics, COLUMNS};
+use pamsnake::metrics::{Metrics, METRICS};
 use pamsnake::model::{Gait, Model};
 use pamsnake::rng::Rng;
 use pamsnake::scenario::Scenario;
@@ -44,19 +44,22 @@ fn tight() -> SimSettings {
 /// The floor under the speeds' relative error (m/s): 1e-3 mm/s.
 const SPEED_FLOOR: f64 = 1e-6;
 
-/// Per metric, in [`Metrics::values`] order: the error of `a` against the
-/// reference `r` and its bound. Speeds (the first four) relative to
+/// Per metric, in [`METRICS`] order: the error of `a` against the
+/// reference `r` and its bound. Speeds (mm/s in files) relative to
 /// max(|r|, 1e-3 mm/s); saturated_fraction absolute; the rest relative.
-fn errors(a: &Metrics, r: &Metrics) -> [(f64, f64); 9] {
-    let (a, r) = (a.values(), r.values());
-    std::array::from_fn(|i| {
-        let d = (a[i] - r[i]).abs();
-        match i {
-            0..=3 => (d / r[i].abs().max(SPEED_FLOOR), 1e-4),
-            8 => (d, 2e-3),
-            _ => (d / r[i].abs().max(f64::MIN_POSITIVE), 1e-4),
-        }
-    })
+fn errors(a: &Metrics, r: &Metrics) -> Vec<(f64, f64)> {
+    METRICS
+        .iter()
+        .map(|m| {
+            let (a, r) = ((m.get)(a), (m.get)(r));
+            let d = (a - r).abs();
+            match (m.name, m.unit) {
+                ("saturated_fraction", _) => (d, 2e-3),
+                (_, "mm/s") => (d / r.abs().max(SPEED_FLOOR), 1e-4),
+                _ => (d / r.abs().max(f64::MIN_POSITIVE), 1e-4),
+            }
+        })
+        .collect()
 }
 
 /// Checks `model` at the defaults against its tight run, printing the errors.
@@ -68,7 +71,8 @@ fn meets_the_tolerance(label: &str, model: &Model) {
     // The tight run must be a different, finer integration.
     assert!(r.stats.steps > 2 * a.stats.steps, "{label}: {:?}", r.stats);
     let mut line = String::new();
-    for ((name, _, _), (err, bound)) in COLUMNS.iter().zip(errors(&a.metrics, &r.metrics)) {
+    for (m, (err, bound)) in METRICS.iter().zip(errors(&a.metrics, &r.metrics)) {
+        let name = m.name;
         assert!(
             err <= bound,
             "{label}: {name} off by {err:.2e} (bound {bound:e}): {:?} vs reference {:?}",

@@ -11,22 +11,8 @@ use pamsnake::integration::Outcome;
 use pamsnake::rng::Rng;
 
 fn same(a: &Outcome, b: &Outcome) -> bool {
-    // Bitwise, NaN included.
-    let bits = |o: &Outcome| {
-        let m = &o.metrics;
-        [
-            m.mean_vt,
-            m.peak_vt,
-            m.net_speed,
-            m.slip_rms,
-            m.work,
-            m.cost_of_transport,
-            m.max_tension,
-            m.max_contraction,
-            m.saturated_fraction,
-        ]
-        .map(f64::to_bits)
-    };
+    // Bitwise, NaN included, every registered metric.
+    let bits = |o: &Outcome| o.metrics.values().map(f64::to_bits);
     a.status == b.status && a.stats == b.stats && bits(a) == bits(b)
 }
 

@@ -350,7 +350,7 @@ fn converge_reports_every_metric_under_tightened_settings() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let rows = v.as_array().unwrap();
     let names: Vec<&str> = rows.iter().map(|r| r["metric"].as_str().unwrap()).collect();
-    let expected: Vec<&str> = pamsnake::metrics::COLUMNS.iter().map(|c| c.0).collect();
+    let expected = pamsnake::metrics::names();
     assert_eq!(names, expected);
     for r in rows {
         let change = r["relative_change"].as_f64().unwrap();

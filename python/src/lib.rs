@@ -25,7 +25,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyList, PyString};
 use pamsnake::backends::{self, BackendError, BackendKind, Precision, Request};
 use pamsnake::cli::{BadInput, Cli, Command};
 use pamsnake::integration::Outcome;
-use pamsnake::metrics::COLUMNS;
+use pamsnake::metrics::METRICS;
 use pamsnake::report::trajectory;
 use pamsnake::scenario::{self, KeySpec, Kind, Scenario, Setting, Source, Value, KEYS};
 
@@ -760,12 +760,12 @@ fn evaluate<'py>(
             run_batch(py, request, batch, chunk)?
         };
         let d = PyDict::new(py);
-        for (c, (_, column, k)) in COLUMNS.iter().enumerate() {
+        for m in &METRICS {
             let v: Vec<f64> = slot
                 .iter()
-                .map(|s| s.map_or(f64::NAN, |j| outcomes[j].metrics.values()[c] * k))
+                .map(|s| s.map_or(f64::NAN, |j| m.in_file_units(&outcomes[j].metrics)))
                 .collect();
-            d.set_item(*column, PyArray1::from_vec(py, v))?;
+            d.set_item(m.column, PyArray1::from_vec(py, v))?;
         }
         let strs = |f: &dyn Fn(&Outcome) -> String, absent: &str| -> Vec<String> {
             slot.iter()

@@ -1,7 +1,9 @@
 //! Agreement between a backend and the f64 reference on a random batch:
 //! what `pamsnake check` prints and what the GPU tests assert.
 
+use crate::backends::Precision;
 use crate::integration::Outcome;
+use crate::metrics::METRICS;
 use crate::model::Gait;
 use crate::rng::Rng;
 use crate::scenario::Scenario;
@@ -82,27 +84,11 @@ pub struct Agreement {
     pub metrics_other: Vec<MetricDiff>,
 }
 
-/// Scales below which a relative difference is measured against the floor
-/// instead, so metrics near zero do not inflate relative errors: 1e-3 mm/s
-/// for speeds (as the accuracy tests), 1 for the saturated share (a
-/// fraction, so its difference is absolute).
-const FLOORS: [(&str, f64); 9] = [
-    ("mean_vt", 1e-6),
-    ("peak_vt", 1e-6),
-    ("net_speed", 1e-6),
-    ("slip_rms", 1e-6),
-    ("work", 1e-6),
-    ("cost_of_transport", 1e-3),
-    ("max_tension", 1e-3),
-    ("max_contraction", 1e-3),
-    ("saturated_fraction", 1.0),
-];
-
 fn diffs() -> Vec<MetricDiff> {
-    FLOORS
+    METRICS
         .iter()
-        .map(|(m, _)| MetricDiff {
-            metric: m,
+        .map(|m| MetricDiff {
+            metric: m.name,
             max_rel: 0.0,
             max_abs: 0.0,
             worst: 0,
@@ -110,19 +96,15 @@ fn diffs() -> Vec<MetricDiff> {
         .collect()
 }
 
-fn record(metrics: &mut [MetricDiff], i: usize, a: &Outcome, b: &Outcome) {
-    let pairs = a.metrics.values().into_iter().zip(b.metrics.values());
-    for ((x, y), (diff, (_, floor))) in pairs.zip(metrics.iter_mut().zip(FLOORS)) {
+/// Records design `i`'s differences, each relative to its metric's floor.
+fn record(diffs: &mut [MetricDiff], i: usize, a: &Outcome, b: &Outcome) {
+    for (m, diff) in METRICS.iter().zip(diffs) {
+        let (x, y) = ((m.get)(&a.metrics), (m.get)(&b.metrics));
         if x == y {
             continue; // also equal infinities
         }
-        let abs = (x - y).abs();
-        let rel = if abs.is_finite() {
-            abs / y.abs().max(floor)
-        } else {
-            f64::INFINITY
-        };
-        diff.max_abs = diff.max_abs.max(abs);
+        let rel = m.relative_difference(x, y);
+        diff.max_abs = diff.max_abs.max((x - y).abs());
         if rel > diff.max_rel {
             diff.max_rel = rel;
             diff.worst = i;
@@ -160,28 +142,26 @@ pub fn compare(candidate: &[Outcome], reference: &[Outcome]) -> Agreement {
     }
 }
 
-/// The largest relative difference (with the floors above) a backend may
-/// show against the reference, per metric, for designs with the same step
-/// sequence (`same_steps`) or not. Measured on lavapipe (README,
-/// "Backends"); the limits leave a margin over what was measured.
-pub fn tolerance(precision: crate::backends::Precision, metric: &str, same_steps: bool) -> f64 {
-    use crate::backends::Precision::*;
-    match (precision, same_steps, metric) {
-        (F64, true, _) => 1e-6,
-        (F64, false, "saturated_fraction") => 2e-3,
-        (F64, false, _) => 1e-3,
-        (F32, _, "saturated_fraction") => 5e-3,
-        (F32, _, _) => 2e-3,
-    }
+/// The largest relative difference a backend may show against the
+/// reference for `metric` (its [`Tolerance`](crate::metrics::Tolerance)),
+/// for designs with the same step sequence (`same_steps`) or not; `None`
+/// for an unknown metric.
+pub fn tolerance(precision: Precision, metric: &str, same_steps: bool) -> Option<f64> {
+    let t = crate::metrics::metric(metric)?.tolerance;
+    Some(match (precision, same_steps) {
+        (Precision::F64, true) => t.f64_same_steps,
+        (Precision::F64, false) => t.f64_other_steps,
+        (Precision::F32, _) => t.f32,
+    })
 }
 
 impl Agreement {
     /// Metrics beyond their tolerance, and status mismatches, as messages.
-    pub fn failures(&self, precision: crate::backends::Precision) -> Vec<String> {
+    pub fn failures(&self, precision: Precision) -> Vec<String> {
         let mut out = Vec::new();
         for (group, same) in [(&self.metrics, true), (&self.metrics_other, false)] {
             for m in group {
-                let tol = tolerance(precision, m.metric, same);
+                let tol = tolerance(precision, m.metric, same).expect("a registered metric");
                 if !(m.max_rel <= tol) {
                     out.push(format!(
                         "{}: relative difference {:.3e} > {:.0e} (design {}, {} step sequence)",

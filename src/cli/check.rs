@@ -111,7 +111,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     m.metric,
                     m.max_rel,
                     m.max_abs,
-                    tolerance(precision, m.metric, same),
+                    tolerance(precision, m.metric, same).expect("a registered metric"),
                     m.worst
                 );
             }

@@ -8,7 +8,7 @@ use anyhow::Context;
 use super::{create_file, BadInput};
 use crate::backends::{self, BackendKind, Precision, Request};
 use crate::integration::{simulate, Integrator, Outcome, Schedule, StepRule};
-use crate::metrics::COLUMNS;
+use crate::metrics::METRICS;
 use crate::report::trajectory::{simulate_recording, TrajectoryWriter};
 use crate::report::{json, plot};
 use crate::scenario::Scenario;
@@ -228,19 +228,12 @@ fn converge(args: &Args, s: &Scenario) -> anyhow::Result<()> {
 
 /// `(metric, value, tightened value, relative change)` in file units.
 pub fn convergence_rows(base: &Outcome, fine: &Outcome) -> Vec<(&'static str, f64, f64, f64)> {
-    COLUMNS
+    METRICS
         .iter()
-        .zip(base.metrics.values().into_iter().zip(fine.metrics.values()))
-        .map(|((name, _, k), (a, b))| {
-            let (a, b) = (a * k, b * k);
-            // Speeds in mm/s against 1e-3 mm/s; the rest against their size.
-            let floor = if *k == 1000.0 { 1e-3 } else { 1e-12 };
-            let rel = if a == b {
-                0.0
-            } else {
-                (a - b).abs() / b.abs().max(floor)
-            };
-            (*name, a, b, rel)
+        .map(|m| {
+            let (a, b) = ((m.get)(&base.metrics), (m.get)(&fine.metrics));
+            let rel = m.relative_difference(a, b);
+            (m.name, a * m.factor, b * m.factor, rel)
         })
         .collect()
 }
@@ -298,19 +291,9 @@ fn print_summary(s: &Scenario, o: &Outcome) {
         return;
     }
     println!("status: ok");
-    let m = &o.metrics;
-    let rows = [
-        ("mean_vt", m.mean_vt * 1e3, "mm/s"),
-        ("peak_vt", m.peak_vt * 1e3, "mm/s"),
-        ("net_speed", m.net_speed * 1e3, "mm/s"),
-        ("slip_rms", m.slip_rms * 1e3, "mm/s"),
-        ("work", m.work, "J"),
-        ("cost_of_transport", m.cost_of_transport, ""),
-        ("max_tension", m.max_tension, "N"),
-        ("max_contraction", m.max_contraction, "fraction of lm0"),
-        ("saturated_fraction", m.saturated_fraction, "time share"),
-    ];
-    for (name, v, unit) in rows {
-        println!("  {name:<19} {v:>12.5} {unit}");
+    for m in &METRICS {
+        let (name, v, unit) = (m.name, m.in_file_units(&o.metrics), m.unit);
+        let v = m.display(v);
+        println!("  {name:<19} {v:>12} {unit:<5} {}", m.meaning);
     }
 }

@@ -3,7 +3,7 @@
 use serde_json::{json, Value};
 
 use crate::integration::Outcome;
-use crate::metrics::COLUMNS;
+use crate::metrics::METRICS;
 
 /// A JSON number, or null where the value is not finite.
 pub fn finite(x: f64) -> Value {
@@ -25,8 +25,8 @@ pub fn outcome(o: &Outcome) -> Value {
         "rejected_steps": st.rejected_steps,
         "rhs_evaluations": st.rhs_evaluations,
     });
-    for ((_, column, k), x) in COLUMNS.iter().zip(o.metrics.values()) {
-        v[*column] = finite(x * k);
+    for m in &METRICS {
+        v[m.column] = finite(m.in_file_units(&o.metrics));
     }
     v
 }

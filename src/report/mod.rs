@@ -9,7 +9,7 @@ pub mod trajectory;
 pub use snapshot::Snapshot;
 
 use crate::integration::Outcome;
-use crate::metrics::COLUMNS;
+use crate::metrics::METRICS;
 
 /// A number for CSV: the shortest text that reads back as the same f64,
 /// `inf`/`-inf`, or empty for NaN (a value that does not exist).
@@ -37,7 +37,7 @@ pub const OUTCOME_COLUMNS: [&str; 6] = [
 /// The columns every per-design CSV ends with: each metric with its unit,
 /// then [`OUTCOME_COLUMNS`] (`failed_at_s`: when a design that did not end ok stopped).
 pub fn outcome_header() -> Vec<String> {
-    let mut h: Vec<String> = COLUMNS.iter().map(|c| c.1.to_string()).collect();
+    let mut h: Vec<String> = METRICS.iter().map(|m| m.column.to_string()).collect();
     h.extend(OUTCOME_COLUMNS.map(String::from));
     h
 }
@@ -47,10 +47,9 @@ pub fn outcome_header() -> Vec<String> {
 pub fn outcome_cells(outcome: Option<&Outcome>, absent: &str) -> Vec<String> {
     match outcome {
         Some(o) => {
-            let mut r: Vec<String> = COLUMNS
+            let mut r: Vec<String> = METRICS
                 .iter()
-                .zip(o.metrics.values())
-                .map(|((_, _, k), v)| cell(v * k))
+                .map(|m| cell(m.in_file_units(&o.metrics)))
                 .collect();
             let st = &o.stats;
             r.extend([
@@ -64,7 +63,7 @@ pub fn outcome_cells(outcome: Option<&Outcome>, absent: &str) -> Vec<String> {
             r
         }
         None => {
-            let mut r: Vec<String> = COLUMNS.iter().map(|_| String::new()).collect();
+            let mut r: Vec<String> = METRICS.iter().map(|_| String::new()).collect();
             r.push(absent.to_string());
             r.extend((1..OUTCOME_COLUMNS.len()).map(|_| String::new()));
             r

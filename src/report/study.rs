@@ -73,16 +73,13 @@ pub fn table(study: &Study, summary: &Summary, columns: &[(&str, &Evaluated)]) -
             vals.join(" | ")
         ));
     }
-    for (name, col) in [
-        ("mean_vt", "mean_vt_mm_s"),
-        ("peak_vt", "peak_vt_mm_s"),
-        ("work", "work_j"),
-        ("cost_of_transport", "cost_of_transport"),
-        ("slip_rms", "slip_rms_mm_s"),
-        ("saturated_fraction", "saturated_fraction"),
-    ] {
-        let vals: Vec<String> = columns.iter().map(|c| fmt(metric(c.1, name))).collect();
-        t.push_str(&format!("| **{col}** | | | {} |\n", vals.join(" | ")));
+    for m in &crate::metrics::METRICS {
+        let vals: Vec<String> = columns.iter().map(|c| fmt(metric(c.1, m.name))).collect();
+        t.push_str(&format!(
+            "| **{}** | | | {} |\n",
+            m.column,
+            vals.join(" | ")
+        ));
     }
     for (k, name) in constraint_names(&study.space).iter().enumerate() {
         let vals: Vec<String> = columns

@@ -7,7 +7,7 @@ use std::path::Path;
 use toml_edit::{Item, Table, Value as TomlValue};
 
 use super::space::{DesignSpace, Variable};
-use crate::metrics::COLUMNS;
+use crate::metrics::Sense;
 use crate::scenario::{nearest, number, pair, ConfigError, Scenario, Setting, Source, KEYS};
 
 /// The paper's study (§IV, Table I), built in.
@@ -26,7 +26,7 @@ pub enum Algorithm {
 /// One objective: a metric and its sense.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Objective {
-    /// A metric name of [`COLUMNS`], e.g. `mean_vt`.
+    /// A metric name of [`METRICS`](crate::metrics::METRICS), e.g. `mean_vt`.
     pub metric: &'static str,
     /// Its column (with unit), e.g. `mean_vt_mm_s`.
     pub column: &'static str,
@@ -222,7 +222,7 @@ impl Study {
                 for item in a.iter() {
                     let name = item.as_str().unwrap_or("");
                     out.push(objective(name).ok_or_else(|| {
-                        let names: Vec<&str> = COLUMNS.iter().map(|c| c.0).collect();
+                        let names = crate::metrics::names();
                         let hint = nearest(name, names.iter().copied())
                             .map(|s| format!(" (did you mean \"{s}\"?)"))
                             .unwrap_or_default();
@@ -468,12 +468,11 @@ impl Study {
 }
 
 fn objective(name: &str) -> Option<Objective> {
-    let (metric, column, _) = COLUMNS.iter().find(|c| c.0 == name)?;
-    let maximize = matches!(*metric, "mean_vt" | "peak_vt" | "net_speed");
+    let m = crate::metrics::metric(name)?;
     Some(Objective {
-        metric,
-        column,
-        maximize,
+        metric: m.name,
+        column: m.column,
+        maximize: m.sense == Sense::Maximize,
     })
 }
 

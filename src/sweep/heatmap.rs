@@ -8,7 +8,6 @@ use plotters::prelude::*;
 
 use super::sampler::Sampler;
 use super::spec::{HeatmapSpec, Reduction, SweepSpec};
-use crate::metrics::COLUMNS;
 use crate::report::cell;
 use crate::report::plot::{register_font, PlotError};
 
@@ -70,11 +69,9 @@ pub fn compute(spec: &SweepSpec, h: &HeatmapSpec, results: &Path) -> csv::Result
     let mut r = csv::Reader::from_path(results)?;
     let head = r.headers()?.clone();
     let col = |name: &str| head.iter().position(|c| c == name);
-    let column = COLUMNS
-        .iter()
-        .find(|c| c.0 == h.metric)
+    let column = crate::metrics::metric(h.metric)
         .expect("a known metric")
-        .1;
+        .column;
     let need = |name: &str| {
         col(name).ok_or_else(|| {
             csv::Error::from(std::io::Error::other(format!(
@@ -190,10 +187,7 @@ pub fn write_png(path: &Path, h: &HeatmapSpec, m: &Matrix) -> Result<(), PlotErr
     } else {
         (0.0, 1.0)
     };
-    let column = COLUMNS
-        .iter()
-        .find(|c| c.0 == h.metric)
-        .map_or(h.metric, |c| c.1);
+    let column = crate::metrics::metric(h.metric).map_or(h.metric, |c| c.column);
     let edges = |c: &[f64]| -> (f64, f64, f64) {
         let step = if c.len() > 1 {
             (c[c.len() - 1] - c[0]) / (c.len() - 1) as f64

@@ -7,7 +7,7 @@ use std::path::Path;
 use toml_edit::{Item, Table, Value as TomlValue};
 
 use super::sampler::Sampler;
-use crate::metrics::COLUMNS;
+use crate::metrics::METRICS;
 use crate::scenario::{nearest, pair, ConfigError, Scenario, Setting, Source, KEYS};
 use crate::search::space::Variable;
 
@@ -461,16 +461,16 @@ fn heatmap(source: &Source, t: &Table, variables: &[Variable]) -> Result<Heatmap
         return Err(e("y", "a heatmap needs two different variables".into()));
     }
     let m = t.get("metric").and_then(Item::as_str).unwrap_or("mean_vt");
-    let metric = COLUMNS
+    let metric = METRICS
         .iter()
-        .find(|c| c.0 == m || c.1 == m)
-        .map(|c| c.0)
+        .find(|c| c.name == m || c.column == m)
+        .map(|c| c.name)
         .ok_or_else(|| {
             e(
                 "metric",
                 format!(
                     "unknown metric `{m}`; metrics: {}",
-                    COLUMNS.iter().map(|c| c.0).collect::<Vec<_>>().join(", ")
+                    crate::metrics::names().join(", ")
                 ),
             )
         })?;
