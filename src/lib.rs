@@ -4,7 +4,10 @@
 //! The layout follows the data: the model of docs/model.md ([`model`], f64, the
 //! reference), its time integration ([`integration`]), what is measured
 //! ([`metrics`]), scenario files ([`scenario`]), outputs people read
-//! ([`report`]) and the command line ([`cli`]).
+//! ([`report`]) and the command line ([`cli`]). Modules form layers that
+//! point one way (`tests/layers.rs` holds the order): [`store`] (durable run
+//! folders) and [`space`] (design spaces) serve both [`search`] and
+//! [`sweep`]; the search reports through an observer that [`report`] implements.
 
 // `!(x > 0.0)` is deliberate throughout: unlike `x <= 0.0` it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -21,4 +24,6 @@ pub mod report;
 pub mod rng;
 pub mod scenario;
 pub mod search;
+pub mod space;
+pub mod store;
 pub mod sweep;

@@ -89,23 +89,3 @@ pub fn check_threads(threads: usize) -> Result<(), String> {
     }
     Ok(())
 }
-
-/// A warning when simulating `designs` designs like `scenario` on the CPU
-/// is estimated to take over an hour (about 10⁶ design-steps per second per
-/// core for two links, growing with the square of the link count).
-pub fn long_run_warning(designs: f64, scenario: &crate::scenario::Scenario) -> Option<String> {
-    let step = match scenario.sim.dt {
-        crate::integration::StepRule::Fixed(dt) => dt,
-        crate::integration::StepRule::Auto => scenario.sim.max_dt,
-    };
-    let links = scenario.model.robot.links as f64;
-    let design_steps = designs * scenario.sim.duration / step * (links * links / 4.0).max(1.0);
-    let seconds = design_steps / (1e6 * cores() as f64);
-    (seconds > 3600.0).then(|| {
-        format!(
-            "this run simulates about {design_steps:.2e} design-steps: roughly {:.1} hours on the CPU's {} cores (a GPU is faster); Ctrl-C stops it resumably",
-            seconds / 3600.0,
-            cores()
-        )
-    })
-}

@@ -707,7 +707,7 @@ fn evaluate<'py>(
                         }
                         if derive_h2 {
                             let h2 =
-                                pamsnake::search::space::derived_h2(&Scenario::assemble(&settings));
+                                pamsnake::space::derived_h2(&Scenario::assemble(&settings));
                             settings.push(h2);
                         }
                         Ok(match Scenario::build(&settings) {

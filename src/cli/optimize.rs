@@ -142,7 +142,7 @@ pub fn execute(
             }
             let diffs = cp
                 .info
-                .differences(&crate::sweep::runner::RunInfo::new(evaluator.as_ref()));
+                .differences(&crate::store::RunInfo::new(evaluator.as_ref()));
             if !diffs.is_empty() && !args.force {
                 return Err(BadInput(format!(
                     "{} was started with {}: its evaluations.csv would mix both. Resume with the same --backend/--precision, or add --force to mix them anyway",
@@ -163,7 +163,7 @@ pub fn execute(
         }),
         _ => None,
     };
-    if let Some(w) = budget.and_then(|b| crate::limits::long_run_warning(b, &study.scenario)) {
+    if let Some(w) = budget.and_then(|b| study.scenario.long_run_warning(b)) {
         eprintln!("warning: {w}");
     }
     if !args.quiet {
@@ -195,6 +195,7 @@ pub fn execute(
         &dir,
         &stop,
         resume,
+        &mut crate::report::evaluations::Files::new(&dir),
         |p: &Progress| {
             if !quiet {
                 eprintln!(

@@ -197,7 +197,7 @@ pub fn execute(
     let mut evaluator = args.backend.open()?;
     let stop = stop()?;
     let total = shard.len(spec.count());
-    if let Some(w) = crate::limits::long_run_warning(total as f64, &spec.scenario) {
+    if let Some(w) = spec.scenario.long_run_warning(total as f64) {
         eprintln!("warning: {w}");
     }
     eprintln!(

@@ -6,10 +6,11 @@ use std::path::Path;
 use plotters::prelude::*;
 use serde_json::json;
 
+use super::evaluations::{header, record};
 use super::plot::{panel, register_font, PlotError, Series};
-use crate::search::run::{header, record, Evaluated, Summary};
-use crate::search::space::constraint_names;
+use crate::search::run::{Evaluated, Summary};
 use crate::search::study::Study;
+use crate::space::constraint_names;
 
 /// Writes rows of evaluations as a CSV with the evaluations.csv columns.
 pub fn write_rows(path: &Path, study: &Study, rows: &[&Evaluated]) -> std::io::Result<()> {

@@ -3,6 +3,7 @@
 //! and the nearest valid key.
 
 mod error;
+mod run_length;
 pub mod schema;
 mod source;
 

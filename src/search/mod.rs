@@ -10,7 +10,6 @@ pub mod hypervolume;
 pub mod nsga2;
 pub mod pattern;
 pub mod run;
-pub mod space;
 pub mod study;
 
 use std::cmp::Ordering;

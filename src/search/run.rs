@@ -2,8 +2,6 @@
 //! one evaluator call, tell the optimiser, and append every evaluation to
 //! the output files as it finishes, so an interrupted run keeps its work.
 
-use std::fs::File;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -13,14 +11,12 @@ use super::de::DifferentialEvolution;
 use super::hypervolume::{front, hypervolume};
 use super::nsga2::Nsga2;
 use super::pattern::PatternSearch;
-use super::space::{constraint_names, Candidate};
 use super::study::{Algorithm, Study};
 use super::{Fitness, Optimizer};
 use crate::backends::{BackendError, Evaluator};
 use crate::integration::Outcome;
-use crate::report::{cell, outcome_cells, outcome_header};
-use crate::sweep::checkpoint::{self, Fnv};
-use crate::sweep::runner::RunInfo;
+use crate::space::Candidate;
+use crate::store::{self, Fnv, RunInfo};
 
 /// One evaluated design with everything the outputs report.
 #[derive(Clone, Debug)]
@@ -90,7 +86,7 @@ impl SearchCheckpoint {
 
     fn write(&self, dir: &Path) -> Result<(), SearchError> {
         let text = serde_json::to_string(self).expect("plain data");
-        checkpoint::write_atomic(dir, CHECKPOINT, text.as_bytes()).map_err(io(dir))
+        store::write_atomic(dir, CHECKPOINT, text.as_bytes()).map_err(io(dir))
     }
 }
 
@@ -163,218 +159,29 @@ pub struct Progress {
     pub hypervolume: f64,
 }
 
-/// A CSV file written in whole lines only: records are staged in memory
-/// and written with one `write_all` per flush, so a kill never leaves a
-/// torn last line from a full buffer.
-struct LineFile {
-    file: File,
-    path: PathBuf,
-    staged: csv::Writer<Vec<u8>>,
-    /// Bytes written and their checksum.
-    len: u64,
-    fnv: Fnv,
+/// What a running search reports to, argmin-style: every evaluation as it
+/// is made, each generation's progress, and commit points whose state goes
+/// into the checkpoint (so a resume can verify and continue what was
+/// reported). `report::evaluations::Files` writes evaluations.csv and
+/// progress.csv; the search itself writes nothing but its checkpoint.
+pub trait Observer {
+    /// Starts a new run, or continues the one `resume` describes.
+    fn open(&mut self, study: &Study, resume: Option<&SearchCheckpoint>)
+        -> Result<(), SearchError>;
+    fn evaluation(&mut self, study: &Study, e: &Evaluated) -> Result<(), SearchError>;
+    fn progress(&mut self, p: &Progress) -> Result<(), SearchError>;
+    /// Makes everything reported so far durable and records its state in `cp`.
+    fn commit(&mut self, cp: &mut SearchCheckpoint) -> Result<(), SearchError>;
+    /// Pushes what is reported to the OS (at the end of a run).
+    fn flush(&mut self) -> Result<(), SearchError>;
 }
 
-impl LineFile {
-    fn create(path: PathBuf) -> Result<Self, SearchError> {
-        let file = File::create(&path).map_err(io(&path))?;
-        Ok(Self {
-            file,
-            path,
-            staged: csv::Writer::from_writer(Vec::new()),
-            len: 0,
-            fnv: Fnv::default(),
-        })
-    }
-
-    /// Reopens a file a checkpoint covers `len` bytes of (checksum `fnv`),
-    /// refusing it when shorter or changed and dropping what follows.
-    fn resume(path: PathBuf, len: u64, fnv: &str) -> Result<Self, SearchError> {
-        let mut file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .open(&path)
-            .map_err(|e| {
-                SearchError::Refused(format!(
-                    "cannot open {} ({e}), which the checkpoint covers {len} bytes of; restore it, or start over with --force",
-                    path.display()
-                ))
-            })?;
-        let what = format!("checkpoint.json covers {len} bytes of {}", path.display());
-        match checkpoint::prefix_hash(&mut file, len).map_err(io(&path))? {
-            None => Err(SearchError::Refused(format!(
-                "{what}, but the file is shorter: evaluations were lost or the file was replaced. Nothing was changed; restore it, or start over with --force"
-            ))),
-            Some(h) if h.hex() != fnv => Err(SearchError::Refused(format!(
-                "{what}, but those bytes have changed since (checksum {} ≠ {fnv} recorded). Nothing was changed; restore it, or start over with --force",
-                h.hex()
-            ))),
-            Some(h) => {
-                // What follows is a generation a kill left unrecorded.
-                file.set_len(len).map_err(io(&path))?;
-                use std::io::{Seek, SeekFrom};
-                file.seek(SeekFrom::End(0)).map_err(io(&path))?;
-                Ok(Self {
-                    file,
-                    path,
-                    staged: csv::Writer::from_writer(Vec::new()),
-                    len,
-                    fnv: h,
-                })
-            }
-        }
-    }
-
-    fn write_record<I, T>(&mut self, record: I) -> Result<(), SearchError>
-    where
-        I: IntoIterator<Item = T>,
-        T: AsRef<[u8]>,
-    {
-        self.staged.write_record(record).map_err(csv_io(&self.path))
-    }
-
-    fn flush(&mut self) -> Result<(), SearchError> {
-        let staged = std::mem::replace(&mut self.staged, csv::Writer::from_writer(Vec::new()));
-        let bytes = staged
-            .into_inner()
-            .map_err(|e| io(&self.path)(e.into_error()))?;
-        self.file.write_all(&bytes).map_err(io(&self.path))?;
-        self.len += bytes.len() as u64;
-        self.fnv.update(&bytes);
-        Ok(())
-    }
-
-    fn sync(&mut self) -> Result<(), SearchError> {
-        self.file.sync_data().map_err(io(&self.path))
-    }
-}
-
-/// Streams evaluations.csv and progress.csv.
-struct Writers {
-    evaluations: LineFile,
-    progress: LineFile,
-}
-
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SearchError + '_ {
+/// A `SearchError` for a failed file operation on `path`.
+pub fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SearchError + '_ {
     move |source| SearchError::Io {
         path: path.to_path_buf(),
         source,
     }
-}
-
-fn csv_io(path: &Path) -> impl FnOnce(csv::Error) -> SearchError + '_ {
-    move |e| SearchError::Io {
-        path: path.to_path_buf(),
-        source: std::io::Error::other(e),
-    }
-}
-
-/// The columns of evaluations.csv and best.csv.
-pub fn header(study: &Study) -> Vec<String> {
-    let mut h: Vec<String> = ["generation", "phase", "index"].map(String::from).to_vec();
-    h.extend(study.space.variables.iter().map(|v| v.key.name.to_string()));
-    if study.space.derive_h2 {
-        h.push("h2_mm".into());
-    }
-    h.push("equality_residual_mm".into());
-    h.extend(outcome_header());
-    h.extend(constraint_names(&study.space).iter().map(|c| c.to_string()));
-    h.extend(["feasible", "violation"].map(String::from));
-    h
-}
-
-impl Writers {
-    fn new(dir: &Path, study: &Study) -> Result<Self, SearchError> {
-        std::fs::create_dir_all(dir).map_err(io(dir))?;
-        let mut evaluations = LineFile::create(dir.join("evaluations.csv"))?;
-        evaluations.write_record(header(study))?;
-        let mut progress = LineFile::create(dir.join("progress.csv"))?;
-        progress.write_record([
-            "generation",
-            "phase",
-            "evaluations",
-            "best",
-            "mean",
-            "feasible_share",
-            "hypervolume",
-        ])?;
-        Ok(Self {
-            evaluations,
-            progress,
-        })
-    }
-
-    fn evaluation(&mut self, study: &Study, e: &Evaluated) -> Result<(), SearchError> {
-        self.evaluations.write_record(record(study, e))
-    }
-
-    fn progress(&mut self, p: &Progress) -> Result<(), SearchError> {
-        self.progress.write_record([
-            p.generation.to_string(),
-            p.phase.to_string(),
-            p.evaluations.to_string(),
-            cell(p.best),
-            cell(p.mean),
-            cell(p.feasible_share),
-            cell(p.hypervolume),
-        ])
-    }
-
-    /// Pushes both files to the OS after each generation, whole lines only.
-    fn flush(&mut self) -> Result<(), SearchError> {
-        self.evaluations.flush()?;
-        self.progress.flush()
-    }
-
-    /// Reopens both files where `cp` left them.
-    fn resume(dir: &Path, cp: &SearchCheckpoint) -> Result<Self, SearchError> {
-        Ok(Self {
-            evaluations: LineFile::resume(
-                dir.join("evaluations.csv"),
-                cp.evaluations_bytes,
-                &cp.evaluations_fnv,
-            )?,
-            progress: LineFile::resume(
-                dir.join("progress.csv"),
-                cp.progress_bytes,
-                &cp.progress_fnv,
-            )?,
-        })
-    }
-
-    /// Flushes durably and records the files' state in `cp`.
-    fn commit(&mut self, cp: &mut SearchCheckpoint) -> Result<(), SearchError> {
-        self.flush()?;
-        self.evaluations.sync()?;
-        self.progress.sync()?;
-        cp.evaluations_bytes = self.evaluations.len;
-        cp.evaluations_fnv = self.evaluations.fnv.hex();
-        cp.progress_bytes = self.progress.len;
-        cp.progress_fnv = self.progress.fnv.hex();
-        Ok(())
-    }
-}
-
-/// A full CSV record of one evaluation.
-pub fn record(study: &Study, e: &Evaluated) -> Vec<String> {
-    let mut r = vec![
-        e.generation.to_string(),
-        e.phase.to_string(),
-        e.index.to_string(),
-    ];
-    r.extend(e.candidate.values.iter().map(|&v| cell(v)));
-    let robot = &e.candidate.scenario.model.robot;
-    if study.space.derive_h2 {
-        r.push(cell(e.candidate.h2_mm));
-    }
-    r.push(cell(
-        2.0 * robot.h2 * 1000.0 - robot.lm0 * 1000.0 - robot.ls0 * 1000.0,
-    ));
-    r.extend(outcome_cells(e.outcome.as_ref(), "not_simulated"));
-    r.extend(e.constraints.iter().map(|&g| cell(g)));
-    r.push(e.fitness.feasible().to_string());
-    r.push(cell(e.fitness.violation));
-    r
 }
 
 /// Simulates one generation: geometric-infeasible candidates are not
@@ -453,7 +260,8 @@ fn optimizer(study: &Study, start: &[f64], start_fitness: &Fitness) -> Box<dyn O
     }
 }
 
-/// Runs a study, writing into `dir` as it goes, or continues the one
+/// Runs a study, reporting to `observer` and checkpointing into `dir` as
+/// it goes, or continues the one
 /// `resume` describes. `stop` is polled between generations (SIGINT/SIGTERM
 /// set it): the summary is then of what is done.
 pub fn run(
@@ -462,6 +270,7 @@ pub fn run(
     dir: &Path,
     stop: &AtomicBool,
     resume: Option<SearchCheckpoint>,
+    observer: &mut dyn Observer,
     mut on_generation: impl FnMut(&Progress),
 ) -> Result<Summary, SearchError> {
     let started = Instant::now();
@@ -476,20 +285,20 @@ pub fn run(
         progress_fnv: Fnv::default().hex(),
         generations: Vec::new(),
     };
-    let (mut writers, replay) = match resume {
+    let replay = match resume {
         Some(cp) => {
-            let w = Writers::resume(dir, &cp)?;
+            observer.open(study, Some(&cp))?;
             checkpoint = SearchCheckpoint {
                 info: checkpoint.info,
                 ..cp
             };
-            let replay = std::mem::take(&mut checkpoint.generations);
-            (w, replay)
+            std::mem::take(&mut checkpoint.generations)
         }
         None => {
             // Claim the folder first: a run killed from here on resumes.
             checkpoint.write(dir)?;
-            (Writers::new(dir, study)?, Vec::new())
+            observer.open(study, None)?;
+            Vec::new()
         }
     };
     let resumed = checkpoint.evaluations_bytes > 0;
@@ -501,8 +310,8 @@ pub fn run(
     let start = study.space.unit_of(&study.scenario);
     let current = evaluate(study, evaluator, std::slice::from_ref(&start), 0, "current")?.remove(0);
     if !resumed {
-        writers.evaluation(study, &current)?;
-        writers.commit(&mut checkpoint)?;
+        observer.evaluation(study, &current)?;
+        observer.commit(&mut checkpoint)?;
         checkpoint.write(dir)?;
     }
     all.push(current.clone());
@@ -525,7 +334,7 @@ pub fn run(
     let mut search = Search {
         study,
         evaluator,
-        writers,
+        observer,
         all,
         history,
         generation: 0,
@@ -566,13 +375,13 @@ pub fn run(
     }
     let Search {
         evaluator,
-        mut writers,
+        observer,
         mut all,
         history,
         generation,
         ..
     } = search;
-    writers.flush()?;
+    observer.flush()?;
 
     // The designs the outputs describe in full, simulated again where they
     // were replayed from the checkpoint.
@@ -622,7 +431,7 @@ pub fn run(
 struct Search<'a> {
     study: &'a Study,
     evaluator: &'a mut dyn Evaluator,
-    writers: Writers,
+    observer: &'a mut dyn Observer,
     all: Vec<Evaluated>,
     history: Vec<Progress>,
     generation: u32,
@@ -719,7 +528,7 @@ impl Search<'_> {
         for (k, e) in fresh.iter_mut().enumerate() {
             e.index = offset + k;
             if !replayed {
-                self.writers.evaluation(study, e)?;
+                self.observer.evaluation(study, e)?;
             }
         }
         let feasible: Vec<f64> = fresh
@@ -771,8 +580,8 @@ impl Search<'_> {
             .generations
             .push(fresh.iter().map(Recorded::of).collect());
         if !replayed {
-            self.writers.progress(&p)?;
-            self.writers.commit(&mut self.checkpoint)?;
+            self.observer.progress(&p)?;
+            self.observer.commit(&mut self.checkpoint)?;
             self.checkpoint.write(self.dir)?;
             (self.on_generation)(&p);
         }

@@ -6,9 +6,9 @@ use std::path::Path;
 
 use toml_edit::{Item, Table, Value as TomlValue};
 
-use super::space::{DesignSpace, Variable};
 use crate::metrics::Sense;
 use crate::scenario::{nearest, number, pair, ConfigError, Scenario, Setting, Source, KEYS};
+use crate::space::{DesignSpace, Variable};
 
 /// The paper's study (§IV, Table I), built in.
 pub const PAPER_STUDY: &str = include_str!("../../sweeps/paper-table1.toml");
@@ -453,7 +453,7 @@ impl Study {
             self.polish_generations,
             self.hv_reference,
         );
-        let mut h = crate::sweep::checkpoint::Fnv::default();
+        let mut h = crate::store::Fnv::default();
         h.update(canonical.as_bytes());
         h.hex()
     }

@@ -3,9 +3,10 @@
 //! folder), so that after any crash it describes a prefix of results.csv
 //! that is on disk.
 
-use std::fs::{self, File, OpenOptions};
-use std::io::Write;
+use std::fs;
 use std::path::{Path, PathBuf};
+
+use crate::store::write_atomic;
 
 /// What a run has durably done.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -29,29 +30,6 @@ pub struct Checkpoint {
     pub diverged: u64,
     /// Whether every row is done.
     pub complete: bool,
-}
-
-/// FNV-1a 64, fed incrementally.
-#[derive(Clone, Copy, Debug)]
-pub struct Fnv(pub u64);
-
-impl Default for Fnv {
-    fn default() -> Self {
-        Fnv(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl Fnv {
-    pub fn update(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 ^= b as u64;
-            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-
-    pub fn hex(&self) -> String {
-        format!("{:016x}", self.0)
-    }
 }
 
 pub const FILE: &str = "checkpoint.json";
@@ -83,42 +61,4 @@ pub fn write(dir: &Path, c: &Checkpoint) -> std::io::Result<()> {
             .map_err(std::io::Error::other)?
             .as_bytes(),
     )
-}
-
-/// Replaces `dir/name` atomically and durably (temporary file, fsync,
-/// rename, fsync of the folder).
-pub fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = dir.join(format!("{name}.tmp"));
-    {
-        let mut f = File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-    }
-    fs::rename(&tmp, dir.join(name))?;
-    sync_dir(dir)
-}
-
-/// The FNV-1a 64 of the first `bytes` bytes of `file`, or None when the
-/// file is shorter.
-pub fn prefix_hash(file: &mut File, bytes: u64) -> std::io::Result<Option<Fnv>> {
-    use std::io::{Read, Seek, SeekFrom};
-    if file.metadata()?.len() < bytes {
-        return Ok(None);
-    }
-    let mut hash = Fnv::default();
-    let mut left = bytes;
-    let mut buf = vec![0u8; 1 << 16];
-    file.seek(SeekFrom::Start(0))?;
-    while left > 0 {
-        let n = (left as usize).min(buf.len());
-        file.read_exact(&mut buf[..n])?;
-        hash.update(&buf[..n]);
-        left -= n as u64;
-    }
-    Ok(Some(hash))
-}
-
-/// fsync on a folder, so a rename in it is durable.
-pub fn sync_dir(dir: &Path) -> std::io::Result<()> {
-    OpenOptions::new().read(true).open(dir)?.sync_all()
 }

@@ -6,10 +6,11 @@ use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use super::checkpoint::{self, Checkpoint, Fnv};
+use super::checkpoint::{self, Checkpoint};
 use super::spec::SweepSpec;
 use crate::backends::{BackendError, Evaluator};
 use crate::report::{cell, outcome_cells, outcome_header};
+use crate::store::{Fnv, RunInfo};
 
 /// A deterministic share of the indices: those with `index % count == index_of_shard`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -89,49 +90,6 @@ pub fn header(spec: &SweepSpec) -> Vec<String> {
     }
     h.extend(outcome_header());
     h
-}
-
-/// What a run was made with, recorded in run.json when the folder is
-/// claimed; a resume with another backend, precision or version is refused
-/// unless forced, so one results.csv never mixes them.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct RunInfo {
-    pub program: String,
-    pub version: String,
-    /// `cpu` or `gpu`.
-    pub backend: String,
-    pub precision: String,
-    pub device: String,
-}
-
-impl RunInfo {
-    /// What differs from `now` that a resume must not mix silently.
-    pub fn differences(&self, now: &RunInfo) -> Vec<String> {
-        let mut diffs = Vec::new();
-        if self.backend != now.backend {
-            diffs.push(format!("backend {} (now {})", self.backend, now.backend));
-        }
-        if self.precision != now.precision {
-            diffs.push(format!(
-                "precision {} (now {})",
-                self.precision, now.precision
-            ));
-        }
-        if self.version != now.version {
-            diffs.push(format!("pamsnake {} (now {})", self.version, now.version));
-        }
-        diffs
-    }
-
-    pub fn new(evaluator: &dyn Evaluator) -> Self {
-        RunInfo {
-            program: "pamsnake".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            backend: format!("{:?}", evaluator.kind()).to_lowercase(),
-            precision: evaluator.precision().name().into(),
-            device: evaluator.device_name(),
-        }
-    }
 }
 
 /// How to start or continue.

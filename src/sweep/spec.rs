@@ -9,7 +9,7 @@ use toml_edit::{Item, Table, Value as TomlValue};
 use super::sampler::Sampler;
 use crate::metrics::METRICS;
 use crate::scenario::{nearest, pair, ConfigError, Scenario, Setting, Source, KEYS};
-use crate::search::space::Variable;
+use crate::space::Variable;
 
 /// How a heatmap reduces the other swept variables.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -403,7 +403,7 @@ impl SweepSpec {
 
     fn design_at(&self, unit: &[f64]) -> SweepDesign {
         let (values, scenario) =
-            crate::search::space::scenario_for(&self.base, &self.variables, unit, self.derive_h2);
+            crate::space::scenario_for(&self.base, &self.variables, unit, self.derive_h2);
         let r = &scenario.model.robot;
         SweepDesign {
             values,
