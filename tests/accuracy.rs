@@ -18,7 +18,7 @@ use pamsnake::backends::cpu::CpuEvaluator;
 use pamsnake::backends::Evaluator;
 use pamsnake::integration::{simulate, Integrator, Outcome, SimSettings, Status, StepRule};
 use pamsnake::metrics::{Metrics, METRICS};
-use pamsnake::model::{Gait, Model};
+use pamsnake::model::Model;
 use pamsnake::rng::Rng;
 use pamsnake::scenario::Scenario;
 
@@ -207,10 +207,7 @@ fn batch() -> Vec<Scenario> {
     let mut rng = Rng::new(2026);
     (0..20)
         .map(|i| {
-            let mut s = Scenario::default();
-            let links = 2 + i % 4;
-            s.model.robot.links = links;
-            s.model.gait = Gait::for_links(links);
+            let mut s = Scenario::with_links(2 + i % 4);
             let r = &mut s.model.robot;
             loop {
                 let (h1, lm0, ls0) = (

@@ -3,13 +3,11 @@
 //! order, and the energy error must fall about 16× when dt halves.
 
 use pamsnake::integration::{simulate_rk4, Schedule, Status};
-use pamsnake::model::{Dynamics, Gait, Model};
+use pamsnake::model::{Dynamics, Model};
 
 fn free_model(links: usize) -> Model {
-    let mut m = Model::default();
-    m.robot.links = links;
+    let mut m = Model::with_links(links);
     m.robot.k = 0.0;
-    m.gait = Gait::for_links(links);
     m.ground.mu_n = 0.0;
     m.ground.mu_f = 0.0;
     m.ground.mu_b = 0.0;

@@ -3,14 +3,11 @@
 //! in q̇, and the bias equals `Ṁ q̇ − ∂T/∂q`, both by finite differences of
 //! a kinetic energy built here from link positions alone.
 
-use pamsnake::model::{Dynamics, Gait, Model};
+use pamsnake::model::{Dynamics, Model};
 use pamsnake::rng::Rng;
 
 fn model(links: usize) -> Model {
-    let mut m = Model::default();
-    m.robot.links = links;
-    m.gait = Gait::for_links(links);
-    m
+    Model::with_links(links)
 }
 
 /// Centres of mass from first principles: walk the links.

@@ -4,13 +4,10 @@
 use pamsnake::integration::{
     simulate, simulate_rk4, Integrator, Schedule, SimSettings, Status, StepRule,
 };
-use pamsnake::model::{Gait, Model};
+use pamsnake::model::Model;
 
 fn model(links: usize) -> Model {
-    let mut m = Model::default();
-    m.robot.links = links;
-    m.gait = Gait::for_links(links);
-    m
+    Model::with_links(links)
 }
 
 fn short() -> SimSettings {

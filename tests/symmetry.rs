@@ -3,7 +3,7 @@
 //! general start, and at every sample of the stiff integrator from rest.
 
 use pamsnake::integration::{simulate_rk4, simulate_stiff, Integrator, Schedule, SimSettings};
-use pamsnake::model::{Gait, Model};
+use pamsnake::model::Model;
 
 fn sim() -> SimSettings {
     SimSettings {
@@ -29,10 +29,7 @@ fn trajectory(model: &Model, y0: &[f64]) -> Vec<Vec<f64>> {
 }
 
 fn model(links: usize) -> Model {
-    let mut model = Model::default();
-    model.robot.links = links;
-    model.gait = Gait::for_links(links);
-    model
+    Model::with_links(links)
 }
 
 fn mirror(y: &[f64], n: usize) -> Vec<f64> {

@@ -4,7 +4,6 @@
 use crate::backends::Precision;
 use crate::integration::Outcome;
 use crate::metrics::METRICS;
-use crate::model::Gait;
 use crate::rng::Rng;
 use crate::scenario::Scenario;
 
@@ -27,10 +26,8 @@ pub fn random_batch(seed: u64, count: usize, links: &[usize], duration: f64) -> 
     let mut rng = Rng::new(seed);
     (0..count)
         .map(|i| {
-            let mut s = Scenario::default();
-            let n = links[i % links.len()];
+            let mut s = Scenario::with_links(links[i % links.len()]);
             let r = &mut s.model.robot;
-            r.links = n;
             loop {
                 let x: Vec<f64> = BOUNDS.iter().map(|&(lo, hi)| rng.range(lo, hi)).collect();
                 let h2 = (x[2] + x[3]) / 2.0;
@@ -40,7 +37,6 @@ pub fn random_batch(seed: u64, count: usize, links: &[usize], duration: f64) -> 
                     break;
                 }
             }
-            s.model.gait = Gait::for_links(n);
             s.model.gait.amplitude = rng.range(5.0, 30.0).to_radians();
             s.sim.duration = duration;
             s.sim.settle = (duration / 5.0 / s.sim.sample_s).round() * s.sim.sample_s;

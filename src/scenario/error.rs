@@ -42,6 +42,32 @@ impl fmt::Display for ConfigError {
 
 impl std::error::Error for ConfigError {}
 
+/// How a suggestion is quoted: a key (`` `x` ``), a text value (`"x"`) or a
+/// section (`[x]`).
+#[derive(Clone, Copy, Debug)]
+pub enum Quote {
+    Key,
+    Text,
+    Section,
+}
+
+/// The one "did you mean" builder: ` (did you mean `x`?)` for the candidate
+/// nearest `word`, or nothing when none is close.
+pub fn did_you_mean<'a>(
+    word: &str,
+    candidates: impl IntoIterator<Item = &'a str>,
+    quote: Quote,
+) -> String {
+    nearest(word, candidates).map_or(String::new(), |s| {
+        let quoted = match quote {
+            Quote::Key => format!("`{s}`"),
+            Quote::Text => format!("\"{s}\""),
+            Quote::Section => format!("[{s}]"),
+        };
+        format!(" (did you mean {quoted}?)")
+    })
+}
+
 /// The candidate closest to `word` by edit distance, if any is close enough
 /// to be a plausible typo.
 pub fn nearest<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {

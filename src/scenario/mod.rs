@@ -5,11 +5,12 @@
 mod error;
 mod run_length;
 pub mod schema;
+pub mod section;
 mod source;
 
 use std::path::Path;
 
-pub use error::{nearest, ConfigError};
+pub use error::{did_you_mean, nearest, ConfigError, Quote};
 pub use schema::{KeySpec, Kind, Value, KEYS, SECTIONS};
 pub use source::Source;
 
@@ -128,9 +129,7 @@ pub fn key_by_name(name: &str) -> Option<&'static KeySpec> {
 /// Finds `section.name`, or explains what exists.
 pub fn lookup(section: &str, name: &str) -> Result<&'static KeySpec, String> {
     if !SECTIONS.contains(&section) {
-        let hint = nearest(section, SECTIONS)
-            .map(|s| format!(" (did you mean [{s}]?)"))
-            .unwrap_or_default();
+        let hint = did_you_mean(section, SECTIONS, Quote::Section);
         return Err(format!(
             "unknown section [{section}]{hint}; sections are {}",
             SECTIONS.map(|s| format!("[{s}]")).join(", ")
@@ -142,9 +141,7 @@ pub fn lookup(section: &str, name: &str) -> Result<&'static KeySpec, String> {
             .filter(|k| k.section == section)
             .map(|k| k.name)
             .collect();
-        let hint = nearest(name, names.iter().copied())
-            .map(|s| format!(" (did you mean `{s}`?)"))
-            .unwrap_or_default();
+        let hint = did_you_mean(name, names.iter().copied(), Quote::Key);
         format!(
             "unknown key `{name}` in [{section}]{hint}; valid keys: {}",
             names.join(", ")
@@ -176,9 +173,7 @@ fn convert(key: &KeySpec, value: &toml_edit::Value) -> Result<Value, String> {
             return match names.iter().find(|n| **n == s.value()) {
                 Some(n) => Ok(Value::Name(n)),
                 None => {
-                    let hint = nearest(s.value(), names.iter().copied())
-                        .map(|n| format!(" (did you mean \"{n}\"?)"))
-                        .unwrap_or_default();
+                    let hint = did_you_mean(s.value(), names.iter().copied(), Quote::Text);
                     Err(format!(
                         "`{path}` must be one of {}, not \"{}\"{hint}",
                         names
@@ -246,9 +241,7 @@ impl Scenario {
             }
             if !SECTIONS.contains(&section) {
                 let all: Vec<&str> = SECTIONS.iter().chain(extra).copied().collect();
-                let hint = nearest(section, all.iter().copied())
-                    .map(|s| format!(" (did you mean [{s}]?)"))
-                    .unwrap_or_default();
+                let hint = did_you_mean(section, all.iter().copied(), Quote::Section);
                 let listed: Vec<String> = all.iter().map(|s| format!("[{s}]")).collect();
                 return Err(source.error(
                     source.root(),

@@ -7,7 +7,10 @@ use std::path::Path;
 use toml_edit::{Item, Table, Value as TomlValue};
 
 use crate::metrics::Sense;
-use crate::scenario::{nearest, number, pair, ConfigError, Scenario, Setting, Source, KEYS};
+use crate::scenario::section::{Section, EQUALITY_DEFAULT};
+use crate::scenario::{
+    did_you_mean, number, pair, ConfigError, Quote, Scenario, Setting, Source, KEYS,
+};
 use crate::space::{DesignSpace, Variable};
 
 /// The paper's study (§IV, Table I), built in.
@@ -98,13 +101,8 @@ impl Study {
             None => Source::parse("<built-in paper study>", PAPER_STUDY)?,
         };
         let mut base = Scenario::settings(&source, &["search"])?;
-        let mut search_over = Vec::new();
-        for o in overrides {
-            if let Some(rest) = o.strip_prefix("search.") {
-                search_over.push(rest.to_string());
-            } else {
-                base.push(Setting::parse_override(o)?);
-            }
+        for o in overrides.iter().filter(|o| !o.starts_with("search.")) {
+            base.push(Setting::parse_override(o)?);
         }
         let loaded = Scenario::build(&base)?;
         let empty = Table::new();
@@ -115,106 +113,28 @@ impl Study {
             }
             None => &empty,
         };
-        let get = |key: &str| search.get(key).and_then(Item::as_value);
-        let err = |key: &str, msg: String| source.error(search, key, msg);
-        for (key, _) in search.iter() {
-            if !SEARCH_KEYS.contains(&key) {
-                let hint = nearest(key, SEARCH_KEYS)
-                    .map(|s| format!(" (did you mean `{s}`?)"))
-                    .unwrap_or_default();
-                return Err(err(
-                    key,
-                    format!(
-                        "unknown key `{key}` in [search]{hint}; valid keys: {}",
-                        SEARCH_KEYS.join(", ")
-                    ),
-                ));
-            }
-        }
-        // Overrides of the search section, parsed like the file's values.
-        let mut over: Vec<(String, TomlValue)> = Vec::new();
-        for o in &search_over {
-            let origin = format!("--set search.{o}");
-            let (k, v) = o
-                .split_once('=')
-                .ok_or_else(|| ConfigError::at(&origin, None, "expected search.key=value"))?;
-            let k = k.trim();
-            if !SEARCH_KEYS.contains(&k) || k == "variables" {
-                return Err(ConfigError::at(
-                    &origin,
-                    None,
-                    format!(
-                        "unknown key `{k}` in [search]; valid keys: {}",
-                        SEARCH_KEYS[..11].join(", ")
-                    ),
-                ));
-            }
-            let v = v.trim();
-            let value = v
-                .parse::<TomlValue>()
-                .unwrap_or_else(|_| TomlValue::from(v));
-            over.push((k.to_string(), value));
-        }
-        let value = |key: &str| -> Option<(TomlValue, Option<String>)> {
-            over.iter()
-                .rev()
-                .find(|(k, _)| k == key)
-                .map(|(_, v)| (v.clone(), Some(format!("--set search.{key}"))))
-                .or_else(|| get(key).map(|v| (v.clone(), None)))
-        };
-        let fail = |key: &str, origin: &Option<String>, msg: String| match origin {
-            Some(o) => ConfigError::at(o, None, msg),
-            None => err(key, msg),
-        };
-        let integer = |key: &str, min: i64| -> Result<Option<i64>, ConfigError> {
-            match value(key) {
-                None => Ok(None),
-                Some((TomlValue::Integer(i), o)) => {
-                    if *i.value() < min {
-                        Err(fail(
-                            key,
-                            &o,
-                            format!("`search.{key}` must be at least {min}, not {}", i.value()),
-                        ))
-                    } else {
-                        Ok(Some(*i.value()))
-                    }
-                }
-                Some((v, o)) => Err(fail(
-                    key,
-                    &o,
-                    format!(
-                        "`search.{key}` must be a whole number, not {}",
-                        v.type_name()
-                    ),
-                )),
-            }
-        };
-        let boolean = |key: &str, default: bool| -> Result<bool, ConfigError> {
-            match value(key) {
-                None => Ok(default),
-                Some((TomlValue::Boolean(b), _)) => Ok(*b.value()),
-                Some((v, o)) => Err(fail(
-                    key,
-                    &o,
-                    format!(
-                        "`search.{key}` must be true or false, not {}",
-                        v.type_name()
-                    ),
-                )),
-            }
-        };
+        let section = Section::new(
+            &source,
+            "search",
+            search,
+            &SEARCH_KEYS,
+            &SEARCH_KEYS[..SEARCH_KEYS.len() - 1],
+            overrides,
+        )?;
+        let value = |key: &str| section.value(key);
+        let fail =
+            |key: &str, origin: &Option<String>, msg: String| section.error(key, origin, msg);
+        let err = |key: &str, msg: String| section.error_at(key, msg);
+        let integer = |key: &str, min: u64| section.whole(key, min);
+        let boolean = |key: &str, default: bool| section.boolean(key, default);
 
-        let algorithm = match value("algorithm") {
-            None => Algorithm::Cmaes,
-            Some((v, o)) => match v.as_str() {
-                Some("cmaes") => Algorithm::Cmaes,
-                Some("de") => Algorithm::De,
-                Some("nsga2") => Algorithm::Nsga2,
-                Some("pattern") => Algorithm::Pattern,
-                _ => return Err(fail("algorithm", &o, format!("`search.algorithm` must be one of \"cmaes\", \"de\", \"nsga2\", \"pattern\", not {v}"))),
-            },
-        };
+        let algorithm =
+            match section.choice("algorithm", &["cmaes", "de", "nsga2", "pattern"], "cmaes")? {
+                "de" => Algorithm::De,
+                "nsga2" => Algorithm::Nsga2,
+                "pattern" => Algorithm::Pattern,
+                _ => Algorithm::Cmaes,
+            };
         let objectives: Vec<Objective> = match value("objectives") {
             None => vec![objective("mean_vt").expect("mean_vt")],
             Some((TomlValue::Array(a), o)) if !a.is_empty() => {
@@ -223,9 +143,7 @@ impl Study {
                     let name = item.as_str().unwrap_or("");
                     out.push(objective(name).ok_or_else(|| {
                         let names = crate::metrics::names();
-                        let hint = nearest(name, names.iter().copied())
-                            .map(|s| format!(" (did you mean \"{s}\"?)"))
-                            .unwrap_or_default();
+                        let hint = did_you_mean(name, names.iter().copied(), Quote::Text);
                         fail(
                             "objectives",
                             &o,
@@ -299,7 +217,7 @@ impl Study {
         // Variables.
         let mut variables = Vec::new();
         let mut h2_bounds = (15.0, 75.0);
-        let derive_h2 = boolean("equality", true)?;
+        let derive_h2 = boolean("equality", EQUALITY_DEFAULT)?;
         if let Some(item) = search.get("variables") {
             let table = item.as_table().ok_or_else(|| {
                 err(
@@ -311,7 +229,7 @@ impl Study {
                 let verr = |m: String| source.error(table, name, m);
                 let key = crate::scenario::key_by_name(name).ok_or_else(|| {
                     let names: Vec<&str> = KEYS.iter().map(|k| k.name).collect();
-                    let hint = nearest(name, names.iter().copied()).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
+                    let hint = did_you_mean(name, names.iter().copied(), Quote::Key);
                     verr(format!("unknown variable `{name}`{hint}; variables are scenario keys such as h1_mm, w_mm, k_n_per_mm, amplitude_deg, kp_nm_per_rad"))
                 })?;
                 let Some([lo, hi]) = item.as_value().and_then(pair) else {
@@ -372,9 +290,9 @@ impl Study {
         }
         // Counts are checked against their type, never wrapped (2^32 + 1
         // generations must not become 1).
-        let bounded = |key: &str, min: i64, max: u64| -> Result<Option<u64>, ConfigError> {
+        let bounded = |key: &str, min: u64, max: u64| -> Result<Option<u64>, ConfigError> {
             match integer(key, min)? {
-                Some(v) if v as u64 > max => {
+                Some(v) if v > max => {
                     let o = value(key).and_then(|(_, o)| o);
                     Err(fail(
                         key,
@@ -382,7 +300,7 @@ impl Study {
                         format!("`search.{key}` = {v} is more than the maximum {max}"),
                     ))
                 }
-                v => Ok(v.map(|v| v as u64)),
+                v => Ok(v),
             }
         };
         let seed = bounded("seed", 0, u64::MAX)?.unwrap_or(1);

@@ -52,9 +52,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(MergeReport, SweepSpec), S
     let spec = spec_of(&dirs[0])?;
     let hash = spec.hash();
     for (d, c) in dirs.iter().zip(&checkpoints) {
-        if c.study_hash != hash {
+        if !spec.is_hash(&c.study_hash) {
             return Err(format!(
-                "{} comes from a different study (hash {} ≠ {hash} of {})",
+                "{} comes from a different study (hash {} ≠ {hash} of {}; a run started before `equality` defaulted to true in [sweep] needs `equality = false` in its source.toml)",
                 d.display(),
                 c.study_hash,
                 dirs[0].display()

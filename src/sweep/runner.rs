@@ -251,9 +251,9 @@ pub fn run(
     let existing = checkpoint::read(dir).map_err(|e| SweepError::Refused(e.to_string()))?;
     let mut cp = match (existing, mode.resume) {
         (Some(c), true) => {
-            if c.study_hash != hash || c.shard != [shard.index, shard.count] {
+            if !spec.is_hash(&c.study_hash) || c.shard != [shard.index, shard.count] {
                 return Err(SweepError::Refused(format!(
-                    "{} holds a run of a different study or shard (study {} shard {}/{}; now study {hash} shard {}/{}): the study file or the --set options changed since the run started (its options are in overrides.txt there); use the same ones, or a new --out",
+                    "{} holds a run of a different study or shard (study {} shard {}/{}; now study {hash} shard {}/{}): the study file or the --set options changed since the run started (its options are in overrides.txt there); use the same ones, or a new --out (a run started before `equality` defaulted to true in [sweep] resumes once `equality = false` is added to its file)",
                     dir.display(), c.study_hash, c.shard[0], c.shard[1], shard.index, shard.count
                 )));
             }

@@ -8,7 +8,8 @@ use toml_edit::{Item, Table, Value as TomlValue};
 
 use super::sampler::Sampler;
 use crate::metrics::METRICS;
-use crate::scenario::{nearest, pair, ConfigError, Scenario, Setting, Source, KEYS};
+use crate::scenario::section::{Section, EQUALITY_DEFAULT};
+use crate::scenario::{did_you_mean, pair, ConfigError, Quote, Scenario, Setting, Source, KEYS};
 use crate::space::Variable;
 
 /// How a heatmap reduces the other swept variables.
@@ -86,35 +87,11 @@ impl SweepSpec {
     /// seed, points, chunk, sampler, …); other overrides go to the scenario.
     pub fn load(path: &Path, overrides: &[String]) -> Result<SweepSpec, ConfigError> {
         let origin = path.display().to_string();
-        let mut text = std::fs::read_to_string(path)
+        let text = std::fs::read_to_string(path)
             .map_err(|e| ConfigError::at(&origin, None, format!("cannot read the file: {e}")))?;
-        let (sweep_over, scenario_over): (Vec<&String>, Vec<&String>) =
-            overrides.iter().partition(|o| o.starts_with("sweep."));
-        if !sweep_over.is_empty() {
-            let mut doc: toml_edit::DocumentMut =
-                text.parse().map_err(|e: toml_edit::TomlError| {
-                    ConfigError::at(&origin, None, format!("not valid TOML: {}", e.message()))
-                })?;
-            for o in sweep_over {
-                let at = format!("--set {o}");
-                let (k, v) = o["sweep.".len()..]
-                    .split_once('=')
-                    .ok_or_else(|| ConfigError::at(&at, None, "expected sweep.key=value"))?;
-                let k = k.trim();
-                if !SWEEP_KEYS.contains(&k) || matches!(k, "variables" | "heatmap") {
-                    return Err(ConfigError::at(&at, None, format!("`sweep.{k}` cannot be set from the command line; settable: sampler, points, count, seed, chunk, constraints, equality")));
-                }
-                let value = v
-                    .trim()
-                    .parse::<TomlValue>()
-                    .unwrap_or_else(|_| TomlValue::from(v.trim()));
-                doc["sweep"][k] = toml_edit::value(value);
-            }
-            text = doc.to_string();
-        }
         let source = Source::parse(&origin, &text)?;
         let mut base = Scenario::settings(&source, &["sweep"])?;
-        for o in scenario_over {
+        for o in overrides.iter().filter(|o| !o.starts_with("sweep.")) {
             base.push(Setting::parse_override(o)?);
         }
         let loaded = Scenario::build(&base)?;
@@ -128,52 +105,21 @@ impl SweepSpec {
                 ))
             }
         };
-        let err = |key: &str, msg: String| source.error(sweep, key, msg);
-        for (key, _) in sweep.iter() {
-            if !SWEEP_KEYS.contains(&key) {
-                let hint = nearest(key, SWEEP_KEYS)
-                    .map(|s| format!(" (did you mean `{s}`?)"))
-                    .unwrap_or_default();
-                return Err(err(
-                    key,
-                    format!(
-                        "unknown key `{key}` in [sweep]{hint}; valid keys: {}",
-                        SWEEP_KEYS.join(", ")
-                    ),
-                ));
-            }
-        }
-        let get = |k: &str| sweep.get(k).and_then(Item::as_value);
+        let section = Section::new(
+            &source,
+            "sweep",
+            sweep,
+            &SWEEP_KEYS,
+            &SWEEP_KEYS[..SWEEP_KEYS.len() - 2],
+            overrides,
+        )?;
+        let err = |key: &str, msg: String| section.error_at(key, msg);
         let whole = |k: &str, default: u64, min: u64| -> Result<u64, ConfigError> {
-            match get(k) {
-                None => Ok(default),
-                Some(TomlValue::Integer(i)) if *i.value() >= min as i64 => Ok(*i.value() as u64),
-                Some(v) => Err(err(
-                    k,
-                    format!("`sweep.{k}` must be a whole number ≥ {min}, not {v}"),
-                )),
-            }
+            Ok(section.whole(k, min)?.unwrap_or(default))
         };
-        let derive_h2 = match get("equality") {
-            None => false,
-            Some(TomlValue::Boolean(b)) => *b.value(),
-            Some(v) => {
-                return Err(err(
-                    "equality",
-                    format!("`sweep.equality` must be true or false, not {v}"),
-                ))
-            }
-        };
-        let skip_infeasible = match get("constraints").map(|v| v.as_str()) {
-            None | Some(Some("skip")) => true,
-            Some(Some("evaluate")) => false,
-            _ => {
-                return Err(err(
-                    "constraints",
-                    "`sweep.constraints` must be \"skip\" or \"evaluate\"".into(),
-                ))
-            }
-        };
+        let derive_h2 = section.boolean("equality", EQUALITY_DEFAULT)?;
+        let skip_infeasible =
+            section.choice("constraints", &["skip", "evaluate"], "skip")? == "skip";
         let default_points = whole("points", 11, 1)?;
         let seed = whole("seed", 1, 0)?;
         let chunk = whole("chunk", 256, 1)?;
@@ -197,7 +143,7 @@ impl SweepSpec {
             let verr = |m: String| source.error(vars, name, m);
             let key = crate::scenario::key_by_name(name).ok_or_else(|| {
                 let names: Vec<&str> = KEYS.iter().map(|k| k.name).collect();
-                let hint = nearest(name, names.iter().copied()).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
+                let hint = did_you_mean(name, names.iter().copied(), Quote::Key);
                 verr(format!("unknown variable `{name}`{hint}; any scenario key can be swept (h1_mm, links, mu_b, dt_s, …)"))
             })?;
             if matches!(key.kind, crate::scenario::Kind::Name(_)) {
@@ -257,9 +203,9 @@ impl SweepSpec {
             0 => Err(err("count", format!("the {name} sampler needs `count`"))),
             c => Ok(c),
         };
-        let sampler = match get("sampler").map(|v| v.as_str()) {
-            None | Some(Some("grid")) => {
-                if get("count").is_some() {
+        let sampler = match section.choice("sampler", &["grid", "lhs", "sobol"], "grid")? {
+            "grid" => {
+                if section.has("count") {
                     return Err(err(
                         "count",
                         "`sweep.count` is for the lhs and sobol samplers; a grid has `points` per variable (its count is their product)".into(),
@@ -280,14 +226,12 @@ impl SweepSpec {
                 }
                 Sampler::Grid { points }
             }
-            Some(Some(name @ ("lhs" | "sobol")))
-                if get("points").is_some() || own_points.is_some() =>
-            {
+            name @ ("lhs" | "sobol") if section.has("points") || own_points.is_some() => {
                 let whose = own_points.map_or("`sweep.points`".to_string(), |v| {
                     format!("`points` of `{v}`")
                 });
                 return Err(err(
-                    if get("points").is_some() {
+                    if section.has("points") {
                         "points"
                     } else {
                         "variables"
@@ -297,11 +241,11 @@ impl SweepSpec {
                     ),
                 ));
             }
-            Some(Some("lhs")) => Sampler::Lhs {
+            "lhs" => Sampler::Lhs {
                 count: count("lhs")?,
                 seed,
             },
-            Some(Some("sobol")) => {
+            _ => {
                 if variables.len() > 256 {
                     return Err(err(
                         "variables",
@@ -312,12 +256,6 @@ impl SweepSpec {
                     count: count("sobol")?,
                     seed,
                 }
-            }
-            _ => {
-                return Err(err(
-                    "sampler",
-                    "`sweep.sampler` must be \"grid\", \"lhs\" or \"sobol\"".into(),
-                ))
             }
         };
         let mut heatmaps = Vec::new();
@@ -377,17 +315,7 @@ impl SweepSpec {
                 }
             }
         }
-        let canonical = format!(
-            "{}\n[sweep]\nsampler = {:?}\nequality = {}\nskip = {}\nvariables = {:?}\n",
-            spec.scenario.to_toml(),
-            spec.sampler,
-            spec.derive_h2,
-            spec.skip_infeasible,
-            spec.variables
-                .iter()
-                .map(|v| (v.key.path(), v.lo, v.hi))
-                .collect::<Vec<_>>()
-        );
+        let canonical = spec.canonical_toml();
         Ok(SweepSpec { canonical, ..spec })
     }
 
@@ -413,14 +341,73 @@ impl SweepSpec {
         }
     }
 
+    /// Everything that defines the rows as a sweep file (study.toml): the
+    /// whole scenario and a `[sweep]` section with every setting written
+    /// out, numbers exact, so it loads back as the same sweep.
+    fn canonical_toml(&self) -> String {
+        let mut t = self.scenario.to_toml();
+        t.push_str("[sweep]\n");
+        match &self.sampler {
+            Sampler::Grid { .. } => t.push_str("sampler = \"grid\"\n"),
+            Sampler::Lhs { count, seed } => t.push_str(&format!(
+                "sampler = \"lhs\"\ncount = {count}\nseed = {seed}\n"
+            )),
+            Sampler::Sobol { count, seed } => t.push_str(&format!(
+                "sampler = \"sobol\"\ncount = {count}\nseed = {seed}\n"
+            )),
+        }
+        t.push_str(&format!("equality = {}\n", self.derive_h2));
+        let constraints = if self.skip_infeasible {
+            "skip"
+        } else {
+            "evaluate"
+        };
+        t.push_str(&format!(
+            "constraints = \"{constraints}\"\n\n[sweep.variables]\n"
+        ));
+        for (j, v) in self.variables.iter().enumerate() {
+            let range = format!("[{:?}, {:?}]", v.lo, v.hi);
+            match &self.sampler {
+                Sampler::Grid { points } => t.push_str(&format!(
+                    "{} = {{ range = {range}, points = {} }}\n",
+                    v.key.name, points[j]
+                )),
+                _ => t.push_str(&format!("{} = {range}\n", v.key.name)),
+            }
+        }
+        t
+    }
+
+    /// The canonical text of pamsnake before study.toml was TOML (Rust
+    /// `Debug` text), whose hash old checkpoints hold.
+    fn legacy_canonical(&self) -> String {
+        format!(
+            "{}\n[sweep]\nsampler = {:?}\nequality = {}\nskip = {}\nvariables = {:?}\n",
+            self.scenario.to_toml(),
+            self.sampler,
+            self.derive_h2,
+            self.skip_infeasible,
+            self.variables
+                .iter()
+                .map(|v| (v.key.path(), v.lo, v.hi))
+                .collect::<Vec<_>>()
+        )
+    }
+
     /// A 64-bit FNV-1a hash of the canonical text.
     pub fn hash(&self) -> String {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for b in self.canonical.bytes() {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-        format!("{h:016x}")
+        let mut h = crate::store::Fnv::default();
+        h.update(self.canonical.as_bytes());
+        h.hex()
+    }
+
+    /// Whether a checkpoint's `study_hash` is this sweep's: today's hash, or
+    /// the one of the same sweep under the older canonical text, so that
+    /// runs started before it changed still resume and merge.
+    pub fn is_hash(&self, hash: &str) -> bool {
+        let mut old = crate::store::Fnv::default();
+        old.update(self.legacy_canonical().as_bytes());
+        hash == self.hash() || hash == old.hex()
     }
 }
 
