@@ -55,10 +55,17 @@ fn paper_study_writes_every_output_and_keeps_the_equality_exact() {
         "progress.csv",
         "run.json",
         "convergence.png",
-        "pareto.png",
+        "convergence.svg",
     ] {
         assert!(dir.path().join(f).exists(), "missing {f}");
     }
+    // One objective: no Pareto plot (there is no front to draw).
+    assert!(!dir.path().join("pareto.png").exists());
+    let svg = std::fs::read_to_string(dir.path().join("convergence.svg")).unwrap();
+    assert!(
+        svg.contains("mean_vt (mm/s)") && svg.contains("global search → polish"),
+        "convergence.svg lacks its axis unit or the polish marker"
+    );
     let mut r = csv::Reader::from_path(dir.path().join("evaluations.csv")).unwrap();
     let h = r.headers().unwrap().clone();
     let col = |name: &str| {
@@ -159,6 +166,9 @@ fn speed_energy_study_returns_a_feasible_front_with_growing_hypervolume() {
         dir.path(),
     );
     assert!(o.status.success(), "{}", text(&o.stderr));
+    let svg = std::fs::read_to_string(dir.path().join("pareto.svg")).unwrap();
+    assert!(svg.contains("CoT, cost_of_transport") && svg.contains("Pareto front"));
+    assert!(dir.path().join("pareto.png").exists());
     let mut r = csv::Reader::from_path(dir.path().join("pareto.csv")).unwrap();
     let h = r.headers().unwrap().clone();
     let (v, c, f) = (

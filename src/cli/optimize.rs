@@ -254,32 +254,28 @@ pub fn execute(
         "convergence.png",
         out::convergence_plot(&dir.join("convergence.png"), &study, &summary),
     )?;
-    let cur = &summary.current;
-    let point = |e: &Evaluated| {
-        e.outcome.as_ref().map_or((f64::NAN, f64::NAN), |o| {
-            (o.metrics.mean_vt * 1000.0, o.metrics.cost_of_transport)
-        })
-    };
-    let front: Vec<(f64, f64)> = if study.objectives.len() == 2 {
-        summary.pareto.iter().map(point).collect()
-    } else {
-        vec![point(&summary.best)]
-    };
-    let label = if study.objectives.len() == 2 {
-        "Pareto front"
-    } else {
-        "optimum"
-    };
-    plot(
-        "pareto.png",
-        out::pareto_plot(
-            &dir.join("pareto.png"),
-            &summary.scatter,
-            &front,
-            label,
-            point(cur),
-        ),
-    )?;
+    if let [x, y] = &study.objectives[..] {
+        // The objectives' plane, in file units.
+        let point = |e: &Evaluated| {
+            e.outcome.as_ref().map_or((f64::NAN, f64::NAN), |o| {
+                let v = |ob: &crate::search::study::Objective| {
+                    o.metrics.in_file_units(ob.metric).unwrap_or(f64::NAN)
+                };
+                (v(x), v(y))
+            })
+        };
+        let front: Vec<(f64, f64)> = summary.pareto.iter().map(point).collect();
+        plot(
+            "pareto.png",
+            out::pareto_plot(
+                &dir.join("pareto.png"),
+                &study,
+                &summary.scatter,
+                &front,
+                point(&summary.current),
+            ),
+        )?;
+    }
     println!("{table}");
     println!("outputs in {}", dir.display());
     Ok(Finished {

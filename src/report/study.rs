@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use serde_json::json;
 
 use super::evaluations::{header, record};
-use super::plot::{panel, register_font, PlotError, Series};
+use super::plot::{panel, panel_marked, png_and_svg, Marker, PlotError, Series};
 use crate::search::run::{Evaluated, Summary};
 use crate::search::study::Study;
 use crate::space::constraint_names;
@@ -185,91 +185,111 @@ pub fn run_json(
     })
 }
 
-/// convergence.png: best and mean feasible objective per generation, and
-/// the hypervolume for two-objective studies.
-pub fn convergence_plot(path: &Path, study: &Study, summary: &Summary) -> Result<(), PlotError> {
-    register_font();
-    let two = study.objectives.len() == 2;
-    let root = BitMapBackend::new(path, (1100, if two { 900 } else { 500 })).into_drawing_area();
-    root.fill(&WHITE)?;
-    let areas = if two {
-        root.split_evenly((2, 1))
-    } else {
-        vec![root.clone()]
-    };
-    let h = &summary.history;
-    let col = study.objectives[0].column;
-    panel(
-        &areas[0],
-        &format!(
-            "Convergence: {col} ({})",
-            if study.objectives[0].maximize {
-                "maximised"
-            } else {
-                "minimised"
-            }
-        ),
-        "generation",
-        col,
-        &[
-            Series {
-                label: "best feasible so far",
-                color: BLUE,
-                points: h
-                    .iter()
-                    .filter(|p| p.best.is_finite())
-                    .map(|p| (p.generation as f64, p.best))
-                    .collect(),
-            },
-            Series {
-                label: "generation mean (feasible)",
-                color: RED,
-                points: h
-                    .iter()
-                    .filter(|p| p.mean.is_finite())
-                    .map(|p| (p.generation as f64, p.mean))
-                    .collect(),
-            },
-        ],
-    )?;
-    if two {
-        let r = summary.hv_reference.unwrap_or([f64::NAN; 2]);
-        panel(
-            &areas[1],
-            &format!(
-                "Hypervolume against the reference ({}, {})",
-                fmt(r[0]),
-                fmt(r[1])
-            ),
-            "generation",
-            "hypervolume",
-            &[Series {
-                label: "hypervolume",
-                color: BLUE,
-                points: h
-                    .iter()
-                    .filter(|p| p.hypervolume.is_finite())
-                    .map(|p| (p.generation as f64, p.hypervolume))
-                    .collect(),
-            }],
-        )?;
-    }
-    root.present()?;
-    Ok(())
+/// The axis label of an objective: its metric's symbol, name and unit.
+fn objective_label(o: &crate::search::study::Objective) -> String {
+    crate::metrics::metric(o.metric).map_or(o.column.to_string(), |m| m.label())
 }
 
-/// pareto.png: every feasible evaluation's speed against its cost of
-/// transport, the front, and the current design marked.
+/// convergence.png (and .svg): best and mean feasible objective per
+/// generation, the switch from global search to polish marked, and the
+/// hypervolume for two-objective studies.
+pub fn convergence_plot(path: &Path, study: &Study, summary: &Summary) -> Result<(), PlotError> {
+    let two = study.objectives.len() == 2;
+    let h = &summary.history;
+    let o = &study.objectives[0];
+    let polish = h.iter().find(|p| p.phase == "polish").map(|p| Marker {
+        x: p.generation as f64 - 0.5,
+        label: "global search → polish",
+    });
+    let markers: Vec<Marker> = polish.into_iter().collect();
+    png_and_svg!(path, (1100, if two { 900 } else { 500 }), |root| {
+        root.fill(&WHITE)?;
+        let areas = if two {
+            root.split_evenly((2, 1))
+        } else {
+            vec![root.clone()]
+        };
+        panel_marked(
+            &areas[0],
+            &format!(
+                "Convergence: {} ({})",
+                o.metric,
+                if o.maximize { "maximised" } else { "minimised" }
+            ),
+            "generation",
+            &objective_label(o),
+            &[
+                Series {
+                    label: "best feasible so far",
+                    color: BLUE,
+                    points: h
+                        .iter()
+                        .filter(|p| p.best.is_finite())
+                        .map(|p| (p.generation as f64, p.best))
+                        .collect(),
+                },
+                Series {
+                    label: "generation mean (feasible)",
+                    color: RED,
+                    points: h
+                        .iter()
+                        .filter(|p| p.mean.is_finite())
+                        .map(|p| (p.generation as f64, p.mean))
+                        .collect(),
+                },
+            ],
+            &markers,
+        )?;
+        if two {
+            let r = summary.hv_reference.unwrap_or([f64::NAN; 2]);
+            let unit = |o: &crate::search::study::Objective| {
+                crate::metrics::metric(o.metric).map_or("", |m| m.unit)
+            };
+            let units: Vec<&str> = study
+                .objectives
+                .iter()
+                .map(unit)
+                .filter(|u| !u.is_empty())
+                .collect();
+            panel(
+                &areas[1],
+                &format!(
+                    "Hypervolume against the reference ({}, {})",
+                    fmt(r[0]),
+                    fmt(r[1])
+                ),
+                "generation",
+                &if units.is_empty() {
+                    "hypervolume".to_string()
+                } else {
+                    format!("hypervolume ({})", units.join(" × "))
+                },
+                &[Series {
+                    label: "hypervolume",
+                    color: BLUE,
+                    points: h
+                        .iter()
+                        .filter(|p| p.hypervolume.is_finite())
+                        .map(|p| (p.generation as f64, p.hypervolume))
+                        .collect(),
+                }],
+            )?;
+        }
+        root.present()?;
+        Ok(())
+    })
+}
+
+/// pareto.png (and .svg), for two-objective studies: every feasible
+/// evaluation in the objectives' plane (file units), the front, and the
+/// current design marked.
 pub fn pareto_plot(
     path: &Path,
+    study: &Study,
     all: &[(f64, f64)],
     front: &[(f64, f64)],
-    front_label: &str,
     current: (f64, f64),
 ) -> Result<(), PlotError> {
-    register_font();
-    let root = BitMapBackend::new(path, (1000, 750)).into_drawing_area();
-    root.fill(&WHITE)?;
     let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
     let pts: Vec<(f64, f64)> = all
         .iter()
@@ -290,51 +310,62 @@ pub fn pareto_plot(
         (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
     }
     let (dx, dy) = ((x1 - x0).max(1e-9) * 0.05, (y1 - y0).max(1e-9) * 0.05);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Speed against cost of transport (feasible designs)",
-            ("sans-serif", 22),
-        )
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d((x0 - dx)..(x1 + dx), (y0 - dy)..(y1 + dy))?;
-    chart
-        .configure_mesh()
-        .x_desc("mean_vt (mm/s)")
-        .y_desc("cost of transport")
-        .label_style(("sans-serif", 14))
-        .draw()?;
-    chart
-        .draw_series(
-            all.iter()
-                .filter(finite)
-                .map(|&p| Circle::new(p, 3, RGBColor(150, 150, 150).filled())),
-        )?
-        .label("evaluated")
-        .legend(|(x, y)| Circle::new((x + 8, y), 3, RGBColor(150, 150, 150).filled()));
+    let (ox, oy) = (&study.objectives[0], &study.objectives[1]);
     let mut f: Vec<(f64, f64)> = front.iter().filter(finite).copied().collect();
     f.sort_by(|a, b| a.0.total_cmp(&b.0));
-    chart
-        .draw_series(LineSeries::new(f.iter().copied(), BLUE.stroke_width(2)).point_size(4))?
-        .label(front_label)
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE.stroke_width(2)));
-    if finite(&&current) {
+    png_and_svg!(path, (1000, 750), |root| {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("{} against {} (feasible designs)", oy.metric, ox.metric),
+                ("sans-serif", 22),
+            )
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d((x0 - dx)..(x1 + dx), (y0 - dy)..(y1 + dy))?;
         chart
-            .draw_series(std::iter::once(TriangleMarker::new(
-                current,
-                9,
-                RED.filled(),
-            )))?
-            .label("current design")
-            .legend(|(x, y)| TriangleMarker::new((x + 8, y), 6, RED.filled()));
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()?;
-    root.present()?;
-    Ok(())
+            .configure_mesh()
+            .x_desc(objective_label(ox))
+            .y_desc(objective_label(oy))
+            .label_style(("sans-serif", 14))
+            .draw()?;
+        let grey = RGBColor(150, 150, 150);
+        chart
+            .draw_series(
+                all.iter()
+                    .filter(finite)
+                    .map(|&p| Circle::new(p, 3, grey.filled())),
+            )?
+            .label("evaluated")
+            .legend(move |(x, y)| Circle::new((x + 9, y), 3, grey.filled()));
+        // The front: a line through its points, and the legend shows both.
+        chart.draw_series(LineSeries::new(f.iter().copied(), BLUE.stroke_width(2)))?;
+        chart
+            .draw_series(f.iter().map(|&p| Circle::new(p, 4, BLUE.filled())))?
+            .label("Pareto front")
+            .legend(|(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(0, 0), (18, 0)], BLUE.stroke_width(2))
+                    + Circle::new((9, 0), 4, BLUE.filled())
+            });
+        if finite(&&current) {
+            chart
+                .draw_series(std::iter::once(TriangleMarker::new(
+                    current,
+                    9,
+                    RED.filled(),
+                )))?
+                .label("current design")
+                .legend(|(x, y)| TriangleMarker::new((x + 9, y), 6, RED.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()?;
+        root.present()?;
+        Ok(())
+    })
 }

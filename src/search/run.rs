@@ -31,7 +31,8 @@ pub struct Evaluated {
     pub outcome: Option<Outcome>,
     pub constraints: Vec<f64>,
     pub fitness: Fitness,
-    /// (mean_vt mm/s, cost of transport) when feasible, for the scatter plot.
+    /// The two objectives' values (file units) when feasible, for the
+    /// Pareto plot; None in single-objective studies.
     pub scatter: Option<(f64, f64)>,
     /// Replayed from a checkpoint: `outcome` is None until simulated again.
     pub restored: bool,
@@ -226,10 +227,15 @@ fn evaluate(
                 objectives,
                 violation,
             };
-            let scatter = outcome
-                .as_ref()
-                .filter(|_| fitness.feasible())
-                .map(|o| (o.metrics.mean_vt * 1000.0, o.metrics.cost_of_transport));
+            let scatter = match (&outcome, &study.objectives[..]) {
+                (Some(o), [x, y]) if fitness.feasible() => {
+                    let v = |ob: &super::study::Objective| {
+                        o.metrics.in_file_units(ob.metric).unwrap_or(f64::NAN)
+                    };
+                    Some((v(x), v(y)))
+                }
+                _ => None,
+            };
             Evaluated {
                 index: 0,
                 generation,

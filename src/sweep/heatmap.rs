@@ -9,7 +9,7 @@ use plotters::prelude::*;
 use super::sampler::Sampler;
 use super::spec::{HeatmapSpec, Reduction, SweepSpec};
 use crate::report::cell;
-use crate::report::plot::{register_font, PlotError};
+use crate::report::plot::{png_and_svg, PlotError};
 
 /// A reduced matrix: `values[iy][ix]`, NaN where no design landed.
 pub struct Matrix {
@@ -163,99 +163,139 @@ fn colour(t: f64) -> RGBColor {
     RGBColor(lerp(a.0, b.0), lerp(a.1, b.1), lerp(a.2, b.2))
 }
 
-/// The heatmap as a PNG with axis labels (the keys carry their units) and a
-/// colour bar.
-pub fn write_png(path: &Path, h: &HeatmapSpec, m: &Matrix) -> Result<(), PlotError> {
-    register_font();
-    let root = BitMapBackend::new(path, (1000, 800)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let (plot, bar) = root.split_horizontally(860);
-    let finite: Vec<f64> = m
-        .values
+/// The title of a heatmap: the metric and, only where there is something
+/// to reduce, how the other variables or a bin's designs are reduced.
+pub fn title(spec: &SweepSpec, h: &HeatmapSpec) -> String {
+    let reduction = format!("{:?}", h.reduction).to_lowercase();
+    let others: Vec<&str> = spec
+        .variables
         .iter()
-        .flatten()
-        .copied()
-        .filter(|v| v.is_finite())
+        .map(|v| v.key.name)
+        .filter(|n| *n != h.x && *n != h.y)
         .collect();
-    let (lo, hi) = finite
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
-    let (lo, hi) = if lo.is_finite() {
-        (lo, if hi > lo { hi } else { lo + 1.0 })
-    } else {
-        (0.0, 1.0)
-    };
-    let column = crate::metrics::metric(h.metric).map_or(h.metric, |c| c.column);
-    let edges = |c: &[f64]| -> (f64, f64, f64) {
-        let step = if c.len() > 1 {
-            (c[c.len() - 1] - c[0]) / (c.len() - 1) as f64
+    let grid = matches!(spec.sampler, Sampler::Grid { .. });
+    match (grid, others.is_empty()) {
+        (true, true) => format!("{} over {} × {}", h.metric, h.x, h.y),
+        (true, false) => format!("{}, {reduction} over {}", h.metric, others.join(", ")),
+        (false, true) => format!("{}, {reduction} within each bin", h.metric),
+        (false, false) => format!(
+            "{}, {reduction} within each bin (over {} too)",
+            h.metric,
+            others.join(", ")
+        ),
+    }
+}
+
+/// Why a cell is grey, printed under the map.
+const GREY_NOTE: &str =
+    "grey: no finite value (every design skipped for h2 > h1/2, diverged, or none in the cell)";
+
+/// The heatmap as PNG and SVG with axis labels (the keys carry their units),
+/// a colour bar and a note on grey cells.
+pub fn write_png(
+    path: &Path,
+    spec: &SweepSpec,
+    h: &HeatmapSpec,
+    m: &Matrix,
+) -> Result<(), PlotError> {
+    let caption = title(spec, h);
+    let label = crate::metrics::metric(h.metric).map_or(h.metric.to_string(), |c| c.label());
+    let any_grey = m.values.iter().flatten().any(|v| !v.is_finite());
+    png_and_svg!(path, (1000, 800), |root| {
+        root.fill(&WHITE)?;
+        let (root, note) = root.split_vertically(770);
+        if any_grey {
+            note.draw(&Rectangle::new(
+                [(20, 6), (38, 22)],
+                RGBColor(230, 230, 230).filled(),
+            ))?;
+            note.draw(&Rectangle::new([(20, 6), (38, 22)], BLACK))?;
+            note.draw(&Text::new(GREY_NOTE, (46, 6), ("sans-serif", 15)))?;
+        }
+        let (plot, bar) = root.split_horizontally(860);
+        let finite: Vec<f64> = m
+            .values
+            .iter()
+            .flatten()
+            .copied()
+            .filter(|v| v.is_finite())
+            .collect();
+        let (lo, hi) = finite
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        let (lo, hi) = if lo.is_finite() {
+            (lo, if hi > lo { hi } else { lo + 1.0 })
         } else {
-            1.0
+            (0.0, 1.0)
         };
-        (c[0] - step / 2.0, c[c.len() - 1] + step / 2.0, step)
-    };
-    let ((x0, x1, dx), (y0, y1, dy)) = (edges(&m.xs), edges(&m.ys));
-    let mut chart = ChartBuilder::on(&plot)
-        .caption(
-            format!("{column}, {:?} over the other variables", h.reduction).to_lowercase(),
-            ("sans-serif", 22),
-        )
-        .margin(15)
-        .x_label_area_size(50)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc(h.x.as_str())
-        .y_desc(h.y.as_str())
-        .label_style(("sans-serif", 15))
-        .draw()?;
-    chart.draw_series(m.values.iter().enumerate().flat_map(|(iy, row)| {
-        row.iter().enumerate().map(move |(ix, &v)| {
-            let (cx, cy) = (m.xs[ix], m.ys[iy]);
-            let style = if v.is_finite() {
-                colour((v - lo) / (hi - lo)).filled()
+        let edges = |c: &[f64]| -> (f64, f64, f64) {
+            let step = if c.len() > 1 {
+                (c[c.len() - 1] - c[0]) / (c.len() - 1) as f64
             } else {
-                RGBColor(230, 230, 230).filled()
+                1.0
             };
+            (c[0] - step / 2.0, c[c.len() - 1] + step / 2.0, step)
+        };
+        let ((x0, x1, dx), (y0, y1, dy)) = (edges(&m.xs), edges(&m.ys));
+        let mut chart = ChartBuilder::on(&plot)
+            .caption(caption.as_str(), ("sans-serif", 22))
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(h.x.as_str())
+            .y_desc(h.y.as_str())
+            .label_style(("sans-serif", 15))
+            .draw()?;
+        chart.draw_series(m.values.iter().enumerate().flat_map(|(iy, row)| {
+            row.iter().enumerate().map(move |(ix, &v)| {
+                let (cx, cy) = (m.xs[ix], m.ys[iy]);
+                let style = if v.is_finite() {
+                    colour((v - lo) / (hi - lo)).filled()
+                } else {
+                    RGBColor(230, 230, 230).filled()
+                };
+                Rectangle::new(
+                    [
+                        (cx - dx / 2.0, cy - dy / 2.0),
+                        (cx + dx / 2.0, cy + dy / 2.0),
+                    ],
+                    style,
+                )
+            })
+        }))?;
+        let mut legend = ChartBuilder::on(&bar)
+            .margin_top(60)
+            .margin_bottom(65)
+            .margin_right(10)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..1.0, lo..hi)?;
+        legend
+            .configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_desc(label.as_str())
+            .label_style(("sans-serif", 13))
+            .draw()?;
+        let steps = 100;
+        legend.draw_series((0..steps).map(|k| {
+            let (a, b) = (
+                lo + (hi - lo) * k as f64 / steps as f64,
+                lo + (hi - lo) * (k + 1) as f64 / steps as f64,
+            );
             Rectangle::new(
-                [
-                    (cx - dx / 2.0, cy - dy / 2.0),
-                    (cx + dx / 2.0, cy + dy / 2.0),
-                ],
-                style,
+                [(0.0, a), (1.0, b)],
+                colour(k as f64 / steps as f64).filled(),
             )
-        })
-    }))?;
-    let mut legend = ChartBuilder::on(&bar)
-        .margin_top(60)
-        .margin_bottom(65)
-        .margin_right(10)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..1.0, lo..hi)?;
-    legend
-        .configure_mesh()
-        .disable_mesh()
-        .disable_x_axis()
-        .y_desc(column)
-        .label_style(("sans-serif", 13))
-        .draw()?;
-    let steps = 100;
-    legend.draw_series((0..steps).map(|k| {
-        let (a, b) = (
-            lo + (hi - lo) * k as f64 / steps as f64,
-            lo + (hi - lo) * (k + 1) as f64 / steps as f64,
-        );
-        Rectangle::new(
-            [(0.0, a), (1.0, b)],
-            colour(k as f64 / steps as f64).filled(),
-        )
-    }))?;
-    root.present()?;
-    Ok(())
+        }))?;
+        root.present()?;
+        Ok(())
+    })
 }
 
 /// Computes and writes every heatmap of `spec` from `dir/results.csv`;
@@ -271,8 +311,9 @@ pub fn write_all(spec: &SweepSpec, dir: &Path) -> Result<Vec<PathBuf>, String> {
         write_csv(&csv_path, h, &m)
             .map_err(|e| format!("cannot write {}: {e}", csv_path.display()))?;
         let png = dir.join(format!("{stem}.png"));
-        write_png(&png, h, &m).map_err(|e| format!("cannot draw {}: {e}", png.display()))?;
-        out.extend([csv_path, png]);
+        write_png(&png, spec, h, &m).map_err(|e| format!("cannot draw {}: {e}", png.display()))?;
+        let svg = png.with_extension("svg");
+        out.extend([csv_path, png, svg]);
     }
     Ok(out)
 }
