@@ -28,7 +28,9 @@ fn command_lines(text: &str) -> Vec<String> {
             continue;
         }
         let l = line.trim();
-        let l = l.strip_prefix("cargo run --release -- ").map_or(l.to_string(), |r| format!("pamsnake {r}"));
+        let l = l
+            .strip_prefix("cargo run --release -- ")
+            .map_or(l.to_string(), |r| format!("pamsnake {r}"));
         if pending.is_empty() && !l.starts_with("pamsnake ") {
             continue;
         }
@@ -90,23 +92,37 @@ fn help(args: &[String]) -> std::process::Output {
 #[test]
 fn every_readme_command_line_is_accepted() {
     let lines = command_lines(&readme());
-    assert!(lines.len() >= 15, "only {} command lines found: {lines:?}", lines.len());
+    assert!(
+        lines.len() >= 15,
+        "only {} command lines found: {lines:?}",
+        lines.len()
+    );
     let dir = tempfile::tempdir().unwrap();
     let dir = dir.path().to_str().unwrap();
     let mut bad = Vec::new();
     for line in &lines {
         let args = arguments(line, dir);
         for a in args.iter().filter(|a| a.ends_with(".toml")) {
-            if !std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(a).exists() {
+            if !std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join(a)
+                .exists()
+            {
                 bad.push(format!("{line}: no file {a}"));
             }
         }
         let o = help(&args);
         if !o.status.success() {
-            bad.push(format!("{line}: {}", String::from_utf8_lossy(&o.stderr).trim()));
+            bad.push(format!(
+                "{line}: {}",
+                String::from_utf8_lossy(&o.stderr).trim()
+            ));
         }
     }
-    assert!(bad.is_empty(), "README lines not accepted:\n{}", bad.join("\n"));
+    assert!(
+        bad.is_empty(),
+        "README lines not accepted:\n{}",
+        bad.join("\n")
+    );
 }
 
 #[test]
@@ -114,8 +130,16 @@ fn the_parser_of_readme_lines_can_fail() {
     // A flag no command has is refused, so the test above means something.
     let o = help(&arguments("pamsnake bench --backend cpu", "/tmp"));
     assert!(!o.status.success());
-    let lines = command_lines("x `pamsnake check\n--designs 4` y\n```sh\npamsnake sweep a.toml \\\n  --shard 0/2\n```\n");
-    assert_eq!(lines, ["pamsnake sweep a.toml --shard 0/2", "pamsnake check --designs 4"]);
+    let lines = command_lines(
+        "x `pamsnake check\n--designs 4` y\n```sh\npamsnake sweep a.toml \\\n  --shard 0/2\n```\n",
+    );
+    assert_eq!(
+        lines,
+        [
+            "pamsnake sweep a.toml --shard 0/2",
+            "pamsnake check --designs 4"
+        ]
+    );
 }
 
 #[test]
