@@ -122,13 +122,28 @@ fn paper_study_writes_every_output_and_keeps_the_equality_exact() {
     ] {
         assert!(run.get(k).is_some(), "run.json lacks {k}");
     }
-    // The optimum is no worse than the current design.
+    // The reported optimum is the fastest feasible evaluation on file, and
+    // the search found a strictly faster design than the current one
+    // (`best >= current` alone would hold by construction: the current
+    // design is one of the evaluations).
     let best: f64 = run["best"]["mean_vt_mm_s"].as_f64().unwrap();
     let mut r = csv::Reader::from_path(dir.path().join("evaluations.csv")).unwrap();
-    let current: f64 = r.records().next().unwrap().unwrap()[col("mean_vt_mm_s")]
-        .parse()
-        .unwrap();
-    assert!(best >= current, "best {best} < current {current}");
+    let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+    let speed = |x: &csv::StringRecord| x[col("mean_vt_mm_s")].parse::<f64>().unwrap();
+    let current = speed(&rows[0]);
+    let fastest = rows
+        .iter()
+        .filter(|x| &x[col("feasible")] == "true")
+        .map(speed)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(
+        best, fastest,
+        "run.json's best is not the fastest feasible evaluation"
+    );
+    assert!(
+        best > current * 1.05,
+        "best {best} barely beats current {current}"
+    );
 }
 
 #[test]
