@@ -4,7 +4,8 @@
 //!
 //! State layout: `y = [q, q̇]`, `q = [x, y, θ1, φ1, …, φ(N−1)]`; coordinate
 //! index `2 + a` is the angle coordinate a (a = 0 is θ1, a = j is φj).
-//! Twin: `derivative` and the functions it calls in shaders/simulate.wgsl,
+//! Twin: `evaluate` (behind `derivative` and `linearise`) and the functions
+//! it calls in shaders/simulate.wgsl,
 //! in the same order.
 
 use super::chain::{self, ChainSide, SIDES};
