@@ -70,6 +70,23 @@ fn bounds<'a>(series: impl Iterator<Item = &'a Series<'a>>) -> ((f64, f64), (f64
     (pad(xr), pad(yr))
 }
 
+/// The legend of a chart's labelled series, in one style for every figure.
+pub fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    font_size: u32,
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", font_size))
+        .draw()?;
+    Ok(())
+}
+
 /// Draws one panel of line series.
 pub fn panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
@@ -141,12 +158,7 @@ where
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 7, y)], grey.stroke_width(2)));
     }
     if series.len() + markers.len() > 1 {
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()?;
+        legend(&mut chart, 13)?;
     }
     Ok(())
 }
@@ -288,11 +300,6 @@ where
             .label("end")
             .legend(|(x, y)| Circle::new((x + 9, y), 5, RED.filled()));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()?;
+    legend(&mut chart, 13)?;
     Ok(())
 }

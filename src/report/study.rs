@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use serde_json::json;
 
 use super::evaluations::{header, record};
-use super::plot::{panel, panel_marked, png_and_svg, Marker, PlotError, Series};
+use super::plot::{legend, panel, panel_marked, png_and_svg, Marker, PlotError, Series};
 use crate::search::run::{Evaluated, Summary};
 use crate::search::study::Study;
 use crate::space::constraint_names;
@@ -202,6 +202,13 @@ pub fn convergence_plot(path: &Path, study: &Study, summary: &Summary) -> Result
         label: "global search → polish",
     });
     let markers: Vec<Marker> = polish.into_iter().collect();
+    // A quantity against the generation, where it is finite.
+    let per_generation = |f: fn(&crate::search::run::Progress) -> f64| -> Vec<(f64, f64)> {
+        h.iter()
+            .filter(|p| f(p).is_finite())
+            .map(|p| (p.generation as f64, f(p)))
+            .collect()
+    };
     png_and_svg!(path, (1100, if two { 900 } else { 500 }), |root| {
         root.fill(&WHITE)?;
         let areas = if two {
@@ -222,20 +229,12 @@ pub fn convergence_plot(path: &Path, study: &Study, summary: &Summary) -> Result
                 Series {
                     label: "best feasible so far",
                     color: BLUE,
-                    points: h
-                        .iter()
-                        .filter(|p| p.best.is_finite())
-                        .map(|p| (p.generation as f64, p.best))
-                        .collect(),
+                    points: per_generation(|p| p.best),
                 },
                 Series {
                     label: "generation mean (feasible)",
                     color: RED,
-                    points: h
-                        .iter()
-                        .filter(|p| p.mean.is_finite())
-                        .map(|p| (p.generation as f64, p.mean))
-                        .collect(),
+                    points: per_generation(|p| p.mean),
                 },
             ],
             &markers,
@@ -267,11 +266,7 @@ pub fn convergence_plot(path: &Path, study: &Study, summary: &Summary) -> Result
                 &[Series {
                     label: "hypervolume",
                     color: BLUE,
-                    points: h
-                        .iter()
-                        .filter(|p| p.hypervolume.is_finite())
-                        .map(|p| (p.generation as f64, p.hypervolume))
-                        .collect(),
+                    points: per_generation(|p| p.hypervolume),
                 }],
             )?;
         }
@@ -359,12 +354,7 @@ pub fn pareto_plot(
                 .label("current design")
                 .legend(|(x, y)| TriangleMarker::new((x + 9, y), 6, RED.filled()));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()?;
+        legend(&mut chart, 14)?;
         root.present()?;
         Ok(())
     })
