@@ -55,10 +55,17 @@ fn paper_study_writes_every_output_and_keeps_the_equality_exact() {
         "progress.csv",
         "run.json",
         "convergence.png",
-        "pareto.png",
+        "convergence.svg",
     ] {
         assert!(dir.path().join(f).exists(), "missing {f}");
     }
+    // One objective: no Pareto plot (there is no front to draw).
+    assert!(!dir.path().join("pareto.png").exists());
+    let svg = std::fs::read_to_string(dir.path().join("convergence.svg")).unwrap();
+    assert!(
+        svg.contains("mean_vt (mm/s)") && svg.contains("global search → polish"),
+        "convergence.svg lacks its axis unit or the polish marker"
+    );
     let mut r = csv::Reader::from_path(dir.path().join("evaluations.csv")).unwrap();
     let h = r.headers().unwrap().clone();
     let col = |name: &str| {
@@ -115,13 +122,28 @@ fn paper_study_writes_every_output_and_keeps_the_equality_exact() {
     ] {
         assert!(run.get(k).is_some(), "run.json lacks {k}");
     }
-    // The optimum is no worse than the current design.
+    // The reported optimum is the fastest feasible evaluation on file, and
+    // the search found a strictly faster design than the current one
+    // (`best >= current` alone would hold by construction: the current
+    // design is one of the evaluations).
     let best: f64 = run["best"]["mean_vt_mm_s"].as_f64().unwrap();
     let mut r = csv::Reader::from_path(dir.path().join("evaluations.csv")).unwrap();
-    let current: f64 = r.records().next().unwrap().unwrap()[col("mean_vt_mm_s")]
-        .parse()
-        .unwrap();
-    assert!(best >= current, "best {best} < current {current}");
+    let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+    let speed = |x: &csv::StringRecord| x[col("mean_vt_mm_s")].parse::<f64>().unwrap();
+    let current = speed(&rows[0]);
+    let fastest = rows
+        .iter()
+        .filter(|x| &x[col("feasible")] == "true")
+        .map(speed)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(
+        best, fastest,
+        "run.json's best is not the fastest feasible evaluation"
+    );
+    assert!(
+        best > current * 1.05,
+        "best {best} barely beats current {current}"
+    );
 }
 
 #[test]
@@ -159,6 +181,9 @@ fn speed_energy_study_returns_a_feasible_front_with_growing_hypervolume() {
         dir.path(),
     );
     assert!(o.status.success(), "{}", text(&o.stderr));
+    let svg = std::fs::read_to_string(dir.path().join("pareto.svg")).unwrap();
+    assert!(svg.contains("CoT, cost_of_transport") && svg.contains("Pareto front"));
+    assert!(dir.path().join("pareto.png").exists());
     let mut r = csv::Reader::from_path(dir.path().join("pareto.csv")).unwrap();
     let h = r.headers().unwrap().clone();
     let (v, c, f) = (
