@@ -222,6 +222,7 @@ fn value_to_py<'py>(py: Python<'py>, key: &KeySpec, value: Value) -> PyResult<Bo
         Value::Number(x) => x.into_pyobject(py)?.into_any(),
         Value::Auto => "auto".into_pyobject(py)?.into_any(),
         Value::Name(n) => n.into_pyobject(py)?.into_any(),
+        Value::Recorded(r) => r.file.display().to_string().into_pyobject(py)?.into_any(),
     })
 }
 

@@ -492,6 +492,7 @@ pub fn simulate_stiff(
     mut observe: impl FnMut(f64, &[f64], &Dynamics<f64>),
 ) -> Outcome {
     let mut stiff = Stiff::<f64>::new(Params::of(model), model.robot.links);
+    stiff.dynamics.set_gait(&model.gait);
     let ctl = Control::splat(sim);
     let mut acc = Accumulator::default();
     let fin = stiff.run(&ctl, from_start, &mut acc, |t, y, d, _| observe(t, y, d));

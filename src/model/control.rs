@@ -73,6 +73,7 @@ mod tests {
             amplitude: 0.3,
             omega: 2.5,
             phase: 1.1,
+            recorded: None,
         };
         let model = crate::model::Model {
             gait: gait.clone(),

@@ -55,6 +55,8 @@ pub const ANGLE_STEP: f64 = 1e-7;
 pub struct Dynamics<R: Real> {
     p: Params<R>,
     wave: control::Wave<R>,
+    /// A recorded target replacing the sine wave, when the design has one.
+    recorded: Option<crate::gait::Wave<R>>,
     links: usize,
     n: usize,
     theta: Vec<R>,
@@ -84,7 +86,14 @@ pub struct Dynamics<R: Real> {
 impl<R: Real> Dynamics<R> {
     /// The dynamics of `model` in every lane.
     pub fn new(model: &Model) -> Self {
-        Self::with_params(Params::splat(model), model.robot.links)
+        let mut d = Self::with_params(Params::splat(model), model.robot.links);
+        d.set_gait(&model.gait);
+        d
+    }
+
+    /// Follows `gait`'s recorded target, if it has one (the sine otherwise).
+    pub fn set_gait(&mut self, gait: &crate::model::Gait) {
+        self.recorded = gait.recorded.map(|r| crate::gait::Wave::new(&r.fourier));
     }
 
     /// The dynamics of designs with these numbers and `links` links.
@@ -94,6 +103,7 @@ impl<R: Real> Dynamics<R> {
         let z = R::zero();
         Self {
             wave: control::Wave::new(&p, joints),
+            recorded: None,
             p,
             links,
             n,
@@ -358,10 +368,16 @@ impl<R: Real> Dynamics<R> {
     fn add_chains(&mut self, t: R, q: &[R], qd: &[R], linearise: bool) {
         let p = self.p;
         let clock = self.wave.clock(t);
+        if let Some(r) = self.recorded.as_mut() {
+            r.clock(t);
+        }
         let n = self.n;
         for j in 1..self.links {
             let (phi, phi_dot) = (q[2 + j], qd[2 + j]);
-            let target = self.wave.target(j, clock);
+            let target = match &self.recorded {
+                Some(r) => r.target(j),
+                None => self.wave.target(j, clock),
+            };
             let tau = control::torque(&p, target, phi, phi_dot);
             let active = control::active_sides(tau);
             // φj = θ(j+1) − θj: its sine and cosine from the links' (no new sin_cos).

@@ -99,6 +99,8 @@ pub struct Gait {
     pub omega: f64,
     /// Phase lag β between neighbouring joints (rad, default 2π/(N−1)).
     pub phase: f64,
+    /// A recorded target replacing the sine (`kind = "recorded"`; default none).
+    pub recorded: Option<&'static crate::gait::RecordedGait>,
 }
 
 impl Gait {
@@ -108,6 +110,7 @@ impl Gait {
             amplitude: PI / 12.0,
             omega: PI,
             phase: 2.0 * PI / (links.max(2) - 1) as f64,
+            recorded: None,
         }
     }
 }

@@ -265,7 +265,20 @@ impl Scenario {
                     format!("[{section}] must be a table"),
                 )
             })?;
+            if section == "gait" {
+                if let Some(r) = crate::gait::parse(source, table)? {
+                    out.push(Setting {
+                        key: &schema::GAIT_KIND,
+                        value: Value::Recorded(r),
+                        origin: source.origin.clone(),
+                        line: source.key_line(table, "kind"),
+                    });
+                }
+            }
             for (name, value) in table.iter() {
+                if section == "gait" && crate::gait::KEYS.contains(&name) {
+                    continue;
+                }
                 let key = lookup(section, name).map_err(|m| source.error(table, name, m))?;
                 let v = value.as_value().ok_or_else(|| {
                     source.error(
@@ -446,6 +459,21 @@ impl Scenario {
         if sim.integrator == Integrator::Stiff {
             sample_grid_rule(sim)?;
         }
+        if let Some(rec) = self.model.gait.recorded {
+            if rec.joints() != r.links - 1 {
+                return Err((
+                    "gait.kind",
+                    format!(
+                        "the recorded gait {} drives {} joint(s) (phi1 … phi{}), the robot has {} links, so {} joint(s)",
+                        rec.file.display(),
+                        rec.joints(),
+                        rec.joints(),
+                        r.links,
+                        r.links - 1
+                    ),
+                ));
+            }
+        }
         let mut warnings = self.plausibility();
         let residual = r.equality_residual();
         if residual != 0.0 {
@@ -473,6 +501,10 @@ impl Scenario {
             }
         }
         let gait = &self.model.gait;
+        if let Some(rec) = gait.recorded {
+            out.extend(rec.notes.iter().cloned());
+            return out;
+        }
         let amplitude = gait.amplitude.to_degrees().abs();
         if amplitude > MAX_PLAUSIBLE_AMPLITUDE_DEG {
             out.push(format!(
@@ -517,14 +549,20 @@ impl Scenario {
                 .values()
                 .into_iter()
                 .filter(|(k, _)| k.section == section)
+                // A recorded gait replaces the sine's keys.
+                .filter(|(k, _)| k.section != "gait" || self.model.gait.recorded.is_none())
             {
                 let v = match value {
+                    Value::Recorded(_) => continue,
                     Value::Auto => "\"auto\"".to_string(),
                     Value::Name(n) => format!("\"{n}\""),
                     Value::Number(x) if key.kind == Kind::Count => format!("{}", x as i64),
                     Value::Number(x) => format!("{x:?}"),
                 };
                 out.push_str(&format!("{} = {v}\n", key.name));
+            }
+            if let (Some(rec), "gait") = (self.model.gait.recorded, section) {
+                out.push_str(&rec.to_toml());
             }
             out.push('\n');
         }
@@ -586,6 +624,7 @@ fn display(path: &str, s: &Scenario) -> String {
         Some(Value::Number(x)) => format!("{x}"),
         Some(Value::Auto) => "auto".into(),
         Some(Value::Name(n)) => n.into(),
+        Some(Value::Recorded(r)) => r.file.display().to_string(),
         None => String::new(),
     }
 }

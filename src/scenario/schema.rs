@@ -25,6 +25,8 @@ pub enum Value {
     Number(f64),
     Auto,
     Name(&'static str),
+    /// A recorded gait (`[gait] kind = "recorded"`), read once per load.
+    Recorded(&'static crate::gait::RecordedGait),
 }
 
 /// One settable key.
@@ -56,7 +58,7 @@ impl KeySpec {
 fn num(v: Value) -> f64 {
     match v {
         Value::Number(x) => x,
-        Value::Auto | Value::Name(_) => f64::NAN,
+        Value::Auto | Value::Name(_) | Value::Recorded(_) => f64::NAN,
     }
 }
 
@@ -285,7 +287,7 @@ pub static KEYS: &[KeySpec] = &[
         help: "RK4's step (s), or \"auto\" to choose it from the fast mode (default \"auto\"; rk4 only)",
         apply: |s, v| {
             s.sim.dt = match v {
-                Value::Auto | Value::Name(_) => StepRule::Auto,
+                Value::Auto | Value::Name(_) | Value::Recorded(_) => StepRule::Auto,
                 Value::Number(x) => StepRule::Fixed(x),
             }
         },
@@ -319,6 +321,25 @@ pub static KEYS: &[KeySpec] = &[
         |s| s.sim.settle
     ),
 ];
+
+/// `gait.kind`, the recorded gait's one setting; not in [`KEYS`], so a sine
+/// scenario's files and tables stay as they were.
+pub static GAIT_KIND: KeySpec = KeySpec {
+    section: "gait",
+    name: "kind",
+    kind: Kind::Name(&["sine", "recorded"]),
+    help: "\"sine\" (default) or \"recorded\" (joint angles from `file`, see docs/model.md §3)",
+    apply: |s, v| {
+        s.model.gait.recorded = match v {
+            Value::Recorded(r) => Some(r),
+            _ => None,
+        }
+    },
+    read: |s| match s.model.gait.recorded {
+        Some(r) => Value::Recorded(r),
+        None => Value::Name("sine"),
+    },
+};
 
 /// The key `section.name`, if it exists.
 pub fn find(section: &str, name: &str) -> Option<&'static KeySpec> {

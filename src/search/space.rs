@@ -143,7 +143,9 @@ impl DesignSpace {
             .iter()
             .map(|v| match (v.key.read)(scenario) {
                 crate::scenario::Value::Number(x) => v.unit(x),
-                crate::scenario::Value::Auto | crate::scenario::Value::Name(_) => 0.5,
+                crate::scenario::Value::Auto
+                | crate::scenario::Value::Name(_)
+                | crate::scenario::Value::Recorded(_) => 0.5,
             })
             .collect()
     }

@@ -1,0 +1,357 @@
+//! Recorded gaits: joint angles read from a tracking file and turned into a
+//! smooth target φd(t) (`[gait] kind = "recorded"`, docs/model.md §3).
+
+pub mod fourier;
+pub mod table;
+
+use std::path::{Path, PathBuf};
+
+pub use fourier::{Fourier, Wave};
+pub use table::{Column, Table};
+
+use crate::scenario::{nearest, ConfigError, Source};
+
+/// The `[gait]` keys of a recorded gait (the sine's are in the schema).
+pub const KEYS: [&str; 8] = [
+    "kind",
+    "file",
+    "columns",
+    "time_unit",
+    "angle_unit",
+    "harmonics",
+    "repeat",
+    "period_s",
+];
+
+/// Harmonics when `harmonics` is not given.
+pub const DEFAULT_HARMONICS: usize = 8;
+
+/// A series further than this from its samples (deg) is reported.
+pub const RESIDUAL_NOTE_DEG: f64 = 1.0;
+
+/// Fewest samples a record may have.
+pub const MIN_SAMPLES: usize = 4;
+
+/// A joint-angle record and the series fitted to it. Built once per file
+/// load and kept for the process (`&'static`), so scenarios stay cheap to copy.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecordedGait {
+    /// The file, resolved against the scenario's folder.
+    pub file: PathBuf,
+    /// The `columns` mapping as written (name → file header).
+    pub columns: Vec<(String, String)>,
+    /// Seconds per file time unit (1 for "s", 1/1000 for "ms").
+    pub time_unit: &'static str,
+    /// "deg" or "rad".
+    pub angle_unit: &'static str,
+    pub period: Option<f64>,
+    /// The samples, time from 0 (s) and per joint (rad), gaps filled.
+    pub t: Vec<f64>,
+    pub phi: Vec<Vec<f64>>,
+    /// What was filled in, and how closely the series meets the samples.
+    pub notes: Vec<String>,
+    pub fourier: Fourier,
+}
+
+/// Joint angles as read: times (s), angles per joint (rad), notes on gaps.
+#[derive(Clone, Debug)]
+pub struct Record {
+    pub t: Vec<f64>,
+    pub phi: Vec<Vec<f64>>,
+    pub notes: Vec<String>,
+}
+
+/// Options of a record as a scenario or an experiment states them.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    pub time_unit: &'static str,
+    pub angle_unit: &'static str,
+    /// Name → file header, for names that differ from the file's.
+    pub columns: Vec<(String, String)>,
+}
+
+impl Layout {
+    /// The file header holding `name` (`t_s`, `phi1_deg`, `vt_mm_s` …).
+    pub fn header<'a>(&'a self, name: &'a str) -> &'a str {
+        self.columns
+            .iter()
+            .find(|(k, _)| k == name)
+            .map(|(_, v)| v.as_str())
+            .unwrap_or(name)
+    }
+
+    /// The time column's name: `t_s` or `t_ms`.
+    pub fn time_name(&self) -> String {
+        format!("t_{}", self.time_unit)
+    }
+
+    /// Joint j's name: `phi1_deg` or `phi1_rad`.
+    pub fn joint_name(&self, j: usize) -> String {
+        format!("phi{j}_{}", self.angle_unit)
+    }
+
+    /// Seconds per time unit.
+    pub fn seconds(&self) -> f64 {
+        if self.time_unit == "ms" {
+            1e-3
+        } else {
+            1.0
+        }
+    }
+
+    /// Radians per angle unit.
+    pub fn radians(&self) -> f64 {
+        if self.angle_unit == "deg" {
+            std::f64::consts::PI / 180.0
+        } else {
+            1.0
+        }
+    }
+
+    /// How many joints the file holds: `phi1`, `phi2` … while present.
+    pub fn joints(&self, table: &Table) -> usize {
+        (1..)
+            .take_while(|&j| {
+                let name = self.joint_name(j);
+                table.headers.iter().any(|h| h == self.header(&name))
+            })
+            .count()
+    }
+
+    /// The record's times (s, as in the file) and, per joint, its angles
+    /// (rad, gaps filled), with notes on what was filled.
+    pub fn read(&self, table: &Table, joints: usize) -> Result<Record, ConfigError> {
+        let tname = self.time_name();
+        let t = table::times(table, &table.column(self.header(&tname))?)?;
+        if t.len() < MIN_SAMPLES {
+            return Err(ConfigError::at(
+                &table.origin,
+                None,
+                format!(
+                    "{} sample(s): a record needs at least {MIN_SAMPLES}",
+                    t.len()
+                ),
+            ));
+        }
+        let mut notes = Vec::new();
+        let mut phi = Vec::new();
+        for j in 1..=joints.max(1) {
+            let name = self.joint_name(j);
+            let (x, note) = table::fill_gaps(table, &t, &table.column(self.header(&name))?)?;
+            notes.extend(note);
+            phi.push(x.iter().map(|v| v * self.radians()).collect());
+        }
+        Ok(Record {
+            t: t.iter().map(|v| v * self.seconds()).collect(),
+            phi,
+            notes,
+        })
+    }
+}
+
+/// Reads the options shared by a gait and an experiment from `table`
+/// (`time_unit`, `angle_unit`, `columns`), checking each.
+pub fn layout(source: &Source, table: &toml_edit::Table) -> Result<Layout, ConfigError> {
+    let name_of =
+        |key: &str, allowed: &'static [&'static str], default: &'static str| match table.get(key) {
+            None => Ok(default),
+            Some(v) => {
+                let s = v.as_str();
+                allowed
+                    .iter()
+                    .find(|a| Some(**a) == s)
+                    .copied()
+                    .ok_or_else(|| {
+                        source.error(
+                            table,
+                            key,
+                            format!(
+                                "`{key}` must be one of {}",
+                                allowed
+                                    .iter()
+                                    .map(|a| format!("\"{a}\""))
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            ),
+                        )
+                    })
+            }
+        };
+    let time_unit = name_of("time_unit", &["s", "ms"], "s")?;
+    let angle_unit = name_of("angle_unit", &["deg", "rad"], "deg")?;
+    let mut columns = Vec::new();
+    if let Some(item) = table.get("columns") {
+        let map = item.as_table_like().ok_or_else(|| {
+            source.error(
+                table,
+                "columns",
+                "`columns` must be a table such as { phi1_deg = \"Angle 1\" }",
+            )
+        })?;
+        for (k, v) in map.iter() {
+            let header = v.as_str().ok_or_else(|| {
+                source.error(
+                    table,
+                    "columns",
+                    format!("`columns.{k}` must be a column header (a string)"),
+                )
+            })?;
+            columns.push((k.to_string(), header.to_string()));
+        }
+    }
+    Ok(Layout {
+        time_unit,
+        angle_unit,
+        columns,
+    })
+}
+
+/// Resolves a file named in a TOML source against the source's folder.
+pub fn resolve(source: &Source, file: &str) -> PathBuf {
+    let p = Path::new(file);
+    if p.is_absolute() {
+        return p.to_path_buf();
+    }
+    Path::new(&source.origin)
+        .parent()
+        .map(|d| d.join(p))
+        .unwrap_or_else(|| p.to_path_buf())
+}
+
+/// The recorded gait a `[gait]` table describes, if `kind = "recorded"`.
+pub fn parse(
+    source: &Source,
+    table: &toml_edit::Table,
+) -> Result<Option<&'static RecordedGait>, ConfigError> {
+    let kind = match table.get("kind").map(|v| v.as_str()) {
+        None => "sine",
+        Some(Some(k @ ("sine" | "recorded"))) => k,
+        Some(other) => {
+            let hint = other
+                .and_then(|o| nearest(o, ["sine", "recorded"]))
+                .map(|s| format!(" (did you mean \"{s}\"?)"))
+                .unwrap_or_default();
+            return Err(source.error(
+                table,
+                "kind",
+                format!("`gait.kind` must be \"sine\" or \"recorded\"{hint}"),
+            ));
+        }
+    };
+    if kind == "sine" {
+        if let Some(k) = KEYS[1..].iter().find(|k| table.contains_key(k)) {
+            return Err(source.error(
+                table,
+                k,
+                format!("`gait.{k}` belongs to a recorded gait: add `kind = \"recorded\"`"),
+            ));
+        }
+        return Ok(None);
+    }
+    if let Some(k) = ["amplitude_deg", "frequency_hz", "wave_phase_deg"]
+        .iter()
+        .find(|k| table.contains_key(k))
+    {
+        return Err(source.error(
+            table,
+            k,
+            format!("`gait.{k}` belongs to the sine gait, not to kind = \"recorded\""),
+        ));
+    }
+    let file = table.get("file").and_then(|v| v.as_str()).ok_or_else(|| {
+        source.error(
+            table,
+            "kind",
+            "a recorded gait needs `file = \"…csv\"` (a string)",
+        )
+    })?;
+    let file = resolve(source, file);
+    let layout = layout(source, table)?;
+    let harmonics = match table.get("harmonics") {
+        None => DEFAULT_HARMONICS,
+        Some(v) => match v.as_integer() {
+            Some(h) if (1..=64).contains(&h) => h as usize,
+            _ => {
+                return Err(source.error(
+                    table,
+                    "harmonics",
+                    "`gait.harmonics` must be a whole number from 1 to 64",
+                ))
+            }
+        },
+    };
+    let repeat = match table.get("repeat") {
+        None => false,
+        Some(v) => v
+            .as_bool()
+            .ok_or_else(|| source.error(table, "repeat", "`gait.repeat` must be true or false"))?,
+    };
+    let period = match table.get("period_s") {
+        None => None,
+        Some(v) => Some(
+            v.as_value()
+                .and_then(crate::scenario::number)
+                .ok_or_else(|| {
+                    source.error(table, "period_s", "`gait.period_s` must be a number")
+                })?,
+        ),
+    };
+    let at_file = |m: String| ConfigError::at(file.display().to_string(), None, m);
+    let data = Table::read(&file)?;
+    let joints = layout.joints(&data);
+    let Record { t, phi, mut notes } = layout.read(&data, joints)?;
+    let t: Vec<f64> = t.iter().map(|x| x - t[0]).collect();
+    let fourier = Fourier::fit(&t, &phi, harmonics, repeat, period).map_err(at_file)?;
+    for (j, r) in fourier.max_residual.iter().enumerate() {
+        if r.to_degrees() > RESIDUAL_NOTE_DEG {
+            notes.push(format!(
+            "{}: the {harmonics}-harmonic series meets the samples of joint {} to within {:.3}°",
+            file.display(),
+            j + 1,
+            r.to_degrees()
+        ));
+        }
+    }
+    Ok(Some(Box::leak(Box::new(RecordedGait {
+        file,
+        columns: layout.columns,
+        time_unit: layout.time_unit,
+        angle_unit: layout.angle_unit,
+        period,
+        t,
+        phi,
+        notes,
+        fourier,
+    }))))
+}
+
+impl RecordedGait {
+    /// Number of joints the record drives.
+    pub fn joints(&self) -> usize {
+        self.phi.len()
+    }
+
+    /// The `[gait]` lines that reproduce this gait.
+    pub fn to_toml(&self) -> String {
+        let mut out = format!(
+            "kind = \"recorded\"\nfile = {:?}\ntime_unit = \"{}\"\nangle_unit = \"{}\"\nharmonics = {}\nrepeat = {}\n",
+            self.file.display().to_string(),
+            self.time_unit,
+            self.angle_unit,
+            self.fourier.harmonics,
+            self.fourier.repeat
+        );
+        if let Some(p) = self.period {
+            out.push_str(&format!("period_s = {p:?}\n"));
+        }
+        if !self.columns.is_empty() {
+            let m: Vec<String> = self
+                .columns
+                .iter()
+                .map(|(k, v)| format!("{k} = {v:?}"))
+                .collect();
+            out.push_str(&format!("columns = {{ {} }}\n", m.join(", ")));
+        }
+        out
+    }
+}

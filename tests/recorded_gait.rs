@@ -1,0 +1,203 @@
+//! A recorded gait (`[gait] kind = "recorded"`): samples of the sine give the
+//! sine's metrics, messy tracking files load, and every bad file is refused
+//! with its line and exit code 2.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use pamsnake::integration::simulate;
+use pamsnake::scenario::Scenario;
+
+fn pamsnake(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pamsnake"))
+        .args(args)
+        .output()
+        .expect("run pamsnake")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Samples of the default sine gait of `links` links over one 2-s period.
+fn sine_csv(links: usize, samples: usize) -> String {
+    let gait = pamsnake::model::Gait::for_links(links);
+    let mut out = String::from("t_s");
+    for j in 1..links {
+        out.push_str(&format!(",phi{j}_deg"));
+    }
+    out.push('\n');
+    for i in 0..samples {
+        let t = 2.0 * i as f64 / samples as f64;
+        out.push_str(&format!("{t}"));
+        for j in 1..links {
+            let phi = gait.amplitude * (gait.omega * t + (j - 1) as f64 * gait.phase).sin();
+            out.push_str(&format!(",{:.15}", phi.to_degrees()));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+fn scenario(dir: &Path, body: &str) -> Scenario {
+    let path = write(dir, "s.toml", body);
+    let loaded = Scenario::load(Some(Path::new(&path)), &[]).unwrap_or_else(|e| panic!("{e}"));
+    loaded.scenario
+}
+
+#[test]
+fn samples_of_the_sine_drive_the_robot_as_the_sine_does() {
+    let dir = tempfile::tempdir().unwrap();
+    // rk4 at a coarser ε, whose step it can afford.
+    for (links, integrator, eps) in [(2, "stiff", 0.001), (4, "stiff", 0.001), (2, "rk4", 0.1)] {
+        write(dir.path(), "sine.csv", &sine_csv(links, 40));
+        let sim = format!(
+            "[robot]\nlinks = {links}\n[ground]\neps_mm_s = {eps}\n[sim]\nintegrator = \"{integrator}\"\nduration_s = 2.5\nsettle_s = 0.5\n"
+        );
+        let sine = scenario(dir.path(), &sim);
+        let rec = scenario(
+            dir.path(),
+            &format!(
+                "{sim}[gait]\nkind = \"recorded\"\nfile = \"sine.csv\"\nrepeat = true\nperiod_s = 2.0\nharmonics = 3\n"
+            ),
+        );
+        let f = &rec.model.gait.recorded.unwrap().fourier;
+        // The interpolant's own error against the sine, over a period.
+        let mut err: f64 = 0.0;
+        for i in 0..200 {
+            let t = 0.01 * i as f64;
+            let g = &sine.model.gait;
+            for j in 1..links {
+                let want = g.amplitude * (g.omega * t + (j - 1) as f64 * g.phase).sin();
+                err = err.max((f.target(j, t).0 - want).abs());
+            }
+        }
+        assert!(err < 1e-12, "interpolant error {err}");
+        let (a, b) = (
+            simulate(&sine.model, &sine.sim),
+            simulate(&rec.model, &rec.sim),
+        );
+        assert!(a.status.is_ok() && b.status.is_ok());
+        // The interpolant is exact to rounding; what remains is the adaptive
+        // integrator choosing other steps, so the bound is 10× its rtol (1e-6).
+        let names = pamsnake::metrics::COLUMNS.map(|c| c.0);
+        for (name, (x, y)) in names
+            .iter()
+            .zip(a.metrics.values().into_iter().zip(b.metrics.values()))
+        {
+            let rel = (x - y).abs() / x.abs().max(1e-12);
+            assert!(
+                rel < 1e-5,
+                "N={links} {integrator} {name}: sine {x} vs recorded {y} ({rel:.2e})"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_messy_tracking_file_loads_and_its_gap_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = String::from("Time;Angle 1;Label\ns;deg;\n");
+    for i in 0..30 {
+        let t = i as f64 * 0.1;
+        let cell = if i == 7 {
+            String::new()
+        } else {
+            format!("{:.4}", 15.0 * (std::f64::consts::PI * t).sin()).replace('.', ",")
+        };
+        text.push_str(&format!(
+            "{};{cell};x\n",
+            format!("{t:.1}").replace('.', ",")
+        ));
+    }
+    write(dir.path(), "k.csv", &text);
+    let toml = write(
+        dir.path(),
+        "s.toml",
+        "[gait]\nkind = \"recorded\"\nfile = \"k.csv\"\ncolumns = { t_s = \"Time\", phi1_deg = \"Angle 1\" }\n",
+    );
+    let loaded = Scenario::load(Some(Path::new(&toml)), &[]).unwrap();
+    let w = loaded.warnings.join("\n");
+    assert!(
+        w.contains("1 blank cell(s)") && w.contains("line(s) 10"),
+        "{w}"
+    );
+    let rec = loaded.scenario.model.gait.recorded.unwrap();
+    // Line 10 lies midway between its neighbours in time: their mean.
+    assert!((rec.phi[0][7] - (rec.phi[0][6] + rec.phi[0][8]) / 2.0).abs() < 1e-12);
+    // The scenario's TOML reproduces it.
+    let again = write(dir.path(), "again.toml", &loaded.scenario.to_toml());
+    let back = Scenario::load(Some(Path::new(&again)), &[]).unwrap();
+    assert_eq!(back.scenario.model.gait.recorded, Some(rec));
+}
+
+#[test]
+fn every_bad_file_is_refused_with_exit_2_and_where() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [(&str, &str, &str); 6] = [
+        (
+            "t_s,phi2_deg\n0,1\n1,2\n2,3\n3,4\n",
+            "",
+            "no column \"phi1_deg\"",
+        ),
+        (
+            "t_s,phi1_deg\n0,1\n1,x\n2,3\n3,4\n",
+            "",
+            ":3: column \"phi1_deg\": \"x\" is not a number",
+        ),
+        (
+            "t_s,phi1_deg\n0,1\n1,2\n2,3\n",
+            "",
+            "3 sample(s): a record needs at least 4",
+        ),
+        (
+            "t_s,phi1_deg\n0,1\n1,2\n0.5,3\n3,4\n",
+            "",
+            ":4: the time column \"t_s\" goes backwards",
+        ),
+        (
+            "t_s,phi1_deg\n0,1\n1,2\n1,3\n3,4\n",
+            "",
+            ":4: the time column \"t_s\" repeats",
+        ),
+        (
+            "t_s,phi1_deg\n0,1\n1,2\n2,3\n3,4\n",
+            "harmonics = 0\n",
+            "`gait.harmonics` must be",
+        ),
+    ];
+    for (i, (csv, extra, want)) in cases.iter().enumerate() {
+        write(dir.path(), "bad.csv", csv);
+        let toml = write(
+            dir.path(),
+            &format!("bad{i}.toml"),
+            &format!("[gait]\nkind = \"recorded\"\nfile = \"bad.csv\"\n{extra}"),
+        );
+        let o = pamsnake(&["simulate", &toml]);
+        assert_eq!(o.status.code(), Some(2), "case {i}: {}", stderr(&o));
+        assert!(stderr(&o).contains(want), "case {i}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"), "case {i}");
+    }
+    let o = pamsnake(&["simulate", &toml_missing(dir.path())]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("the columns are \"t_s\", \"phi2_deg\""),
+        "{}",
+        stderr(&o)
+    );
+}
+
+fn toml_missing(dir: &Path) -> String {
+    write(dir, "bad.csv", "t_s,phi2_deg\n0,1\n1,2\n2,3\n3,4\n");
+    write(
+        dir,
+        "m.toml",
+        "[gait]\nkind = \"recorded\"\nfile = \"bad.csv\"\n",
+    )
+}
