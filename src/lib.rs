@@ -11,6 +11,7 @@
 
 pub mod backends;
 pub mod cli;
+pub mod fit;
 pub mod gait;
 pub mod integration;
 pub mod limits;

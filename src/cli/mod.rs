@@ -4,6 +4,7 @@ pub mod backend_args;
 mod bench;
 mod check;
 mod devices;
+mod fit;
 pub mod optimize;
 mod simulate;
 pub mod sweep;
@@ -31,6 +32,8 @@ pub enum Command {
     Optimize(optimize::Args),
     /// Run a parameter sweep (resumable, shardable).
     Sweep(sweep::Args),
+    /// Fit scenario parameters to a recorded experiment.
+    Fit(fit::Args),
     /// Merge the shards of a sweep.
     Merge(sweep::MergeArgs),
     /// Compare a backend with the f64 reference on a random batch.
@@ -60,6 +63,7 @@ pub fn run(cli: Cli) -> ExitCode {
         Command::Simulate(args) => simulate::run(args),
         Command::Optimize(args) => optimize::run_cmd(args),
         Command::Sweep(args) => sweep::run_cmd(args),
+        Command::Fit(args) => fit::run(args),
         Command::Merge(args) => sweep::merge_cmd(args),
         Command::Check(args) => check::run(args),
         Command::Bench(args) => bench::run(args),

@@ -118,11 +118,10 @@ impl Layout {
             .count()
     }
 
-    /// The record's times (s, as in the file) and, per joint, its angles
-    /// (rad, gaps filled), with notes on what was filled.
-    pub fn read(&self, table: &Table, joints: usize) -> Result<Record, ConfigError> {
-        let tname = self.time_name();
-        let t = table::times(table, &table.column(self.header(&tname))?)?;
+    /// The time column in seconds: present, increasing, at least
+    /// [`MIN_SAMPLES`] of them.
+    pub fn times(&self, table: &Table) -> Result<Vec<f64>, ConfigError> {
+        let t = table::times(table, &table.column(self.header(&self.time_name()))?)?;
         if t.len() < MIN_SAMPLES {
             return Err(ConfigError::at(
                 &table.origin,
@@ -133,6 +132,13 @@ impl Layout {
                 ),
             ));
         }
+        Ok(t.iter().map(|v| v * self.seconds()).collect())
+    }
+
+    /// The record's times (s, as in the file) and, per joint, its angles
+    /// (rad, gaps filled), with notes on what was filled.
+    pub fn read(&self, table: &Table, joints: usize) -> Result<Record, ConfigError> {
+        let t = self.times(table)?;
         let mut notes = Vec::new();
         let mut phi = Vec::new();
         for j in 1..=joints.max(1) {
@@ -141,11 +147,7 @@ impl Layout {
             notes.extend(note);
             phi.push(x.iter().map(|v| v * self.radians()).collect());
         }
-        Ok(Record {
-            t: t.iter().map(|v| v * self.seconds()).collect(),
-            phi,
-            notes,
-        })
+        Ok(Record { t, phi, notes })
     }
 }
 

@@ -1,0 +1,63 @@
+//! `pamsnake fit`: fit scenario parameters to a recorded experiment.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use super::BadInput;
+use crate::fit::{self, report, FitStudy};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Study file (TOML): a scenario, [experiment] and [fit.variables].
+    pub study: PathBuf,
+    /// Override a scenario key, e.g. `--set sim.duration_s=4` (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Folder for fitted.toml, residuals.csv, summary.txt and the figures.
+    #[arg(long, value_name = "DIR", default_value = "fit-out")]
+    pub out: PathBuf,
+    /// Print no progress.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let study = FitStudy::load(&args.study, &args.set)?;
+    for w in &study.warnings {
+        eprintln!("warning: {w}");
+    }
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| BadInput(format!("cannot create {}: {e}", args.out.display())))?;
+    let started = std::time::Instant::now();
+    let quiet = args.quiet;
+    let result = fit::fit(&study, |line| {
+        if !quiet {
+            eprintln!("{line}");
+        }
+    });
+    let text = report::summary(&study, &result);
+    print!("{text}");
+    println!("time: {:.1} s", started.elapsed().as_secs_f64());
+    let out = |name: &str| args.out.join(name);
+    std::fs::write(out("summary.txt"), &text).context("writing summary.txt")?;
+    std::fs::write(out("fitted.toml"), report::fitted_toml(&study, &result))
+        .context("writing fitted.toml")?;
+    report::write_residuals(&out("residuals.csv"), &study, &result)
+        .context("writing residuals.csv")?;
+    if result.trace.t.is_empty() {
+        anyhow::bail!("the best point found does not simulate: no figures drawn");
+    }
+    report::overlay_figure(&out("fit.png"), &study, &result)
+        .map_err(|e| anyhow::anyhow!("drawing fit.png: {e}"))?;
+    report::profile_figure(&out("profiles.png"), &study, &result)
+        .map_err(|e| anyhow::anyhow!("drawing profiles.png: {e}"))?;
+    println!(
+        "wrote {}/{{fitted.toml, residuals.csv, summary.txt, fit.png, profiles.png}}",
+        args.out.display()
+    );
+    if result.worse_than_start {
+        eprintln!("warning: the fit is no better than the starting design");
+    }
+    Ok(())
+}

@@ -1,0 +1,337 @@
+//! `[experiment]`: the measured signals a fit matches, read from a tracking
+//! file, and the simulated traces they are compared with.
+
+use crate::gait::{self, Table};
+use crate::report::trajectory::simulate_recording;
+use crate::scenario::{ConfigError, Scenario, Source};
+
+/// Signal kinds a fit can match, with their file unit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// Joint j's angle φj (deg).
+    Joint(usize),
+    /// Forward speed v_t (mm/s).
+    Speed,
+    /// The centre of mass's displacement from the window's first sample (mm).
+    Com,
+}
+
+/// One measured signal in file units over the window.
+#[derive(Clone, Debug)]
+pub struct Signal {
+    pub name: String,
+    pub kind: Kind,
+    pub weight: f64,
+    /// Per sample one value, or `[x, y]` for the centre of mass.
+    pub values: Vec<[f64; 2]>,
+}
+
+impl Signal {
+    /// The unit residuals and misfits are stated in.
+    pub fn unit(&self) -> &'static str {
+        match self.kind {
+            Kind::Joint(_) => "deg",
+            Kind::Speed => "mm/s",
+            Kind::Com => "mm",
+        }
+    }
+}
+
+/// The measurement a fit matches.
+#[derive(Clone, Debug)]
+pub struct Experiment {
+    pub file: std::path::PathBuf,
+    /// Sample times inside the window, in the file's time axis (s).
+    pub t: Vec<f64>,
+    /// The file's first time (s): simulated time is `t − t_first + offset`.
+    pub t_first: f64,
+    /// Offset added to the experiment's clock (s); a fit variable may vary it.
+    pub offset: f64,
+    pub window: [f64; 2],
+    pub signals: Vec<Signal>,
+    /// Gaps filled while reading.
+    pub notes: Vec<String>,
+}
+
+/// The pseudo-key of the experiment's time offset among fit variables.
+pub const OFFSET_KEY: &str = "experiment.offset_s";
+
+/// Keys `[experiment]` accepts.
+const KEYS: [&str; 8] = [
+    "file",
+    "columns",
+    "time_unit",
+    "angle_unit",
+    "signals",
+    "window_s",
+    "offset_s",
+    "joints",
+];
+
+impl Experiment {
+    /// Reads `[experiment]` of `source`; `joints` is the robot's N − 1.
+    pub fn parse(source: &Source, joints: usize) -> Result<Self, ConfigError> {
+        let root = source.root();
+        let table = root
+            .get("experiment")
+            .and_then(|i| i.as_table())
+            .ok_or_else(|| {
+                ConfigError::at(
+                    &source.origin,
+                    None,
+                    "a fit needs an [experiment] table with `file = \"…csv\"`",
+                )
+            })?;
+        for (k, _) in table.iter() {
+            if !KEYS.contains(&k) {
+                let hint = crate::scenario::nearest(k, KEYS)
+                    .map(|s| format!(" (did you mean `{s}`?)"))
+                    .unwrap_or_default();
+                return Err(source.error(
+                    table,
+                    k,
+                    format!(
+                        "unknown key `{k}` in [experiment]{hint}; valid keys: {}",
+                        KEYS.join(", ")
+                    ),
+                ));
+            }
+        }
+        let file = table.get("file").and_then(|v| v.as_str()).ok_or_else(|| {
+            ConfigError::at(
+                &source.origin,
+                None,
+                "[experiment] needs `file = \"…csv\"` (a string)",
+            )
+        })?;
+        let file = gait::resolve(source, file);
+        let layout = gait::layout(source, table)?;
+        let data = Table::read(&file)?;
+        let mut notes = Vec::new();
+        let t_file = layout.times(&data)?;
+        let (first, last) = (t_file[0], t_file[t_file.len() - 1]);
+        let window = match table.get("window_s") {
+            None => [first, last],
+            Some(v) => v
+                .as_value()
+                .and_then(crate::scenario::pair)
+                .ok_or_else(|| {
+                    source.error(
+                        table,
+                        "window_s",
+                        "`window_s` must be [start, end] in seconds",
+                    )
+                })?,
+        };
+        if !(window[0] < window[1]) || window[0] < first - 1e-9 || window[1] > last + 1e-9 {
+            return Err(source.error(
+                table,
+                "window_s",
+                format!(
+                    "the window [{}, {}] s lies outside the data, which spans [{first}, {last}] s",
+                    window[0], window[1]
+                ),
+            ));
+        }
+        let inside: Vec<usize> = (0..t_file.len())
+            .filter(|&i| t_file[i] >= window[0] - 1e-12 && t_file[i] <= window[1] + 1e-12)
+            .collect();
+        if inside.len() < gait::MIN_SAMPLES {
+            return Err(source.error(
+                table,
+                "window_s",
+                format!(
+                    "the window holds {} sample(s); a fit needs at least {}",
+                    inside.len(),
+                    gait::MIN_SAMPLES
+                ),
+            ));
+        }
+        let offset = match table.get("offset_s") {
+            None => 0.0,
+            Some(v) => v
+                .as_value()
+                .and_then(crate::scenario::number)
+                .ok_or_else(|| source.error(table, "offset_s", "`offset_s` must be a number"))?,
+        };
+        // Which signals, with weights: default every joint angle, weight 1.
+        let mut wanted: Vec<(String, f64)> = Vec::new();
+        match table.get("signals") {
+            None => wanted.extend((1..=joints).map(|j| (format!("phi{j}"), 1.0))),
+            Some(item) => {
+                let map = item.as_table_like().ok_or_else(|| {
+                    source.error(
+                        table,
+                        "signals",
+                        "`signals` must be a table of weights, e.g. { phi1 = 1.0, vt = 0.5 }",
+                    )
+                })?;
+                for (k, v) in map.iter() {
+                    let w = v
+                        .as_value()
+                        .and_then(crate::scenario::number)
+                        .filter(|w| *w > 0.0)
+                        .ok_or_else(|| {
+                            source.error(
+                                table,
+                                "signals",
+                                format!("`signals.{k}` must be a positive weight"),
+                            )
+                        })?;
+                    wanted.push((k.to_string(), w));
+                }
+            }
+        }
+        if wanted.is_empty() {
+            return Err(source.error(table, "signals", "`signals` names no signal"));
+        }
+        let mut signals = Vec::new();
+        for (name, weight) in wanted {
+            let kind = match name.as_str() {
+                "vt" => Kind::Speed,
+                "com" => Kind::Com,
+                s => match s.strip_prefix("phi").and_then(|j| j.parse::<usize>().ok()) {
+                    Some(j) if (1..=joints).contains(&j) => Kind::Joint(j),
+                    _ => {
+                        let names: Vec<String> = (1..=joints)
+                            .map(|j| format!("phi{j}"))
+                            .chain(["vt".into(), "com".into()])
+                            .collect();
+                        return Err(source.error(
+                            table,
+                            "signals",
+                            format!(
+                                "unknown signal `{name}`; the signals are {}",
+                                names.join(", ")
+                            ),
+                        ));
+                    }
+                },
+            };
+            let mut column = |col: &str| -> Result<Vec<f64>, ConfigError> {
+                let (x, note) =
+                    gait::table::fill_gaps(&data, &t_file, &data.column(layout.header(col))?)?;
+                notes.extend(note);
+                Ok(x)
+            };
+            let values: Vec<[f64; 2]> = match kind {
+                Kind::Joint(j) => {
+                    let a = column(&layout.joint_name(j))?;
+                    let k = layout.radians().to_degrees();
+                    inside.iter().map(|&i| [a[i] * k, 0.0]).collect()
+                }
+                Kind::Speed => {
+                    let v = column("vt_mm_s")?;
+                    inside.iter().map(|&i| [v[i], 0.0]).collect()
+                }
+                Kind::Com => {
+                    let (x, y) = (column("cm_x_mm")?, column("cm_y_mm")?);
+                    let o = inside[0];
+                    inside.iter().map(|&i| [x[i] - x[o], y[i] - y[o]]).collect()
+                }
+            };
+            signals.push(Signal {
+                name,
+                kind,
+                weight,
+                values,
+            });
+        }
+        notes.sort();
+        notes.dedup();
+        Ok(Self {
+            file,
+            t: inside.iter().map(|&i| t_file[i]).collect(),
+            t_first: first,
+            offset,
+            window,
+            signals,
+            notes,
+        })
+    }
+
+    /// Simulated time of each sample under `offset`.
+    pub fn sim_times(&self, offset: f64) -> impl Iterator<Item = f64> + '_ {
+        self.t.iter().map(move |t| t - self.t_first + offset)
+    }
+
+    /// Total number of residuals (a centre-of-mass sample counts twice).
+    pub fn residual_count(&self) -> usize {
+        self.signals
+            .iter()
+            .map(|s| s.values.len() * if s.kind == Kind::Com { 2 } else { 1 })
+            .sum()
+    }
+}
+
+/// What a simulation shows at its recorded instants (SI).
+#[derive(Clone, Debug, Default)]
+pub struct Trace {
+    pub t: Vec<f64>,
+    /// Per instant, per joint: φ, φd.
+    pub phi: Vec<Vec<f64>>,
+    pub phi_des: Vec<Vec<f64>>,
+    /// Per instant, per joint, right and left: muscle and spring lengths (m).
+    pub lm: Vec<Vec<[f64; 2]>>,
+    pub ls: Vec<Vec<[f64; 2]>>,
+    pub com: Vec<[f64; 2]>,
+    pub vt: Vec<f64>,
+}
+
+impl Trace {
+    /// Simulates `scenario` on the f64 reference, recording every sample
+    /// (stiff) or step (rk4); None when it does not finish.
+    pub fn of(scenario: &Scenario) -> Option<Self> {
+        let mut tr = Trace::default();
+        let n = scenario.model.robot.dofs();
+        let outcome = simulate_recording(scenario, 1, true, |s| {
+            tr.t.push(s.t);
+            tr.phi.push(s.y[3..n].to_vec());
+            tr.phi_des.push(s.phi_des.clone());
+            tr.lm
+                .push(s.chains.iter().map(|c| [c[0].lm, c[1].lm]).collect());
+            tr.ls
+                .push(s.chains.iter().map(|c| [c[0].ls, c[1].ls]).collect());
+            tr.com.push(s.com);
+            tr.vt.push(s.vt);
+        });
+        outcome.status.is_ok().then_some(tr)
+    }
+
+    /// Linear interpolation of `f(instant)` at time t (clamped to the record).
+    pub fn at(&self, t: f64, f: impl Fn(usize) -> f64) -> f64 {
+        let k = self.t.partition_point(|&x| x < t);
+        if k == 0 {
+            return f(0);
+        }
+        if k >= self.t.len() {
+            return f(self.t.len() - 1);
+        }
+        let (a, b) = (self.t[k - 1], self.t[k]);
+        let s = (t - a) / (b - a);
+        f(k - 1) * (1.0 - s) + f(k) * s
+    }
+
+    /// The signal's simulated values at the experiment's samples, file units.
+    pub fn signal(&self, exp: &Experiment, signal: &Signal, offset: f64) -> Vec<[f64; 2]> {
+        let times: Vec<f64> = exp.sim_times(offset).collect();
+        match signal.kind {
+            Kind::Joint(j) => times
+                .iter()
+                .map(|&t| [self.at(t, |k| self.phi[k][j - 1]).to_degrees(), 0.0])
+                .collect(),
+            Kind::Speed => times
+                .iter()
+                .map(|&t| [self.at(t, |k| self.vt[k]) * 1000.0, 0.0])
+                .collect(),
+            Kind::Com => {
+                let c = |t: f64, i: usize| self.at(t, |k| self.com[k][i]) * 1000.0;
+                let (x0, y0) = (c(times[0], 0), c(times[0], 1));
+                times
+                    .iter()
+                    .map(|&t| [c(t, 0) - x0, c(t, 1) - y0])
+                    .collect()
+            }
+        }
+    }
+}

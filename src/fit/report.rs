@@ -1,0 +1,381 @@
+//! What `pamsnake fit` writes: the summary, `fitted.toml`, `residuals.csv`
+//! and figures like the paper's Fig. 5 with the measurement overlaid.
+
+use std::io::Write;
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use super::{residuals, FitResult, FitStudy, Kind};
+use crate::report::plot::{panel, register_font, PlotError, Series};
+
+/// The summary table people read: per variable start, fit, ±σ, and
+/// whether the data determine it; per signal the misfit.
+pub fn summary(study: &FitStudy, r: &FitResult) -> String {
+    let mut out = String::new();
+    out += &format!(
+        "{:<28} {:>12} {:>12} {:>12}  identifiable\n",
+        "variable", "start", "fitted", "± 1σ"
+    );
+    for (v, e) in study.variables.iter().zip(&r.estimates) {
+        out += &format!(
+            "{:<28} {:>12.5} {:>12.5} {:>12.3e}  {}\n",
+            v.name,
+            e.start,
+            e.value,
+            e.sigma,
+            match &e.not_identifiable {
+                None => "yes".to_string(),
+                Some(why) => format!("NO — {why}"),
+            }
+        );
+    }
+    out += "\nsignal        weight   misfit start   misfit fitted   unit\n";
+    for (i, s) in study.experiment.signals.iter().enumerate() {
+        let start = r
+            .start_misfit
+            .as_ref()
+            .map(|m| format!("{:.5}", m.per_signal[i]))
+            .unwrap_or_else(|| "failed".into());
+        out += &format!(
+            "{:<12} {:>7.3} {:>14} {:>15.5}   {} (RMS)\n",
+            s.name,
+            s.weight,
+            start,
+            r.misfit.per_signal[i],
+            s.unit()
+        );
+    }
+    let start = r
+        .start_misfit
+        .as_ref()
+        .map(|m| format!("{:.5}", m.total))
+        .unwrap_or_else(|| "failed".into());
+    out += &format!(
+        "{:<12} {:>7} {:>14} {:>15.5}   weighted RMS\n",
+        "total", "", start, r.misfit.total
+    );
+    out += &format!(
+        "\nuncertainty: linearised standard errors (sandwich covariance of the weighted least squares from the residuals' Jacobian at the fit, noise per signal estimated from the fitted residuals); identifiability: a misfit slice across each variable's bounds, the others held at the fit ({} simulations in all)\n",
+        r.simulations
+    );
+    if r.worse_than_start {
+        out += "\nTHE FIT IS NO BETTER THAN THE STARTING DESIGN: the search found no design with a smaller misfit; fitted.toml holds the best point found, which is not an improvement\n";
+    }
+    out
+}
+
+/// `fitted.toml`: the fitted scenario, with what it fits in a header.
+pub fn fitted_toml(study: &FitStudy, r: &FitResult) -> String {
+    let mut out = format!(
+        "# Fitted by `pamsnake fit {}` to {}: weighted RMS misfit {:.6}\n",
+        study.origin,
+        study.experiment.file.display(),
+        r.misfit.total
+    );
+    for (v, e) in study.variables.iter().zip(&r.estimates) {
+        out += &format!(
+            "# {} = {} ± {:.3e}{}\n",
+            v.name,
+            e.value,
+            e.sigma,
+            if e.not_identifiable.is_some() {
+                " (not identifiable)"
+            } else {
+                ""
+            }
+        );
+    }
+    if study.variables.iter().any(|v| v.key.is_none()) {
+        out += &format!("# fitted experiment time offset: {} s\n", r.offset);
+    }
+    out + "\n" + &r.scenario.to_toml()
+}
+
+/// `residuals.csv`: per sample, measured, simulated and residual of every signal.
+pub fn write_residuals(path: &Path, study: &FitStudy, r: &FitResult) -> std::io::Result<()> {
+    let exp = &study.experiment;
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut header = vec!["t_s".to_string(), "t_sim_s".to_string()];
+    let unit = |k: Kind| match k {
+        Kind::Joint(_) => "deg",
+        Kind::Speed => "mm_s",
+        Kind::Com => "mm",
+    };
+    for s in &exp.signals {
+        let comps: Vec<String> = match s.kind {
+            Kind::Com => vec!["com_dx".into(), "com_dy".into()],
+            _ => vec![s.name.clone()],
+        };
+        for c in comps {
+            for what in ["measured", "simulated", "residual"] {
+                header.push(format!("{c}_{what}_{}", unit(s.kind)));
+            }
+        }
+    }
+    writeln!(f, "{}", header.join(","))?;
+    if r.trace.t.is_empty() {
+        return f.flush();
+    }
+    let sims: Vec<Vec<[f64; 2]>> = exp
+        .signals
+        .iter()
+        .map(|s| r.trace.signal(exp, s, r.offset))
+        .collect();
+    for (i, (t, ts)) in exp.t.iter().zip(exp.sim_times(r.offset)).enumerate() {
+        let mut row = vec![format!("{t}"), format!("{ts}")];
+        for (s, sim) in exp.signals.iter().zip(&sims) {
+            let comps = if s.kind == Kind::Com { 2 } else { 1 };
+            for (&m, &x) in s.values[i].iter().zip(&sim[i]).take(comps) {
+                row.extend([format!("{m}"), format!("{x}"), format!("{}", x - m)]);
+            }
+        }
+        writeln!(f, "{}", row.join(","))?;
+    }
+    debug_assert_eq!(
+        residuals(exp, &r.trace, r.offset).len(),
+        exp.residual_count()
+    );
+    f.flush()
+}
+
+/// A figure like the paper's Fig. 5: joint 1's measured and simulated angle
+/// with the target, the muscle and spring lengths, the forward speed, and
+/// the centre of mass's displacement, over the experiment's window.
+pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<(), PlotError> {
+    register_font();
+    let exp = &study.experiment;
+    let tr = &r.trace;
+    let root = BitMapBackend::new(path, (1400, 1000)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let panels = root.split_evenly((2, 2));
+    let t_exp: Vec<f64> = exp.sim_times(r.offset).collect();
+    let (t0, t1) = (t_exp[0], t_exp[t_exp.len() - 1]);
+    let window: Vec<usize> = (0..tr.t.len())
+        .filter(|&k| tr.t[k] >= t0 && tr.t[k] <= t1)
+        .collect();
+    let sim = |f: &dyn Fn(usize) -> f64| -> Vec<(f64, f64)> {
+        window.iter().map(|&k| (tr.t[k], f(k))).collect()
+    };
+    let measured = |kind: Kind, c: usize| -> Vec<(f64, f64)> {
+        exp.signals
+            .iter()
+            .find(|s| s.kind == kind)
+            .map(|s| {
+                t_exp
+                    .iter()
+                    .zip(&s.values)
+                    .map(|(&t, v)| (t, v[c]))
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let mut angle = vec![
+        Series {
+            label: "measured",
+            color: BLACK,
+            points: measured(Kind::Joint(1), 0),
+        },
+        Series {
+            label: "simulated",
+            color: BLUE,
+            points: sim(&|k| tr.phi[k][0].to_degrees()),
+        },
+        Series {
+            label: "target",
+            color: RED,
+            points: sim(&|k| tr.phi_des[k][0].to_degrees()),
+        },
+    ];
+    angle.retain(|s| !s.points.is_empty());
+    panel(
+        &panels[0],
+        "Joint 1 angle: measured, simulated (fit), target",
+        "simulated time t (s)",
+        "phi1 (deg)",
+        &angle,
+    )?;
+    let len = |side: usize, muscle: bool| {
+        sim(&move |k| {
+            1000.0
+                * if muscle {
+                    tr.lm[k][0][side]
+                } else {
+                    tr.ls[k][0][side]
+                }
+        })
+    };
+    panel(
+        &panels[1],
+        "Joint 1 muscle and spring lengths (simulated, fit)",
+        "simulated time t (s)",
+        "length (mm)",
+        &[
+            Series {
+                label: "muscle R",
+                color: BLUE,
+                points: len(0, true),
+            },
+            Series {
+                label: "muscle L",
+                color: RED,
+                points: len(1, true),
+            },
+            Series {
+                label: "spring R",
+                color: CYAN,
+                points: len(0, false),
+            },
+            Series {
+                label: "spring L",
+                color: MAGENTA,
+                points: len(1, false),
+            },
+        ],
+    )?;
+    let mut speed = vec![
+        Series {
+            label: "measured",
+            color: BLACK,
+            points: measured(Kind::Speed, 0),
+        },
+        Series {
+            label: "simulated",
+            color: BLUE,
+            points: sim(&|k| tr.vt[k] * 1000.0),
+        },
+    ];
+    speed.retain(|s| !s.points.is_empty());
+    panel(
+        &panels[2],
+        "Forward speed",
+        "simulated time t (s)",
+        "v_t (mm/s)",
+        &speed,
+    )?;
+    let k0 = window.first().copied().unwrap_or(0);
+    let mut com = vec![
+        Series {
+            label: "measured",
+            color: BLACK,
+            points: {
+                let x = measured(Kind::Com, 0);
+                let y = measured(Kind::Com, 1);
+                x.iter().zip(&y).map(|(a, b)| (a.1, b.1)).collect()
+            },
+        },
+        Series {
+            label: "simulated",
+            color: BLUE,
+            points: window
+                .iter()
+                .map(|&k| {
+                    (
+                        1000.0 * (tr.com[k][0] - tr.com[k0][0]),
+                        1000.0 * (tr.com[k][1] - tr.com[k0][1]),
+                    )
+                })
+                .collect(),
+        },
+    ];
+    com.retain(|s| !s.points.is_empty());
+    panel(
+        &panels[3],
+        "Centre of mass displacement over the window",
+        "x (mm)",
+        "y (mm)",
+        &com,
+    )?;
+    root.present()?;
+    Ok(())
+}
+
+/// Where the profile figure clips Δχ².
+const CLIP: f64 = 25.0;
+
+/// Each variable's misfit slice across its bounds as Δχ² (the misfit's
+/// rise in units of the estimated noise), the fit and ±1σ marked.
+pub fn profile_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<(), PlotError> {
+    register_font();
+    let d = study.variables.len();
+    let cols = d.min(3);
+    let rows = d.div_ceil(cols);
+    let root = BitMapBackend::new(path, (470 * cols as u32, 380 * rows as u32)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let panels = root.split_evenly((rows, cols));
+    for ((v, e), area) in study.variables.iter().zip(&r.estimates).zip(&panels) {
+        // Δχ², clipped so that the region near the fit stays readable.
+        let profile: Vec<(f64, f64)> = e
+            .profile
+            .iter()
+            .filter(|p| p.2.is_finite())
+            .map(|p| (p.0, p.2.min(CLIP)))
+            .collect();
+        let (lo, hi) = (0.0, CLIP);
+        let bar = |x: f64| vec![(x, lo), (x, hi)];
+        let mut series = vec![
+            Series {
+                label: "misfit slice",
+                color: BLUE,
+                points: profile,
+            },
+            Series {
+                label: "Δχ² = 1",
+                color: BLACK,
+                points: vec![(v.lo, 1.0), (v.hi, 1.0)],
+            },
+            Series {
+                label: "fit",
+                color: RED,
+                points: bar(e.value),
+            },
+        ];
+        if e.sigma.is_finite() && e.sigma < v.hi - v.lo {
+            series.push(Series {
+                label: "fit − 1σ",
+                color: MAGENTA,
+                points: bar(e.value - e.sigma),
+            });
+            series.push(Series {
+                label: "fit + 1σ",
+                color: MAGENTA,
+                points: bar(e.value + e.sigma),
+            });
+        }
+        let title = if e.not_identifiable.is_some() {
+            format!("{} (not identifiable)", v.name)
+        } else {
+            v.name.clone()
+        };
+        let x_label = match v.key {
+            Some(k) => format!("{} ({})", k.name, key_unit(k.name)),
+            None => "time offset (s)".to_string(),
+        };
+        panel(
+            area,
+            &title,
+            &x_label,
+            "Δχ² from the fit (dimensionless)",
+            &series,
+        )?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// A key's unit as its name states it (`kp_nm_per_rad` → N·m/rad), or "–".
+fn key_unit(name: &str) -> &'static str {
+    match name {
+        n if n.ends_with("_mm") => "mm",
+        n if n.ends_with("_mm_s") => "mm/s",
+        n if n.ends_with("_n_per_mm") => "N/mm",
+        n if n.ends_with("_nm_per_rad") => "N·m/rad",
+        n if n.ends_with("_nms_per_rad") => "N·m·s/rad",
+        n if n.ends_with("_deg") => "deg",
+        n if n.ends_with("_hz") => "Hz",
+        n if n.ends_with("_kg") => "kg",
+        n if n.ends_with("_m_s2") => "m/s²",
+        n if n.ends_with("_s") => "s",
+        _ => "dimensionless",
+    }
+}

@@ -1,0 +1,76 @@
+//! Synthetic experiments: what a tracking file would hold for a robot of
+//! known parameters, with Gaussian noise, in a messy layout (`;`, decimal
+//! commas, a units row, a gap). The shipped example and the fit tests use it.
+
+use super::Trace;
+use crate::rng::Rng;
+use crate::scenario::Scenario;
+
+/// Standard deviations of the measurement noise, file units.
+#[derive(Clone, Copy, Debug)]
+pub struct Noise {
+    pub angle_deg: f64,
+    pub com_mm: f64,
+    pub vt_mm_s: f64,
+}
+
+/// The file's column headers: time, then per joint the commanded target and
+/// the measured angle, then the centre of mass and the forward speed.
+pub fn headers(joints: usize) -> Vec<String> {
+    let mut h = vec!["Time".to_string()];
+    h.extend((1..=joints).map(|j| format!("Target {j}")));
+    h.extend((1..=joints).map(|j| format!("Angle {j}")));
+    h.extend(["CoM x", "CoM y", "Speed"].map(String::from));
+    h
+}
+
+/// A tracking file of `truth` sampled every `dt` s from 0 to its duration,
+/// with `noise` (seed `seed`) and blank cells in "Angle 1" at the data rows
+/// in `gap`. None if the simulation fails.
+pub fn experiment_csv(
+    truth: &Scenario,
+    dt: f64,
+    noise: Noise,
+    seed: u64,
+    gap: std::ops::Range<usize>,
+) -> Option<String> {
+    let trace = Trace::of(truth)?;
+    let joints = truth.model.robot.links - 1;
+    let mut rng = Rng::new(seed);
+    let cell = |x: f64, digits: usize| format!("{x:.digits$}").replace('.', ",");
+    let mut out = headers(joints).join(";") + "\n";
+    let mut units = vec!["s".to_string()];
+    units.extend(std::iter::repeat_n("deg".to_string(), 2 * joints));
+    units.extend(["mm", "mm", "mm/s"].map(String::from));
+    out += &(units.join(";") + "\n");
+    let rows = (truth.sim.duration / dt).round() as usize;
+    for i in 0..=rows {
+        let t = i as f64 * dt;
+        let mut row = vec![cell(t, 4)];
+        for j in 0..joints {
+            // The commanded target is known exactly.
+            row.push(cell(trace.at(t, |k| trace.phi_des[k][j]).to_degrees(), 5));
+        }
+        for j in 0..joints {
+            let phi =
+                trace.at(t, |k| trace.phi[k][j]).to_degrees() + noise.angle_deg * rng.normal();
+            row.push(if j == 0 && gap.contains(&i) {
+                String::new()
+            } else {
+                cell(phi, 4)
+            });
+        }
+        for c in 0..2 {
+            row.push(cell(
+                trace.at(t, |k| trace.com[k][c]) * 1000.0 + noise.com_mm * rng.normal(),
+                4,
+            ));
+        }
+        row.push(cell(
+            trace.at(t, |k| trace.vt[k]) * 1000.0 + noise.vt_mm_s * rng.normal(),
+            4,
+        ));
+        out += &(row.join(";") + "\n");
+    }
+    Some(out)
+}
