@@ -474,8 +474,11 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
         progress(&format!("generation {}: best misfit {best:.6}", g + 1));
     }
     // Levenberg–Marquardt on the weighted residuals, in unit coordinates.
-    let h = 1e-4;
-    let jacobian = |u: &[f64]| -> Option<(DVector<f64>, DMatrix<f64>)> {
+    // Central differences with step h (unit coordinates): the valley across
+    // a ridge is narrow. A larger step for the covariance (3e-3, tried) made
+    // the coverage worse, not better (docs/fitting.md).
+    let (h_polish, h_cov) = (1e-4, 1e-4);
+    let jacobian = |u: &[f64], h: f64| -> Option<(DVector<f64>, DMatrix<f64>)> {
         let r0 = study.weighted_residuals(&to_x(u))?;
         let cols: Vec<Option<Vec<f64>>> = (0..d)
             .into_par_iter()
@@ -499,7 +502,7 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
     };
     let mut lambda = 1e-3;
     for _ in 0..study.settings.polish {
-        let Some((r, j)) = jacobian(&best_u) else {
+        let Some((r, j)) = jacobian(&best_u, h_polish) else {
             break;
         };
         sims += 1 + 2 * d;
@@ -566,7 +569,7 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
         })
         .collect();
     let mut sigmas = vec![f64::INFINITY; d];
-    if let Some((_, j)) = jacobian(&best_u) {
+    if let Some((_, j)) = jacobian(&best_u, h_cov) {
         sims += 2 * d;
         // j holds √a ∂r/∂u; Σ_w = a σ² on the diagonal.
         let weights = study.weights();
@@ -598,16 +601,30 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
             .iter()
             .zip(&m.per_signal)
             .zip(&noise)
-            .map(|((s, r), sd)| s.values.len() as f64 * (r / sd.max(1e-300)).powi(2))
+            .map(|((s, r), sd)| {
+                // A centre-of-mass sample counts x and y.
+                let per = if s.kind == Kind::Com { 2.0 } else { 1.0 };
+                per * s.values.len() as f64 * (r / sd.max(1e-300)).powi(2)
+            })
             .sum()
     };
     let chi2_best = chi2(&misfit);
     let points = study.settings.profile_points;
     let mut estimates = Vec::new();
     for (i, v) in vars.iter().enumerate() {
-        let grid: Vec<f64> = (0..points)
+        // Across the bounds (is it flat?) and across fit ± 3σ (its shape near the fit).
+        let mut grid: Vec<f64> = (0..points)
             .map(|k| k as f64 / (points - 1) as f64)
             .collect();
+        let su = sigmas[i] / (v.hi - v.lo);
+        if su.is_finite() && su < 0.5 {
+            let (a, b) = (
+                (best_u[i] - 3.0 * su).max(0.0),
+                (best_u[i] + 3.0 * su).min(1.0),
+            );
+            grid.extend((0..points).map(|k| a + (b - a) * k as f64 / (points - 1) as f64));
+            grid.sort_by(f64::total_cmp);
+        }
         let profile: Vec<(f64, f64, f64)> = grid
             .par_iter()
             .map(|&ui| {
@@ -620,7 +637,7 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
                 }
             })
             .collect();
-        sims += points;
+        sims += grid.len();
         let rise = profile
             .iter()
             .map(|p| p.2)

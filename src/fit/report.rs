@@ -56,7 +56,7 @@ pub fn summary(study: &FitStudy, r: &FitResult) -> String {
         "total", "", start, r.misfit.total
     );
     out += &format!(
-        "\nuncertainty: linearised standard errors (sandwich covariance of the weighted least squares from the residuals' Jacobian at the fit, noise per signal estimated from the fitted residuals); identifiability: a misfit slice across each variable's bounds, the others held at the fit ({} simulations in all)\n",
+        "\nuncertainty: linearised standard errors (sandwich covariance of the weighted least squares from the residuals' Jacobian at the fit, noise per signal estimated from the fitted residuals; approximate where the misfit is not quadratic, e.g. along a ridge); identifiability: a misfit slice across each variable's bounds, the others held at the fit ({} simulations in all)\n",
         r.simulations
     );
     if r.worse_than_start {

@@ -43,7 +43,7 @@ pub fn experiment_csv(
     units.extend(std::iter::repeat_n("deg".to_string(), 2 * joints));
     units.extend(["mm", "mm", "mm/s"].map(String::from));
     out += &(units.join(";") + "\n");
-    let rows = (truth.sim.duration / dt).round() as usize;
+    let rows = (truth.sim.duration / dt + 1e-9).floor() as usize;
     for i in 0..=rows {
         let t = i as f64 * dt;
         let mut row = vec![cell(t, 4)];

@@ -208,16 +208,15 @@ pub fn layout(source: &Source, table: &toml_edit::Table) -> Result<Layout, Confi
     })
 }
 
-/// Resolves a file named in a TOML source against the source's folder.
+/// Resolves a file named in a TOML source against the source's folder, as an absolute path.
 pub fn resolve(source: &Source, file: &str) -> PathBuf {
     let p = Path::new(file);
-    if p.is_absolute() {
-        return p.to_path_buf();
-    }
-    Path::new(&source.origin)
-        .parent()
-        .map(|d| d.join(p))
-        .unwrap_or_else(|| p.to_path_buf())
+    let joined = match Path::new(&source.origin).parent() {
+        Some(d) if !p.is_absolute() => d.join(p),
+        _ => p.to_path_buf(),
+    };
+    // Absolute, so that a scenario written elsewhere (fitted.toml) still finds it.
+    std::path::absolute(&joined).unwrap_or(joined)
 }
 
 /// The recorded gait a `[gait]` table describes, if `kind = "recorded"`.
