@@ -201,3 +201,21 @@ fn toml_missing(dir: &Path) -> String {
         "[gait]\nkind = \"recorded\"\nfile = \"bad.csv\"\n",
     )
 }
+
+mod common;
+
+#[test]
+fn the_gpu_refuses_a_recorded_gait_instead_of_running_the_sine() {
+    use pamsnake::backends::{BackendError, Evaluator, Precision};
+    let Some(mut gpu) = common::gpu_or_skip(Precision::F64, "recorded gait on the GPU") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "sine.csv", &sine_csv(2, 40));
+    let rec = scenario(
+        dir.path(),
+        "[sim]\nduration_s = 0.3\nsettle_s = 0.1\n[gait]\nkind = \"recorded\"\nfile = \"sine.csv\"\nrepeat = true\nperiod_s = 2.0\n",
+    );
+    let r = gpu.evaluate(&[rec], &mut |_| {});
+    assert!(matches!(r, Err(BackendError::RecordedOnGpu)), "{r:?}");
+}
