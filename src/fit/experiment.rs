@@ -68,6 +68,31 @@ const KEYS: [&str; 8] = [
     "joints",
 ];
 
+/// Refuses a key of `table` ([`section`]) not in `keys`, naming the nearest.
+pub fn known_keys(
+    source: &Source,
+    table: &toml_edit::Table,
+    section: &str,
+    keys: &[&str],
+) -> Result<(), ConfigError> {
+    for (k, _) in table.iter() {
+        if !keys.contains(&k) {
+            let hint = crate::scenario::nearest(k, keys.iter().copied())
+                .map(|s| format!(" (did you mean `{s}`?)"))
+                .unwrap_or_default();
+            return Err(source.error(
+                table,
+                k,
+                format!(
+                    "unknown key `{k}` in [{section}]{hint}; valid keys: {}",
+                    keys.join(", ")
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 impl Experiment {
     /// Reads `[experiment]` of `source`; `joints` is the robot's N − 1.
     pub fn parse(source: &Source, joints: usize) -> Result<Self, ConfigError> {
@@ -82,21 +107,7 @@ impl Experiment {
                     "a fit needs an [experiment] table with `file = \"…csv\"`",
                 )
             })?;
-        for (k, _) in table.iter() {
-            if !KEYS.contains(&k) {
-                let hint = crate::scenario::nearest(k, KEYS)
-                    .map(|s| format!(" (did you mean `{s}`?)"))
-                    .unwrap_or_default();
-                return Err(source.error(
-                    table,
-                    k,
-                    format!(
-                        "unknown key `{k}` in [experiment]{hint}; valid keys: {}",
-                        KEYS.join(", ")
-                    ),
-                ));
-            }
-        }
+        known_keys(source, table, "experiment", &KEYS)?;
         let file = table.get("file").and_then(|v| v.as_str()).ok_or_else(|| {
             ConfigError::at(
                 &source.origin,

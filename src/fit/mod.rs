@@ -121,21 +121,9 @@ impl FitStudy {
                     "a fit needs [fit.variables], e.g. \"ground.mu_f\" = [0.01, 0.2]",
                 )
             })?;
+        experiment::known_keys(source, fit, "fit", &FIT_KEYS)?;
         let mut settings = Settings::default();
         for (k, item) in fit.iter() {
-            if !FIT_KEYS.contains(&k) {
-                let hint = nearest(k, FIT_KEYS)
-                    .map(|s| format!(" (did you mean `{s}`?)"))
-                    .unwrap_or_default();
-                return Err(source.error(
-                    fit,
-                    k,
-                    format!(
-                        "unknown key `{k}` in [fit]{hint}; valid keys: {}",
-                        FIT_KEYS.join(", ")
-                    ),
-                ));
-            }
             if k == "variables" {
                 continue;
             }

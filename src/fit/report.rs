@@ -211,27 +211,16 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
         "simulated time t (s)",
         "length (mm)",
         &[
-            Series {
-                label: "muscle R",
-                color: BLUE,
-                points: len(0, true),
-            },
-            Series {
-                label: "muscle L",
-                color: RED,
-                points: len(1, true),
-            },
-            Series {
-                label: "spring R",
-                color: CYAN,
-                points: len(0, false),
-            },
-            Series {
-                label: "spring L",
-                color: MAGENTA,
-                points: len(1, false),
-            },
-        ],
+            ("muscle R", BLUE, 0, true),
+            ("muscle L", RED, 1, true),
+            ("spring R", CYAN, 0, false),
+            ("spring L", MAGENTA, 1, false),
+        ]
+        .map(|(label, color, side, muscle)| Series {
+            label,
+            color,
+            points: len(side, muscle),
+        }),
     )?;
     let mut speed = vec![
         Series {
