@@ -36,7 +36,10 @@ struct Design {
     contraction_limit: Real, mu_n: Real, mu_f: Real, mu_b: Real, eps: Real, g: Real,
     amplitude: Real, omega: Real, phase: Real, kp: Real, kd: Real,
     rtol: Real, atol: Real, sample_s: Real,
+    // A recorded target (gait_harmonics > 0): twin `gait::Wave` (src/gait/fourier.rs).
+    gait_omega0: Real, gait_span: Real,
     links: u32, first: u32, last: u32, max_steps: u32,
+    gait_harmonics: u32, gait_offset: u32, gait_repeat: u32, gait_pad: u32,
 }
 
 // Where a design's integration stands between dispatches. twin: the locals
@@ -72,6 +75,9 @@ struct Slice {
 @group(0) @binding(1) var<storage, read_write> states: array<State>;
 @group(0) @binding(2) var<uniform> slice: Slice;
 @group(0) @binding(3) var<storage, read_write> running: atomic<u32>;
+// The recorded gaits' series, per design from `gait_offset`: per joint
+// [a0, a1, b1, …, aK, bK]. host twin: `gait_coefficients` (layout.rs).
+@group(0) @binding(4) var<storage, read> gait_coef: array<Real>;
 
 // ---- per-invocation workspace ----
 var<private> d: Design;
@@ -87,6 +93,8 @@ var<private> u: array<array<Real, MAX_STATE>, 4>;  // stage derivatives F_i
 var<private> sin_t: array<Real, MAX_LINKS>;
 var<private> cos_t: array<Real, MAX_LINKS>;
 var<private> off_s: array<Real, MAX_LINKS>;  // sin (j−1)β
+var<private> harm_c: array<Real, MAX_HARMONICS>;  // cos kθ of the recorded series
+var<private> harm_s: array<Real, MAX_HARMONICS>;  // sin kθ
 var<private> off_c: array<Real, MAX_LINKS>;  // cos (j−1)β
 var<private> col: array<vec2<Real>, MAX_DOFS>; // columns of J_i: x, y, then angles
 var<private> mass: array<Real, MAX_PACKED>;  // M of the last evaluation, packed lower
@@ -254,12 +262,49 @@ fn evaluate(t: Real, mode: u32) -> bool {
     let wt = d.omega * t;
     let clock_s = r_sin(wt);
     let clock_c = r_cos(wt);
+    // gait::Wave::clock: the recorded series' harmonics at t, shared by every joint.
+    let nh = d.gait_harmonics;
+    var rate_on: Real = 1.0;
+    if (nh > 0u) {
+        var tau = t;
+        if (d.gait_repeat == 0u) {
+            if (t < 0.0 || t > d.gait_span) { rate_on = 0.0; }
+            tau = min(max(t, 0.0), d.gait_span);
+        }
+        let th = d.gait_omega0 * tau;
+        let s1 = r_sin(th);
+        let c1 = r_cos(th);
+        var hc = c1;
+        var hs = s1;
+        for (var k = 0u; k < nh; k++) {
+            harm_c[k] = hc;
+            harm_s[k] = hs;
+            let next_c = hc * c1 - hs * s1;
+            hs = hs * c1 + hc * s1;
+            hc = next_c;
+        }
+    }
     for (var j = 1u; j < nl; j++) {
         let phi = ys[2u + j];
         let phi_dot = ys[n + 2u + j];
         let sw = clock_s * off_c[j - 1u] + clock_c * off_s[j - 1u];   // sin(ωt + (j−1)β)
         let cw = clock_c * off_c[j - 1u] - clock_s * off_s[j - 1u];   // cos(ωt + (j−1)β)
-        let tau = d.kp * (d.amplitude * sw - phi) + d.kd * (d.amplitude * d.omega * cw - phi_dot);  // (25)
+        var phi_d = d.amplitude * sw;
+        var phi_d_dot = d.amplitude * d.omega * cw;
+        if (nh > 0u) {
+            // gait::Wave::target.
+            let base = d.gait_offset + (j - 1u) * (2u * nh + 1u);
+            phi_d = gait_coef[base];
+            var rate: Real = 0.0;
+            for (var k = 0u; k < nh; k++) {
+                let a = gait_coef[base + 1u + 2u * k];
+                let b = gait_coef[base + 2u + 2u * k];
+                phi_d += a * harm_c[k] + b * harm_s[k];
+                rate += Real(k + 1u) * (b * harm_c[k] - a * harm_s[k]);
+            }
+            phi_d_dot = rate * d.gait_omega0 * rate_on;
+        }
+        let tau = d.kp * (phi_d - phi) + d.kd * (phi_d_dot - phi_dot);  // (25)
         // φj = θ(j+1) − θj.
         let sin_phi = sin_t[j] * cos_t[j - 1u] - cos_t[j] * sin_t[j - 1u];
         let cos_phi = cos_t[j] * cos_t[j - 1u] + sin_t[j] * sin_t[j - 1u];

@@ -70,10 +70,16 @@ fn design_layout_matches_the_shader() {
         rtol,
         atol,
         sample_s,
+        gait_omega0,
+        gait_span,
         links,
         first,
         last,
-        max_steps
+        max_steps,
+        gait_harmonics,
+        gait_offset,
+        gait_repeat,
+        gait_pad
     );
 }
 

@@ -204,18 +204,51 @@ fn toml_missing(dir: &Path) -> String {
 
 mod common;
 
+/// The GPU kernel against the f64 reference on recorded gaits: looped
+/// samples of the sine (N = 2, 4) and an unlooped record of another shape
+/// (N = 3), with the tolerances `pamsnake check` uses.
 #[test]
-fn the_gpu_refuses_a_recorded_gait_instead_of_running_the_sine() {
-    use pamsnake::backends::{BackendError, Evaluator, Precision};
+fn the_gpu_kernel_follows_a_recorded_gait_as_the_reference_does() {
+    use pamsnake::backends::check::compare;
+    use pamsnake::backends::cpu::CpuEvaluator;
+    use pamsnake::backends::{Evaluator, Precision};
     let Some(mut gpu) = common::gpu_or_skip(Precision::F64, "recorded gait on the GPU") else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    write(dir.path(), "sine.csv", &sine_csv(2, 40));
-    let rec = scenario(
+    let mut batch = Vec::new();
+    for links in [2, 4] {
+        write(
+            dir.path(),
+            &format!("sine{links}.csv"),
+            &sine_csv(links, 40),
+        );
+        batch.push(scenario(
+            dir.path(),
+            &format!("[robot]\nlinks = {links}\n[sim]\nduration_s = 0.4\nsettle_s = 0.1\n[gait]\nkind = \"recorded\"\nfile = \"sine{links}.csv\"\nrepeat = true\nperiod_s = 2.0\nharmonics = 3\n"),
+        ));
+    }
+    let mut text = String::from("t_s,phi1_deg,phi2_deg\n");
+    for i in 0..30 {
+        let t = i as f64 * 0.02;
+        text.push_str(&format!(
+            "{t},{},{}\n",
+            20.0 * t - 5.0,
+            10.0 * (9.0 * t).sin()
+        ));
+    }
+    write(dir.path(), "ramp.csv", &text);
+    batch.push(scenario(
         dir.path(),
-        "[sim]\nduration_s = 0.3\nsettle_s = 0.1\n[gait]\nkind = \"recorded\"\nfile = \"sine.csv\"\nrepeat = true\nperiod_s = 2.0\n",
-    );
-    let r = gpu.evaluate(&[rec], &mut |_| {});
-    assert!(matches!(r, Err(BackendError::RecordedOnGpu)), "{r:?}");
+        "[robot]\nlinks = 3\n[sim]\nduration_s = 0.8\nsettle_s = 0.1\n[gait]\nkind = \"recorded\"\nfile = \"ramp.csv\"\nharmonics = 10\n",
+    ));
+    let reference = CpuEvaluator::new(None)
+        .evaluate(&batch, &mut |_| {})
+        .unwrap();
+    let out = gpu.evaluate(&batch, &mut |_| {}).unwrap();
+    assert!(reference.iter().all(|o| o.status.is_ok()), "{reference:?}");
+    let a = compare(&out, &reference);
+    eprintln!("{a:#?}");
+    let failures = a.failures(Precision::F64);
+    assert!(failures.is_empty(), "{failures:#?}");
 }

@@ -64,8 +64,6 @@ pub enum BackendError {
         "the GPU kernels run the stiff integrator; sim.integrator = \"rk4\" runs on --backend cpu"
     )]
     Rk4OnGpu,
-    #[error("the GPU kernels run the sine gait; a recorded gait (gait.kind = \"recorded\") runs on --backend cpu")]
-    RecordedOnGpu,
     #[error("the f32 kernel serves ε ≥ {min:e} m/s (ground.eps_mm_s ≥ {}), not ε = {eps:e} m/s: f32 cannot resolve velocities that small beside the links' own; use --precision f64", min * 1000.0)]
     F32Eps { eps: f64, min: f64 },
     #[error(
@@ -199,11 +197,9 @@ impl Evaluator for Fallback {
                     );
                     self.gpu = None;
                 }
-                Err(
-                    BackendError::TooManyLinks { .. }
-                    | BackendError::Rk4OnGpu
-                    | BackendError::RecordedOnGpu,
-                ) => return self.cpu.evaluate(batch, progress),
+                Err(BackendError::TooManyLinks { .. } | BackendError::Rk4OnGpu) => {
+                    return self.cpu.evaluate(batch, progress)
+                }
                 Err(e) => return Err(e),
             }
         }

@@ -10,6 +10,9 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::real::Real;
 
+/// Most harmonics a series may have (the GPU kernel's workspace).
+pub const MAX_HARMONICS: usize = 64;
+
 /// The fitted series of every joint (rad, s).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Fourier {

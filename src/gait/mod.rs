@@ -271,7 +271,7 @@ pub fn parse(
     let harmonics = match table.get("harmonics") {
         None => DEFAULT_HARMONICS,
         Some(v) => match v.as_integer() {
-            Some(h) if (1..=64).contains(&h) => h as usize,
+            Some(h) if (1..=fourier::MAX_HARMONICS as i64).contains(&h) => h as usize,
             _ => {
                 return Err(source.error(
                     table,

@@ -158,6 +158,7 @@ impl GpuContext {
                 storage(0, true),
                 storage(1, false),
                 storage(3, false),
+                storage(4, true),
                 wgpu::BindGroupLayoutEntry {
                     binding: 2,
                     visibility: wgpu::ShaderStages::COMPUTE,

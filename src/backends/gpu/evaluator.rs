@@ -6,7 +6,10 @@
 use bytemuck::{Pod, Zeroable};
 
 use super::context::GpuContext;
-use super::layout::{DesignF32, DesignF64, DesignParams, GpuState, StateF32, StateF64, StateHost};
+use super::layout::{
+    gait_coefficients, DesignF32, DesignF64, DesignParams, GpuDesign, GpuState, StateF32, StateF64,
+    StateHost,
+};
 use super::{LINK_BUCKETS, MAX_LINKS};
 use crate::backends::{BackendError, BackendKind, Evaluator, Precision, Progress};
 use crate::integration::{Integrator, Outcome, SampleGrid, Stats, Status};
@@ -131,7 +134,7 @@ impl GpuEvaluator {
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Vec<StateHost>, BackendError>
     where
-        D: Pod + for<'a> From<&'a DesignParams>,
+        D: GpuDesign,
         S: GpuState,
         StateHost: for<'a> From<&'a S>,
     {
@@ -141,6 +144,9 @@ impl GpuEvaluator {
         self.ctx.pipeline(precision, bucket)?;
         let ctx = &self.ctx;
         let pipeline = ctx.pipeline_ref(precision, bucket);
+        let mut params = params.to_vec();
+        let coef = D::coefficients(&gait_coefficients(&mut params));
+        let params = &params[..];
         let designs: Vec<D> = params.iter().map(D::from).collect();
         let states: Vec<S> = params.iter().map(S::initial).collect();
         let state_bytes = std::mem::size_of_val(states.as_slice()) as u64;
@@ -157,6 +163,13 @@ impl GpuEvaluator {
                     .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                         label: Some("designs"),
                         contents: bytemuck::cast_slice(&designs),
+                        usage: wgpu::BufferUsages::STORAGE,
+                    });
+                let coef_buf = ctx
+                    .device
+                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some("gait coefficients"),
+                        contents: &coef,
                         usage: wgpu::BufferUsages::STORAGE,
                     });
                 let state_buf = ctx
@@ -213,6 +226,10 @@ impl GpuEvaluator {
                         wgpu::BindGroupEntry {
                             binding: 3,
                             resource: running_buf.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 4,
+                            resource: coef_buf.as_entire_binding(),
                         },
                     ],
                 });
@@ -381,9 +398,6 @@ impl Evaluator for GpuEvaluator {
         }
         if batch.iter().any(|s| s.sim.integrator != Integrator::Stiff) {
             return Err(BackendError::Rk4OnGpu);
-        }
-        if batch.iter().any(|s| s.model.gait.recorded.is_some()) {
-            return Err(BackendError::RecordedOnGpu);
         }
         let floor = self.tolerance_floor();
         if self.precision == Precision::F32 {

@@ -25,6 +25,10 @@ pub struct DesignParams {
     pub grid: SampleGrid,
     pub links: u32,
     pub max_steps: u32,
+    /// A recorded target, if the design has one.
+    pub gait: Option<&'static crate::gait::RecordedGait>,
+    /// Where its coefficients start in the chunk's coefficient buffer.
+    pub gait_offset: u32,
 }
 
 impl DesignParams {
@@ -39,8 +43,35 @@ impl DesignParams {
             grid: SampleGrid::new(sim),
             links: s.model.robot.links as u32,
             max_steps: sim.max_steps.min(u32::MAX as u64) as u32,
+            gait: s.model.gait.recorded,
+            gait_offset: 0,
         }
     }
+}
+
+/// What the evaluator needs of a design type: the recorded gaits'
+/// coefficients in its precision (twin: `gait_coef` in the shader).
+pub trait GpuDesign: Pod + for<'a> From<&'a DesignParams> {
+    fn coefficients(c: &[f64]) -> Vec<u8>;
+}
+
+/// The coefficients of a chunk's recorded gaits, each design's `[a0, a1,
+/// b1, …]` per joint one after another, with each design's offset set;
+/// never empty (a storage binding needs a byte).
+pub fn gait_coefficients(params: &mut [DesignParams]) -> Vec<f64> {
+    let mut out = Vec::new();
+    for p in params.iter_mut() {
+        if let Some(g) = p.gait {
+            p.gait_offset = out.len() as u32;
+            for c in &g.fourier.coef {
+                out.extend_from_slice(c);
+            }
+        }
+    }
+    if out.is_empty() {
+        out.push(0.0);
+    }
+    out
 }
 
 /// What the evaluator needs of a state type: its start.
@@ -88,10 +119,16 @@ macro_rules! gpu_layout {
             pub rtol: $real,
             pub atol: $real,
             pub sample_s: $real,
+            pub gait_omega0: $real,
+            pub gait_span: $real,
             pub links: u32,
             pub first: u32,
             pub last: u32,
             pub max_steps: u32,
+            pub gait_harmonics: u32,
+            pub gait_offset: u32,
+            pub gait_repeat: u32,
+            pub gait_pad: u32,
         }
 
         impl From<&DesignParams> for $design {
@@ -120,11 +157,24 @@ macro_rules! gpu_layout {
                     rtol: d.rtol as $real,
                     atol: d.atol as $real,
                     sample_s: d.grid.sample_s as $real,
+                    gait_omega0: d.gait.map_or(0.0, |g| g.fourier.omega0) as $real,
+                    gait_span: d.gait.map_or(0.0, |g| g.fourier.span) as $real,
                     links: d.links,
                     first: d.grid.first as u32,
                     last: d.grid.last as u32,
                     max_steps: d.max_steps,
+                    gait_harmonics: d.gait.map_or(0, |g| g.fourier.harmonics as u32),
+                    gait_offset: d.gait_offset,
+                    gait_repeat: d.gait.map_or(0, |g| g.fourier.repeat as u32),
+                    gait_pad: 0,
                 }
+            }
+        }
+
+        impl GpuDesign for $design {
+            fn coefficients(c: &[f64]) -> Vec<u8> {
+                let v: Vec<$real> = c.iter().map(|&x| x as $real).collect();
+                bytemuck::cast_slice(&v).to_vec()
             }
         }
 

@@ -32,12 +32,14 @@ pub fn shared_constants(precision: Precision, max_links: usize) -> String {
             r.iter().map(|&x| real(x)).collect::<Vec<_>>().join(", ")
         )
     };
+    let max_harmonics = crate::gait::fourier::MAX_HARMONICS;
     let angle_step = match precision {
         Precision::F64 => crate::model::dynamics::ANGLE_STEP,
         Precision::F32 => ANGLE_STEP_F32,
     };
     format!(
         "const MAX_LINKS: u32 = {max_links}u;\n\
+         const MAX_HARMONICS: u32 = {max_harmonics}u;\n\
          const STATUS_RUNNING: u32 = {running}u;\n\
          const STATUS_DONE: u32 = {done}u;\n\
          const STATUS_DIVERGED: u32 = {diverged}u;\n\
