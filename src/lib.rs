@@ -14,6 +14,8 @@
 
 pub mod backends;
 pub mod cli;
+pub mod fit;
+pub mod gait;
 pub mod integration;
 pub mod limits;
 pub mod linalg;

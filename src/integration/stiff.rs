@@ -656,6 +656,7 @@ pub fn simulate_stiff(
     mut observe: impl FnMut(f64, &[f64], &Dynamics<f64>),
 ) -> Outcome {
     let mut stiff = Stiff::<f64>::new(Params::of(model), model.robot.links, Control::splat(sim));
+    stiff.dynamics.set_gait(&model.gait);
     let fin = stiff.run(from_start, |t, y, d, _| observe(t, y, d));
     outcome(model, sim, &fin, &stiff.acc)
 }

@@ -51,15 +51,25 @@ impl CpuEvaluator {
             .len()
             .div_ceil(self.threads())
             .clamp(lanes, lanes * PACKS_PER_TASK);
-        let mut by_links: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+        // A pack's designs share their link count and their gait's record
+        // (a recorded target is one series for the whole pack).
+        let mut packs: std::collections::BTreeMap<(usize, usize), Vec<usize>> = Default::default();
         let mut tasks: Vec<Vec<usize>> = Vec::new();
         for (i, s) in part.iter().enumerate() {
+            let record = s
+                .model
+                .gait
+                .recorded
+                .map_or(0, |r| std::ptr::from_ref(r) as usize);
             match s.sim.integrator {
                 Integrator::Rk4 => tasks.push(vec![i]),
-                Integrator::Stiff => by_links.entry(s.model.robot.links).or_default().push(i),
+                Integrator::Stiff => packs
+                    .entry((s.model.robot.links, record))
+                    .or_default()
+                    .push(i),
             }
         }
-        for group in by_links.values() {
+        for group in packs.values() {
             tasks.extend(group.chunks(per_task).map(<[usize]>::to_vec));
         }
         let isa = self.isa;

@@ -19,7 +19,7 @@ use crate::real::{Lanes, Mask, Real};
 use crate::scenario::Scenario;
 
 /// The outcomes of `designs` (every one with `designs[0]`'s link count and
-/// the stiff integrator), in order, on `isa`'s lanes.
+/// gait record, and the stiff integrator), in order, on `isa`'s lanes.
 pub fn run(isa: Isa, designs: &[&Scenario]) -> Vec<Outcome> {
     match isa {
         #[cfg(target_arch = "x86_64")]
@@ -69,6 +69,7 @@ fn queue<R: Real>(designs: &[&Scenario]) -> Vec<Outcome> {
         links,
         Control::splat(&first.sim),
     );
+    stiff.dynamics.set_gait(&first.model.gait);
     let mut out: Vec<Option<Outcome>> = vec![None; designs.len()];
     // Which design each lane holds.
     let mut owner: Vec<Option<usize>> = vec![None; R::LANES];
