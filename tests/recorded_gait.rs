@@ -86,7 +86,7 @@ fn samples_of_the_sine_drive_the_robot_as_the_sine_does() {
         assert!(a.status.is_ok() && b.status.is_ok());
         // The interpolant is exact to rounding; what remains is the adaptive
         // integrator choosing other steps, so the bound is 10× its rtol (1e-6).
-        let names = pamsnake::metrics::COLUMNS.map(|c| c.0);
+        let names = pamsnake::metrics::METRICS.map(|m| m.name);
         for (name, (x, y)) in names
             .iter()
             .zip(a.metrics.values().into_iter().zip(b.metrics.values()))
@@ -210,7 +210,7 @@ mod common;
 #[test]
 fn the_gpu_kernel_follows_a_recorded_gait_as_the_reference_does() {
     use pamsnake::backends::check::compare;
-    use pamsnake::backends::cpu::CpuEvaluator;
+    use pamsnake::backends::cpu::{CpuEvaluator, Isa};
     use pamsnake::backends::{Evaluator, Precision};
     let Some(mut gpu) = common::gpu_or_skip(Precision::F64, "recorded gait on the GPU") else {
         return;
@@ -242,7 +242,7 @@ fn the_gpu_kernel_follows_a_recorded_gait_as_the_reference_does() {
         dir.path(),
         "[robot]\nlinks = 3\n[sim]\nduration_s = 0.8\nsettle_s = 0.1\n[gait]\nkind = \"recorded\"\nfile = \"ramp.csv\"\nharmonics = 10\n",
     ));
-    let reference = CpuEvaluator::new(None)
+    let reference = CpuEvaluator::new(None, Isa::Scalar)
         .evaluate(&batch, &mut |_| {})
         .unwrap();
     let out = gpu.evaluate(&batch, &mut |_| {}).unwrap();
