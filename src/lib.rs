@@ -15,7 +15,6 @@
 pub mod backends;
 pub mod cli;
 pub mod fit;
-pub mod gait;
 pub mod integration;
 pub mod limits;
 pub mod linalg;

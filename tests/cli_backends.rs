@@ -42,7 +42,7 @@ fn a_missing_gpu_is_a_clear_error_and_auto_falls_back() {
     let o = pamsnake(&args, &none);
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert!(
-        text(&o.stderr).contains("using cpu f64 reference"),
+        text(&o.stderr).contains("using cpu f64 on"),
         "{}",
         text(&o.stderr)
     );

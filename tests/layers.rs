@@ -7,10 +7,10 @@ use std::collections::BTreeSet;
 use std::path::Path;
 
 /// Bottom to top; a module may use only modules before it.
-const LAYERS: [&str; 16] = [
+const LAYERS: [&str; 17] = [
+    "rng",
     "real",
     "linalg",
-    "rng",
     "limits",
     "model",
     "metrics",
@@ -21,6 +21,7 @@ const LAYERS: [&str; 16] = [
     "space",
     "search",
     "report",
+    "fit",
     "sweep",
     "cli",
     "main",

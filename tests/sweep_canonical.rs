@@ -28,6 +28,9 @@ fn every_shipped_sweep_reloads_from_its_study_toml() {
     let mut n = 0;
     for e in std::fs::read_dir(root).unwrap() {
         let p = e.unwrap().path();
+        if p.extension().is_none_or(|x| x != "toml") {
+            continue; // sweeps/fit/ and the like
+        }
         let text = std::fs::read_to_string(&p).unwrap();
         if text.contains("[sweep]") {
             reloads(&p, &[]);

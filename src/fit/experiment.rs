@@ -1,8 +1,8 @@
 //! `[experiment]`: the measured signals a fit matches, read from a tracking
 //! file, and the simulated traces they are compared with.
 
-use crate::gait::{self, Table};
 use crate::report::trajectory::simulate_recording;
+use crate::scenario::gait::{self, Table};
 use crate::scenario::{ConfigError, Scenario, Source};
 
 /// Signal kinds a fit can match, with their file unit.

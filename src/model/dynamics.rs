@@ -57,7 +57,7 @@ pub struct Dynamics<R: Real> {
     p: Params<R>,
     wave: control::Wave<R>,
     /// A recorded target replacing the sine wave, when the design has one.
-    recorded: Option<crate::gait::Wave<R>>,
+    recorded: Option<crate::model::fourier::Wave<R>>,
     links: usize,
     n: usize,
     theta: Vec<R>,
@@ -94,7 +94,9 @@ impl<R: Real> Dynamics<R> {
 
     /// Follows `gait`'s recorded target, if it has one (the sine otherwise).
     pub fn set_gait(&mut self, gait: &crate::model::Gait) {
-        self.recorded = gait.recorded.map(|r| crate::gait::Wave::new(&r.fourier));
+        self.recorded = gait
+            .recorded
+            .map(|r| crate::model::fourier::Wave::new(&r.fourier));
     }
 
     /// The dynamics of designs with these numbers and `links` links.
@@ -311,24 +313,50 @@ impl<R: Real> Dynamics<R> {
         }
     }
 
-    /// `M = Σ_i (m J_iᵀ J_i + I j_iᵀ j_i)`, lower triangle.
+    /// `M = Σ_i (m J_iᵀ J_i + I j_iᵀ j_i)`, lower triangle, in O(N²) from
+    /// suffix sums (a composite-rigid-body recursion): with `d_ia = c_i − p_a`
+    /// the centre of link i seen from joint a (the pivot of angle a),
+    /// `∂c_i/∂(angle a) = ẑ × d_ia`, so for a ≥ b
+    /// `M_ab = m (E_a + D_a · g_ab) + (N − a) I`, `M_a,(x, y) = m ẑ × D_a`,
+    /// where `D_a = Σ_{i≥a} d_ia`, `E_a = Σ_{i≥a} |d_ia|²` (from a = N−1
+    /// down: `d_ia = d_i,a+1 + h1 u_a`) and `g_ab = p_a − p_b = h1 Σ_{b≤k<a} u_k`.
     #[inline(always)]
     fn assemble_mass(&mut self) {
-        let (n, m, inertia) = (self.n, self.p.m, self.p.inertia);
-        self.mass.fill(R::zero());
-        for i in 0..self.links {
-            let row = &self.jac[i * n..(i + 1) * n];
-            let cols = 3 + i;
-            for a in 0..cols {
-                for b in 0..=a {
-                    let mut v = m * (row[a][0] * row[b][0] + row[a][1] * row[b][1]);
-                    if a >= 2 && b >= 2 {
-                        v += inertia;
-                    }
-                    self.mass[a * n + b] += v;
+        let (n, links) = (self.n, self.links);
+        let (m, inertia, h1) = (self.p.m, self.p.inertia, self.p.h1);
+        let half = R::splat(0.5) * h1;
+        let z = R::zero();
+        // Suffix sums D_a (in `row`, x then y, as pairs) and E_a, from the last link.
+        let (mut dx, mut dy, mut e) = (z, z, z);
+        for a in (0..links).rev() {
+            let (s, c) = self.trig[a];
+            let u = along(s, c);
+            let behind = R::splat((links - 1 - a) as f64);
+            // Links after a move by h1 u_a; link a's own centre is (h1/2) u_a away.
+            e = e + R::splat(2.0) * h1 * (u[0] * dx + u[1] * dy) + behind * h1 * h1 + half * half;
+            dx = dx + behind * h1 * u[0] + half * u[0];
+            dy = dy + behind * h1 * u[1] + half * u[1];
+            let count = R::splat((links - a) as f64);
+            let ra = (2 + a) * n;
+            // ẑ × D_a = (−D_a.y, D_a.x).
+            self.mass[ra] = -(m * dy);
+            self.mass[ra + 1] = m * dx;
+            // Row a: M_ab for b = a, a−1, …, 0 with g_ab growing by h1 u_b.
+            let (mut gx, mut gy) = (z, z);
+            for b in (0..=a).rev() {
+                if b < a {
+                    let (s, c) = self.trig[b];
+                    let u = along(s, c);
+                    gx += h1 * u[0];
+                    gy += h1 * u[1];
                 }
+                self.mass[ra + 2 + b] = m * (e + dx * gx + dy * gy) + count * inertia;
             }
         }
+        let total = R::splat(links as f64) * m;
+        self.mass[0] = total;
+        self.mass[n] = z;
+        self.mass[n + 1] = total;
     }
 
     /// `b = Σ_i m J_iᵀ (J̇_i q̇)`, with

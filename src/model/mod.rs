@@ -7,9 +7,11 @@
 pub mod chain;
 pub mod control;
 pub mod dynamics;
+pub mod fourier;
 pub mod friction;
 pub mod kinematics;
 pub mod params;
+pub mod recorded;
 
 pub use chain::{ChainSide, ChainState};
 pub use dynamics::{Dynamics, Linearisation, Probe};

@@ -100,7 +100,7 @@ pub struct Gait {
     /// Phase lag β between neighbouring joints (rad, default 2π/(N−1)).
     pub phase: f64,
     /// A recorded target replacing the sine (`kind = "recorded"`; default none).
-    pub recorded: Option<&'static crate::gait::RecordedGait>,
+    pub recorded: Option<&'static crate::model::recorded::RecordedGait>,
 }
 
 impl Gait {

@@ -3,6 +3,7 @@
 //! and the nearest valid key.
 
 mod error;
+pub mod gait;
 mod run_length;
 pub mod schema;
 pub mod section;
@@ -260,7 +261,7 @@ impl Scenario {
                 )
             })?;
             if section == "gait" {
-                if let Some(r) = crate::gait::parse(source, table)? {
+                if let Some(r) = crate::scenario::gait::parse(source, table)? {
                     out.push(Setting {
                         key: &schema::GAIT_KIND,
                         value: Value::Recorded(r),
@@ -270,7 +271,7 @@ impl Scenario {
                 }
             }
             for (name, value) in table.iter() {
-                if section == "gait" && crate::gait::KEYS.contains(&name) {
+                if section == "gait" && crate::scenario::gait::KEYS.contains(&name) {
                     continue;
                 }
                 let key = lookup(section, name).map_err(|m| source.error(table, name, m))?;

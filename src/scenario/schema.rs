@@ -26,7 +26,7 @@ pub enum Value {
     Auto,
     Name(&'static str),
     /// A recorded gait (`[gait] kind = "recorded"`), read once per load.
-    Recorded(&'static crate::gait::RecordedGait),
+    Recorded(&'static crate::scenario::gait::RecordedGait),
 }
 
 /// One settable key.

@@ -26,7 +26,7 @@ pub struct DesignParams {
     pub links: u32,
     pub max_steps: u32,
     /// A recorded target, if the design has one.
-    pub gait: Option<&'static crate::gait::RecordedGait>,
+    pub gait: Option<&'static crate::model::recorded::RecordedGait>,
     /// Where its coefficients start in the chunk's coefficient buffer.
     pub gait_offset: u32,
 }

@@ -33,7 +33,7 @@ pub fn shared_constants(precision: Precision, max_links: usize) -> String {
             r.iter().map(|&x| real(x)).collect::<Vec<_>>().join(", ")
         )
     };
-    let max_harmonics = crate::gait::fourier::MAX_HARMONICS;
+    let max_harmonics = crate::model::fourier::MAX_HARMONICS;
     let angle_step = match precision {
         Precision::F64 => crate::model::dynamics::ANGLE_STEP,
         Precision::F32 => ANGLE_STEP_F32,

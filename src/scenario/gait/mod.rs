@@ -1,12 +1,12 @@
 //! Recorded gaits: joint angles read from a tracking file and turned into a
 //! smooth target φd(t) (`[gait] kind = "recorded"`, docs/model.md §3).
 
-pub mod fourier;
 pub mod table;
 
 use std::path::{Path, PathBuf};
 
-pub use fourier::{Fourier, Wave};
+pub use crate::model::fourier::{Fourier, Wave};
+pub use crate::model::recorded::RecordedGait;
 pub use table::{Column, Table};
 
 use crate::scenario::{nearest, ConfigError, Source};
@@ -31,27 +31,6 @@ pub const RESIDUAL_NOTE_DEG: f64 = 1.0;
 
 /// Fewest samples a record may have.
 pub const MIN_SAMPLES: usize = 4;
-
-/// A joint-angle record and the series fitted to it. Built once per file
-/// load and kept for the process (`&'static`), so scenarios stay cheap to copy.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RecordedGait {
-    /// The file, resolved against the scenario's folder.
-    pub file: PathBuf,
-    /// The `columns` mapping as written (name → file header).
-    pub columns: Vec<(String, String)>,
-    /// Seconds per file time unit (1 for "s", 1/1000 for "ms").
-    pub time_unit: &'static str,
-    /// "deg" or "rad".
-    pub angle_unit: &'static str,
-    pub period: Option<f64>,
-    /// The samples, time from 0 (s) and per joint (rad), gaps filled.
-    pub t: Vec<f64>,
-    pub phi: Vec<Vec<f64>>,
-    /// What was filled in, and how closely the series meets the samples.
-    pub notes: Vec<String>,
-    pub fourier: Fourier,
-}
 
 /// Joint angles as read: times (s), angles per joint (rad), notes on gaps.
 #[derive(Clone, Debug)]
@@ -271,7 +250,7 @@ pub fn parse(
     let harmonics = match table.get("harmonics") {
         None => DEFAULT_HARMONICS,
         Some(v) => match v.as_integer() {
-            Some(h) if (1..=fourier::MAX_HARMONICS as i64).contains(&h) => h as usize,
+            Some(h) if (1..=crate::model::fourier::MAX_HARMONICS as i64).contains(&h) => h as usize,
             _ => {
                 return Err(source.error(
                     table,
@@ -324,35 +303,4 @@ pub fn parse(
         notes,
         fourier,
     }))))
-}
-
-impl RecordedGait {
-    /// Number of joints the record drives.
-    pub fn joints(&self) -> usize {
-        self.phi.len()
-    }
-
-    /// The `[gait]` lines that reproduce this gait.
-    pub fn to_toml(&self) -> String {
-        let mut out = format!(
-            "kind = \"recorded\"\nfile = {:?}\ntime_unit = \"{}\"\nangle_unit = \"{}\"\nharmonics = {}\nrepeat = {}\n",
-            self.file.display().to_string(),
-            self.time_unit,
-            self.angle_unit,
-            self.fourier.harmonics,
-            self.fourier.repeat
-        );
-        if let Some(p) = self.period {
-            out.push_str(&format!("period_s = {p:?}\n"));
-        }
-        if !self.columns.is_empty() {
-            let m: Vec<String> = self
-                .columns
-                .iter()
-                .map(|(k, v)| format!("{k} = {v:?}"))
-                .collect();
-            out.push_str(&format!("columns = {{ {} }}\n", m.join(", ")));
-        }
-        out
-    }
 }
