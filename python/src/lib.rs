@@ -708,8 +708,7 @@ fn evaluate<'py>(
                             }
                         }
                         if derive_h2 {
-                            let h2 =
-                                pamsnake::space::derived_h2(&Scenario::assemble(&settings));
+                            let h2 = pamsnake::space::derived_h2(&Scenario::assemble(&settings));
                             settings.push(h2);
                         }
                         Ok(match Scenario::build(&settings) {
