@@ -11,25 +11,32 @@ LONG = pamsnake.Scenario({"sim.duration_s": 2.0, "sim.settle_s": 0.1})
 
 
 def test_gil_released_during_a_batch():
-    designs = {"h1_mm": np.linspace(90.0, 140.0, 160)}
-    counts = []
-    done = threading.Event()
+    # Batches grow until one lasts long enough to tell (the CPU lanes make
+    # a fixed batch too short on fast machines).
+    n = 160
+    while True:
+        designs = {"h1_mm": np.linspace(90.0, 140.0, n)}
+        counts = []
+        done = threading.Event()
 
-    def count():
-        n = 0
-        while not done.is_set():
-            n += 1
-        counts.append(n)
+        def count():
+            k = 0
+            while not done.is_set():
+                k += 1
+            counts.append(k)
 
-    t0 = time.perf_counter()
-    ticker = threading.Thread(target=count)
-    ticker.start()
-    try:
-        pamsnake.evaluate(designs, LONG, backend="cpu")
-    finally:
-        done.set()
-        ticker.join()
-    elapsed = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        ticker = threading.Thread(target=count)
+        ticker.start()
+        try:
+            pamsnake.evaluate(designs, LONG, backend="cpu")
+        finally:
+            done.set()
+            ticker.join()
+        elapsed = time.perf_counter() - t0
+        if elapsed > 0.2 or n > 100_000:
+            break
+        n *= 4
     assert elapsed > 0.2, "the batch is too short to tell"
     # A Python loop that only runs while it holds the GIL made progress
     # all along (tens of millions of iterations per second when free).
