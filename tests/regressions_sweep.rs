@@ -377,7 +377,7 @@ fn slow_sweep(out: &Path, grace: &str) -> std::process::Child {
             "--set",
             "sweep.chunk=121",
             "--set",
-            "sim.duration_s=20",
+            "sim.duration_s=60",
             "--backend",
             "cpu",
             "--threads",
@@ -435,6 +435,10 @@ fn a_chunk_outlasting_the_grace_time_after_sigterm_stops() {
     let run = work.path().join("run");
     let child = slow_sweep(&run, "0.5");
     wait_for(&run.join("results.csv"));
+    // results.csv exists before the first chunk starts; a signal in that
+    // moment stops the run before any work (a race this test is not
+    // about), so let the chunk get going (it takes many seconds).
+    std::thread::sleep(std::time::Duration::from_millis(300));
     let t = std::time::Instant::now();
     Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
