@@ -96,22 +96,6 @@ fn run(ctx: &GpuContext, precision: Precision, xs: &[f64]) -> Vec<[f64; 3]> {
     vals.chunks(3).map(|c| [c[0], c[1], c[2]]).collect()
 }
 
-/// Distance in units in the last place (0 for equal values, ±0 included).
-fn ulps(a: f64, b: f64) -> u64 {
-    if a == b || (a.is_nan() && b.is_nan()) {
-        return 0;
-    }
-    let key = |x: f64| {
-        let i = x.to_bits() as i64;
-        if i < 0 {
-            i64::MIN - i
-        } else {
-            i
-        }
-    };
-    key(a).abs_diff(key(b))
-}
-
 fn inputs() -> Vec<f64> {
     let mut xs: Vec<f64> = (-2000..=2000).map(|i| i as f64 * 0.01).collect(); // ±20 rad
     xs.extend((-300..=300).map(|i| i as f64 * 1.7)); // up to ±510 rad: long runs at high ω
@@ -138,7 +122,7 @@ fn f64_transcendentals_match_rust() {
         let (s, c) = pamsnake::real::math::sin_cos(*x);
         let ours = [s, c, pamsnake::real::math::tanh(*x)];
         for k in 0..3 {
-            let apart = ulps(got[k], ours[k]);
+            let apart = pamsnake::real::math::ulps(got[k], ours[k]);
             identical[k] += (apart == 0) as usize;
             worst_ulps[k] = worst_ulps[k].max(apart);
             assert!(

@@ -219,80 +219,48 @@ impl Params<f64> {
 /// How many numbers a design has.
 pub const PARAMS: usize = 19;
 
-impl<T: Copy> Params<T> {
-    /// Every field, in declaration order.
-    pub fn fields(&self) -> [T; PARAMS] {
-        let Params {
-            h1,
-            h2,
-            w,
-            lm0,
-            ls0,
-            k,
-            m,
-            inertia,
-            contraction_limit,
-            mu_n,
-            mu_f,
-            mu_b,
-            eps,
-            g,
-            amplitude,
-            omega,
-            phase,
-            kp,
-            kd,
-        } = *self;
-        [
-            h1,
-            h2,
-            w,
-            lm0,
-            ls0,
-            k,
-            m,
-            inertia,
-            contraction_limit,
-            mu_n,
-            mu_f,
-            mu_b,
-            eps,
-            g,
-            amplitude,
-            omega,
-            phase,
-            kp,
-            kd,
-        ]
-    }
+/// `Params::fields` and its inverse from one list of the fields (in
+/// declaration order; a missing or extra name does not compile).
+macro_rules! params_as_array {
+    ($($f:ident),*) => {
+        impl<T: Copy> Params<T> {
+            /// Every field, in declaration order.
+            pub fn fields(&self) -> [T; PARAMS] {
+                [$(self.$f),*]
+            }
 
-    /// The inverse of [`Params::fields`].
-    pub fn from_fields(fields: [T; PARAMS]) -> Self {
-        let [h1, h2, w, lm0, ls0, k, m, inertia, contraction_limit, mu_n, mu_f, mu_b, eps, g, amplitude, omega, phase, kp, kd] =
-            fields;
-        Params {
-            h1,
-            h2,
-            w,
-            lm0,
-            ls0,
-            k,
-            m,
-            inertia,
-            contraction_limit,
-            mu_n,
-            mu_f,
-            mu_b,
-            eps,
-            g,
-            amplitude,
-            omega,
-            phase,
-            kp,
-            kd,
+            /// The inverse of [`Params::fields`].
+            pub fn from_fields(fields: [T; PARAMS]) -> Self {
+                let [$($f),*] = fields;
+                Params { $($f),* }
+            }
         }
-    }
+    };
+}
 
+params_as_array!(
+    h1,
+    h2,
+    w,
+    lm0,
+    ls0,
+    k,
+    m,
+    inertia,
+    contraction_limit,
+    mu_n,
+    mu_f,
+    mu_b,
+    eps,
+    g,
+    amplitude,
+    omega,
+    phase,
+    kp,
+    kd
+);
+
+impl<T: Copy> Params<T> {
     /// Every field through `f` (a precision change, a splat into lanes).
     pub fn map<U: Copy>(&self, f: impl Fn(T) -> U) -> Params<U> {
         Params::from_fields(self.fields().map(f))

@@ -173,25 +173,26 @@ pub fn tanh<R: Real>(x: R) -> R {
     R::select(x.ge(R::zero()), t, -t)
 }
 
+/// Distance between two f64 in units in the last place (0 for equal
+/// values, ±0 and two NaNs included): how the functions above are measured.
+pub fn ulps(a: f64, b: f64) -> u64 {
+    if a == b || (a.is_nan() && b.is_nan()) {
+        return 0;
+    }
+    let key = |x: f64| {
+        let i = x.to_bits() as i64;
+        if i < 0 {
+            i64::MIN - i
+        } else {
+            i
+        }
+    };
+    key(a).abs_diff(key(b))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Distance in units in the last place.
-    fn ulps(a: f64, b: f64) -> u64 {
-        if a == b {
-            return 0;
-        }
-        let key = |x: f64| {
-            let i = x.to_bits() as i64;
-            if i < 0 {
-                i64::MIN - i
-            } else {
-                i
-            }
-        };
-        key(a).abs_diff(key(b))
-    }
 
     fn samples() -> impl Iterator<Item = f64> {
         let mut rng = crate::rng::Rng::new(7);
