@@ -7,7 +7,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use pamsnake::integration::{simulate, Integrator, Rk4, Schedule, SimSettings};
-use pamsnake::model::{Gait, Model};
+use pamsnake::model::{Gait, Model, Params};
 
 fn model(links: usize) -> Model {
     let mut m = Model::default();
@@ -34,15 +34,21 @@ fn rk4_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("rk4_step");
     for links in [2, 4, 8, 16] {
         let m = rk4_model(links);
-        let dt = Schedule::new(&m, &rk4_settings()).dt;
-        let mut rk4 = Rk4::new(&m);
-        let mut y = vec![0.0; 2 * m.robot.dofs()];
-        let mut t = 0.0;
+        let schedule = Schedule::new(&m, &rk4_settings());
+        let p = Params::of(&m);
+        let mut rk4 = Rk4::<f64>::new(p, links);
+        rk4.dynamics.set_gait(&m.gait);
+        rk4.load(0, &p, &schedule);
+        let rest = vec![0.0; 2 * m.robot.dofs()];
+        rk4.start(true, &rest);
+        let mut quiet = |_, _, _: &[f64], _: &_, _| {};
         group.throughput(Throughput::Elements(1));
         group.bench_function(BenchmarkId::from_parameter(links), |b| {
             b.iter(|| {
-                rk4.step(t, dt, &mut y).unwrap();
-                t += dt;
+                if !rk4.running() {
+                    rk4.start(true, &rest);
+                }
+                rk4.step(&mut quiet);
             })
         });
     }

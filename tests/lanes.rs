@@ -3,14 +3,15 @@
 //! link counts, accepted and rejected steps, saturating chains, designs
 //! that diverge and designs that hit step_limit — whatever the pack, the
 //! order, the refills and the threads; one poisoned design in a pack of
-//! eight leaves its neighbours alone; `--lanes` refuses widths the CPU lacks.
+//! eight leaves its neighbours alone; RK4 designs in lanes match RK4's
+//! reference too; `--lanes` refuses widths the CPU lacks.
 
 use std::process::Command;
 
 use pamsnake::backends::check::random_batch;
 use pamsnake::backends::cpu::{CpuEvaluator, Isa};
 use pamsnake::backends::Evaluator;
-use pamsnake::integration::{simulate, Outcome, Status};
+use pamsnake::integration::{simulate, Integrator, Outcome, Status, StepRule};
 use pamsnake::rng::Rng;
 use pamsnake::scenario::Scenario;
 
@@ -82,6 +83,56 @@ fn the_widest_pack_does_not_depend_on_order_or_refills() {
     for i in [0, 9, 13] {
         let alone = e.evaluate(&batch[i..=i], &mut |_| {}).unwrap();
         assert!(same(&alone[0], &want[i]), "design {i} differs alone");
+    }
+}
+
+/// RK4 designs (at ε = 1 mm/s, where its automatic step is affordable)
+/// with a grid over the step budget, two fixed steps, and one whose state
+/// is not finite after its first step (a NaN spring rate, which RK4's step
+/// rule does not read), mixed with stiff designs.
+fn rk4_batch() -> Vec<Scenario> {
+    let mut batch = random_batch(31, 22, &[2, 3], 0.15);
+    for (i, s) in batch.iter_mut().enumerate().filter(|(i, _)| i % 4 != 3) {
+        s.sim.integrator = Integrator::Rk4;
+        s.model.ground.eps = 1e-3;
+        s.sim.max_steps = if i == 5 { 100 } else { 1_000_000 };
+    }
+    batch[2].sim.dt = StepRule::Fixed(2e-5);
+    batch[6].sim.dt = StepRule::Fixed(5e-3);
+    batch[9].model.robot.k = f64::NAN;
+    batch
+}
+
+#[test]
+fn rk4_lanes_give_the_references_bits() {
+    let batch = rk4_batch();
+    let want = reference(&batch);
+    let rk4 = |i: usize| batch[i].sim.integrator == Integrator::Rk4;
+    assert!(
+        matches!(want[5].status, Status::StepLimit { .. }),
+        "{:?}",
+        want[5].status
+    );
+    assert_eq!((want[2].stats.steps, want[6].stats.steps), (7500, 30));
+    assert!(
+        matches!(want[9].status, Status::Diverged { at } if at > 0.0),
+        "{:?}",
+        want[9].status
+    );
+    let ok = (0..batch.len()).filter(|&i| rk4(i) && want[i].status.is_ok());
+    assert!(ok.count() >= 10);
+    for isa in Isa::supported() {
+        for threads in [1, 2] {
+            let got = CpuEvaluator::new(Some(threads), isa)
+                .evaluate(&batch, &mut |_| {})
+                .unwrap();
+            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert!(
+                    same(g, w),
+                    "{isa}, {threads} thread(s): design {i} differs\n{g:?}\n{w:?}"
+                );
+            }
+        }
     }
 }
 

@@ -9,7 +9,7 @@ pub mod settings;
 pub mod stiff;
 
 pub use outcome::{Outcome, Stats, Status};
-pub use rk4::{over_budget, simulate, simulate_rk4, DivergedAt, Rk4};
+pub use rk4::{over_budget, simulate, simulate_rk4, Rk4};
 pub use schedule::{fast_mode, Schedule, RK4_STABILITY_LIMIT};
 pub use settings::{Integrator, SampleGrid, SimSettings, StepRule};
 pub use stiff::{simulate_stiff, Stiff, Tableau};

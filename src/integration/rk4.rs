@@ -1,72 +1,181 @@
 //! Classical fixed-step RK4 on `(q, q̇)`, kept for comparisons and tests
 //! (`sim.integrator = "rk4"`); its samples are the step ends `t_n = n·dt`.
+//!
+//! Generic over [`Real`] like the stiff integrator: each lane is one design
+//! with its own step, grid and step counter, so the CPU lane engine runs
+//! RK4 designs side by side and the f64 instance is the reference.
 
+use super::outcome::code;
 use super::{Integrator, Outcome, Schedule, SimSettings, Stats, Status};
 use crate::metrics::{Accumulator, Metrics};
-use crate::model::{Dynamics, Model};
+use crate::model::{Dynamics, Model, Params};
+use crate::real::{Mask, Real};
 
-/// Classical RK4 with its stage buffers, for one design.
-pub struct Rk4 {
-    pub dynamics: Dynamics<f64>,
-    k: [Vec<f64>; 4],
-    tmp: Vec<f64>,
+const RUNNING: f64 = code::RUNNING as f64;
+const DONE: f64 = code::DONE as f64;
+const DIVERGED: f64 = code::DIVERGED as f64;
+
+/// Classical RK4 with its stage buffers, for one design or one pack.
+///
+/// [`Rk4::load`] gives a lane its design and grid, [`Rk4::start`] starts
+/// lanes from a state, and [`Rk4::step`] takes one step `t_n → t_{n+1}` in
+/// every running lane, sampling `(t_n, y_n)` on the way (its first stage
+/// is the sample's evaluation).
+pub struct Rk4<R: Real> {
+    pub dynamics: Dynamics<R>,
+    /// Each lane's metrics so far.
+    pub acc: Accumulator<R>,
+    /// Each lane's step (s), step count and first sampled step.
+    dt: R,
+    n_steps: R,
+    first: R,
+    /// The step each lane is at (a whole number), its status code, and the
+    /// time a failed lane stopped.
+    step: R,
+    code: R,
+    at: R,
+    y: Vec<R>,
+    k: [Vec<R>; 4],
+    tmp: Vec<R>,
 }
 
-/// The time at which the state or the mass matrix stopped being usable (s).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DivergedAt(pub f64);
-
-impl Rk4 {
-    pub fn new(model: &Model) -> Self {
-        let dim = 2 * model.robot.dofs();
+impl<R: Real> Rk4<R> {
+    /// Every lane with the numbers `p`; no lane runs until [`Rk4::start`].
+    pub fn new(p: Params<R>, links: usize) -> Self {
+        let dim = 2 * (links + 2);
+        let z = R::zero();
         Self {
-            dynamics: Dynamics::new(model),
-            k: std::array::from_fn(|_| vec![0.0; dim]),
-            tmp: vec![0.0; dim],
+            dynamics: Dynamics::with_params(p, links),
+            acc: Accumulator::default(),
+            dt: z,
+            n_steps: z,
+            first: z,
+            step: z,
+            code: R::splat(DONE),
+            at: z,
+            y: vec![z; dim],
+            k: std::array::from_fn(|_| vec![z; dim]),
+            tmp: vec![z; dim],
         }
     }
 
-    /// First stage: `k1 = f(t_n, y_n)`. Afterwards `self.dynamics.probe`
-    /// describes `(t_n, y_n)`, which is how samples are taken for free.
-    pub fn begin(&mut self, t: f64, y: &[f64]) -> Result<(), DivergedAt> {
-        if self.dynamics.derivative(t, y, &mut self.k[0]) {
-            Ok(())
-        } else {
-            Err(DivergedAt(t))
-        }
+    /// Lane `i` takes the design `p` on `schedule`'s grid.
+    pub fn load(&mut self, i: usize, p: &Params<f64>, schedule: &Schedule) {
+        self.dynamics.set_lane(i, p);
+        self.dt.set_lane(i, schedule.dt);
+        self.n_steps.set_lane(i, schedule.n_steps as f64);
+        self.first.set_lane(i, schedule.first_sample as f64);
     }
 
-    /// The remaining stages of the step begun by [`Rk4::begin`]: `y ← y_{n+1}`.
-    pub fn finish(&mut self, t: f64, dt: f64, y: &mut [f64]) -> Result<(), DivergedAt> {
-        let stages = [(0.5 * dt, 0), (0.5 * dt, 1), (dt, 2)];
-        for (i, (h, from)) in stages.into_iter().enumerate() {
-            for ((tmp, y), k) in self.tmp.iter_mut().zip(y.iter()).zip(&self.k[from]) {
-                *tmp = y + h * k;
+    /// Starts the lanes of `started` from `initial = [q, q̇]` at step 0,
+    /// their metrics cleared; the other lanes are left as they are.
+    pub fn start(&mut self, started: R::Mask, initial: &[f64]) {
+        for (y, &y0) in self.y.iter_mut().zip(initial) {
+            *y = R::select(started, R::splat(y0), *y);
+        }
+        self.acc.clear(started);
+        self.step = R::select(started, R::zero(), self.step);
+        self.code = R::select(started, R::splat(RUNNING), self.code);
+        self.at = R::select(started, R::zero(), self.at);
+    }
+
+    /// Lanes still integrating.
+    #[inline(always)]
+    pub fn running(&self) -> R::Mask {
+        self.code.le(R::splat(RUNNING))
+    }
+
+    /// The state of every lane.
+    pub fn state(&self) -> &[R] {
+        &self.y
+    }
+
+    /// One step in every running lane: the first stage at `(t_n, y_n)`,
+    /// whose probe is sampled (from the first sampled step on) and shown to
+    /// `observe(n, t_n, y_n, dynamics, lanes)`; a lane at its last step is
+    /// done there, the others go on to `y_{n+1}`. A lane whose mass matrix
+    /// cannot be factorised, or whose state is no longer finite, diverges.
+    #[inline(always)]
+    pub fn step(&mut self, observe: &mut impl FnMut(R, R, &[R], &Dynamics<R>, R::Mask)) {
+        let (z, one) = (R::zero(), R::splat(1.0));
+        let dim = self.y.len();
+        let n = dim / 2;
+        let links = self.dynamics.links();
+        let running = self.running();
+        let (dt, step) = (self.dt, self.step);
+        let t = step * dt;
+        let ok = self.dynamics.derivative(t, &self.y, &mut self.k[0]);
+        let fail = |code: &mut R, at: &mut R, lanes: R::Mask, when: R| {
+            *code = R::select(lanes, R::splat(DIVERGED), *code);
+            *at = R::select(lanes, when, *at);
+        };
+        fail(&mut self.code, &mut self.at, running & !ok, t);
+        let live = running & ok;
+        let take = live & step.ge(self.first);
+        let p = *self.dynamics.params();
+        let probe = &self.dynamics.probe;
+        self.acc
+            .add(t, &p, probe, &self.y[n + 3..n + 2 + links], take);
+        observe(step, t, &self.y, &self.dynamics, live);
+        let end = live & step.ge(self.n_steps);
+        self.code = R::select(end, R::splat(DONE), self.code);
+        let mut going = live & !end;
+        if !going.any() {
+            return;
+        }
+        let half = R::splat(0.5) * dt;
+        for (i, (h, from)) in [(half, 0), (half, 1), (dt, 2)].into_iter().enumerate() {
+            for c in 0..dim {
+                self.tmp[c] = self.y[c] + h * self.k[from][c];
             }
-            if !self
+            let ok = self
                 .dynamics
-                .derivative(t + h, &self.tmp, &mut self.k[i + 1])
-            {
-                return Err(DivergedAt(t + h));
-            }
+                .derivative(t + h, &self.tmp, &mut self.k[i + 1]);
+            fail(&mut self.code, &mut self.at, going & !ok, t + h);
+            going = going & ok;
         }
-        let [k1, k2, k3, k4] = &self.k;
-        let mut finite = true;
-        for i in 0..y.len() {
-            y[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            finite &= y[i].is_finite();
+        let sixth = dt / R::splat(6.0);
+        let two = R::splat(2.0);
+        let mut finite = R::Mask::splat(true);
+        for c in 0..dim {
+            let [k1, k2, k3, k4] = [&self.k[0], &self.k[1], &self.k[2], &self.k[3]];
+            let y1 = self.y[c] + sixth * (k1[c] + two * k2[c] + two * k3[c] + k4[c]);
+            finite = finite & y1.finite();
+            self.y[c] = R::select(going, y1, self.y[c]);
         }
-        if finite {
-            Ok(())
-        } else {
-            Err(DivergedAt(t + dt))
-        }
+        fail(&mut self.code, &mut self.at, going & !finite, t + dt);
+        self.step = step + R::select(going & finite, one, z);
     }
 
-    /// One whole step from `(t, y)`.
-    pub fn step(&mut self, t: f64, dt: f64, y: &mut [f64]) -> Result<(), DivergedAt> {
-        self.begin(t, y)?;
-        self.finish(t, dt, y)
+    /// How lane `i` ended: its status (None while running) and steps taken.
+    pub fn finish_of(&self, i: usize) -> (Option<Status>, u64) {
+        let status = Status::from_code(self.code.lane(i) as u32, self.at.lane(i));
+        (status, self.step.lane(i) as u64)
+    }
+}
+
+/// Lane `i`'s outcome once it has ended: its status, metrics over the
+/// schedule's sampled time, and RK4's statistics.
+pub fn outcome_of(rk4: &Rk4<impl Real>, i: usize, model: &Model, schedule: &Schedule) -> Outcome {
+    let (status, steps) = rk4.finish_of(i);
+    let status = status.unwrap_or(Status::Diverged { at: rk4.at.lane(i) });
+    let metrics = if status.is_ok() {
+        rk4.acc
+            .lane(i)
+            .finish(&model.robot, model.ground.g, schedule.sampled_time)
+    } else {
+        Metrics::nan()
+    };
+    Outcome {
+        status,
+        metrics,
+        stats: Stats {
+            integrator: Integrator::Rk4,
+            steps,
+            rejected_steps: 0,
+            rhs_evaluations: 4 * steps + 1,
+            rk4: Some(*schedule),
+        },
     }
 }
 
@@ -79,47 +188,19 @@ pub fn simulate_rk4(
     initial: &[f64],
     mut observe: impl FnMut(u64, f64, &[f64], &Dynamics<f64>),
 ) -> Outcome {
-    let n = model.robot.dofs();
-    let links = model.robot.links;
-    let dt = schedule.dt;
-    let mut rk4 = Rk4::new(model);
-    let p = *rk4.dynamics.params();
-    let mut y = initial.to_vec();
-    let mut acc = Accumulator::default();
-    let stats = |steps: u64| Stats {
-        integrator: Integrator::Rk4,
-        steps,
-        rejected_steps: 0,
-        rhs_evaluations: 4 * steps + 1,
-        rk4: Some(*schedule),
-    };
-    for step in 0..=schedule.n_steps {
-        let t = step as f64 * dt;
-        let result = rk4.begin(t, &y).and_then(|()| {
-            if step >= schedule.first_sample {
-                let probe = &rk4.dynamics.probe;
-                acc.add(t, &p, probe, &y[n + 3..n + 2 + links], true);
-            }
-            observe(step, t, &y, &rk4.dynamics);
-            if step == schedule.n_steps {
-                Ok(())
-            } else {
-                rk4.finish(t, dt, &mut y)
-            }
-        });
-        if let Err(DivergedAt(at)) = result {
-            return Outcome {
-                status: Status::Diverged { at },
-                metrics: Metrics::nan(),
-                stats: stats(step),
-            };
+    let mut rk4 = Rk4::<f64>::new(Params::of(model), model.robot.links);
+    rk4.dynamics.set_gait(&model.gait);
+    rk4.load(0, &Params::of(model), schedule);
+    rk4.start(true, initial);
+    let mut shown = |n: f64, t, y: &[f64], d: &Dynamics<f64>, live| {
+        if live {
+            observe(n as u64, t, y, d);
         }
+    };
+    while rk4.running() {
+        rk4.step(&mut shown);
     }
-    Outcome {
-        status: Status::Ok,
-        metrics: acc.finish(&model.robot, model.ground.g, schedule.sampled_time),
-        stats: stats(schedule.n_steps),
-    }
+    outcome_of(&rk4, 0, model, schedule)
 }
 
 /// The outcome of an RK4 design whose grid needs more than `sim.max_steps`

@@ -179,8 +179,21 @@ impl<R: Real> Dynamics<R> {
         self.evaluate(t, y, dy, true)
     }
 
-    #[inline(always)]
+    /// The one evaluation behind [`Dynamics::derivative`] and
+    /// [`Dynamics::linearise`]. Not inlined into the integrators: it is
+    /// compiled once per width, for that width's instruction set
+    /// ([`Real::vectorised`]), which keeps the integrators' own inlined
+    /// code, and the build, small.
+    #[inline(never)]
     fn evaluate(&mut self, t: R, y: &[R], dy: &mut [R], linearise: bool) -> R::Mask {
+        R::vectorised(
+            #[inline(always)]
+            || self.evaluate_inlined(t, y, dy, linearise),
+        )
+    }
+
+    #[inline(always)]
+    fn evaluate_inlined(&mut self, t: R, y: &[R], dy: &mut [R], linearise: bool) -> R::Mask {
         let n = self.n;
         let (q, qd) = y.split_at(n);
         if linearise {

@@ -149,9 +149,74 @@ impl<const W: usize> Mask for LaneMask<W> {
     }
 }
 
-impl<const W: usize> Real for Lanes<W> {
+/// The instruction set a width's kernels are compiled for
+/// ([`Real::vectorised`]).
+pub trait Width {
+    fn vectorised<T>(f: impl FnOnce() -> T) -> T;
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Width for Lanes<8> {
+    #[inline(always)]
+    fn vectorised<T>(f: impl FnOnce() -> T) -> T {
+        #[target_feature(enable = "avx512f")]
+        unsafe fn avx512<T>(f: impl FnOnce() -> T) -> T {
+            f()
+        }
+        assert!(
+            std::arch::is_x86_feature_detected!("avx512f"),
+            "8 f64 lanes need AVX-512F"
+        );
+        // SAFETY: the CPU has AVX-512F (checked above).
+        unsafe { avx512(f) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Width for Lanes<4> {
+    #[inline(always)]
+    fn vectorised<T>(f: impl FnOnce() -> T) -> T {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn avx2<T>(f: impl FnOnce() -> T) -> T {
+            f()
+        }
+        assert!(
+            std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma"),
+            "4 f64 lanes need AVX2 and FMA"
+        );
+        // SAFETY: the CPU has AVX2 and FMA (checked above).
+        unsafe { avx2(f) }
+    }
+}
+
+/// Widths compiled for the baseline: 2 lanes everywhere (SSE2 on x86_64,
+/// NEON on aarch64), and 4 and 8 off x86_64.
+macro_rules! baseline_width {
+    ($($w:literal),*) => {$(
+        impl Width for Lanes<$w> {
+            #[inline(always)]
+            fn vectorised<T>(f: impl FnOnce() -> T) -> T {
+                f()
+            }
+        }
+    )*};
+}
+baseline_width!(2);
+#[cfg(not(target_arch = "x86_64"))]
+baseline_width!(4, 8);
+
+impl<const W: usize> Real for Lanes<W>
+where
+    Lanes<W>: Width,
+{
     type Mask = LaneMask<W>;
     const LANES: usize = W;
+
+    #[inline(always)]
+    fn vectorised<T>(f: impl FnOnce() -> T) -> T {
+        <Self as Width>::vectorised(f)
+    }
 
     #[inline(always)]
     fn splat(x: f64) -> Self {

@@ -168,7 +168,9 @@ pub fn tanh<R: Real>(x: R) -> R {
     let small = a.lt(c(1.0));
     let y = c(2.0) * R::select(big, c(TANH_SATURATES), a);
     let e = expm1(R::select(small, -y, y));
-    let t = R::select(small, -e / (e + c(2.0)), c(1.0) - c(2.0) / (e + c(2.0)));
+    // −e/(e + 2) below 1, 1 − 2/(e + 2) above: one division for both.
+    let q = R::select(small, -e, c(2.0)) / (e + c(2.0));
+    let t = R::select(small, q, c(1.0) - q);
     let t = R::select(big, c(1.0), t);
     R::select(x.ge(R::zero()), t, -t)
 }

@@ -16,7 +16,7 @@
 pub mod lanes;
 pub mod math;
 
-pub use lanes::{LaneMask, Lanes};
+pub use lanes::{LaneMask, Lanes, Width};
 
 use std::ops::{Add, AddAssign, BitAnd, BitOr, Div, Mul, MulAssign, Neg, Not, Sub, SubAssign};
 
@@ -97,6 +97,16 @@ pub trait Real:
     fn finite(self) -> Self::Mask;
     /// `a` where `mask` is set, `b` elsewhere.
     fn select(mask: Self::Mask, a: Self, b: Self) -> Self;
+
+    /// Runs `f` compiled for this width's instruction set: AVX-512F for 8
+    /// lanes and AVX2 + FMA for 4 on x86_64 (a CPU without them panics),
+    /// the baseline otherwise. A large kernel called through it — the
+    /// dynamics' evaluation — is compiled once per width instead of being
+    /// inlined at each of the integrators' call sites.
+    #[inline(always)]
+    fn vectorised<T>(f: impl FnOnce() -> T) -> T {
+        f()
+    }
 
     #[inline(always)]
     fn zero() -> Self {

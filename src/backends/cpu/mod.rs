@@ -1,7 +1,6 @@
 //! The CPU backend: the lane engine ([`pack`]) at the width of the machine
-//! ([`isa`]), rayon spreading packs over the cores. Designs with the stiff
-//! integrator run in lanes, a pack per link count; `sim.integrator = "rk4"`
-//! designs run one per task on the scalar reference.
+//! ([`isa`]), rayon spreading packs over the cores: designs run in lanes,
+//! a pack per integrator, link count and gait record.
 
 pub mod isa;
 pub mod pack;
@@ -11,7 +10,7 @@ use rayon::prelude::*;
 pub use isa::Isa;
 
 use super::{BackendError, BackendKind, Evaluator, Precision, Progress};
-use crate::integration::{simulate, Integrator, Outcome};
+use crate::integration::{Integrator, Outcome};
 use crate::scenario::Scenario;
 
 /// rayon over lane packs.
@@ -44,16 +43,18 @@ impl CpuEvaluator {
 
     /// The outcomes of `part`, in order.
     fn run(&self, part: &[Scenario]) -> Vec<Outcome> {
-        // Tasks: one per rk4 design, and runs of same-N stiff designs, at
-        // most PACKS_PER_TASK packs each but enough tasks for every thread.
+        // Tasks: runs of designs that can share a pack, at most
+        // PACKS_PER_TASK packs each but enough tasks for every thread.
         let lanes = self.isa.lanes();
         let per_task = part
             .len()
             .div_ceil(self.threads())
             .clamp(lanes, lanes * PACKS_PER_TASK);
-        // A pack's designs share their link count and their gait's record
-        // (a recorded target is one series for the whole pack).
-        let mut packs: std::collections::BTreeMap<(usize, usize), Vec<usize>> = Default::default();
+        // A pack's designs share their integrator, their link count and
+        // their gait's record (a recorded target is one series for the
+        // whole pack).
+        type Key = (bool, usize, usize);
+        let mut packs: std::collections::BTreeMap<Key, Vec<usize>> = Default::default();
         let mut tasks: Vec<Vec<usize>> = Vec::new();
         for (i, s) in part.iter().enumerate() {
             let record = s
@@ -61,13 +62,11 @@ impl CpuEvaluator {
                 .gait
                 .recorded
                 .map_or(0, |r| std::ptr::from_ref(r) as usize);
-            match s.sim.integrator {
-                Integrator::Rk4 => tasks.push(vec![i]),
-                Integrator::Stiff => packs
-                    .entry((s.model.robot.links, record))
-                    .or_default()
-                    .push(i),
-            }
+            let rk4 = s.sim.integrator == Integrator::Rk4;
+            packs
+                .entry((rk4, s.model.robot.links, record))
+                .or_default()
+                .push(i);
         }
         for group in packs.values() {
             tasks.extend(group.chunks(per_task).map(<[usize]>::to_vec));
@@ -78,10 +77,7 @@ impl CpuEvaluator {
                 .into_par_iter()
                 .map(|task| {
                     let designs: Vec<&Scenario> = task.iter().map(|&i| &part[i]).collect();
-                    let out = match designs[0].sim.integrator {
-                        Integrator::Rk4 => vec![simulate(&designs[0].model, &designs[0].sim)],
-                        Integrator::Stiff => pack::run(isa, &designs),
-                    };
+                    let out = pack::run(isa, &designs);
                     (task, out)
                 })
                 .collect()

@@ -1,32 +1,37 @@
-//! The lane engine: a queue of designs with the same link count runs
-//! through one [`Stiff`] pack of `R::LANES` lanes. A lane whose design has
-//! ended (done, diverged, step_limit, step_underflow) hands in its outcome
-//! and takes the next design of the queue, so a pack never waits for its
-//! slowest design; once the queue is empty the tail runs masked.
+//! The lane engine: a queue of designs with the same link count and
+//! integrator runs through one pack of `R::LANES` lanes ([`Stiff`] or
+//! [`Rk4`]). A lane whose design has ended (done, diverged, step_limit,
+//! step_underflow) hands in its outcome and takes the next design of the
+//! queue, so a pack never waits for its slowest design; once the queue is
+//! empty the tail runs masked.
 //!
 //! Each width has an entry point compiled for its instruction set; the
-//! integrator is inlined into it (`#[inline(always)]` down the call tree of
-//! [`Stiff::step`]), so its `Lanes<W>` arithmetic becomes W-wide vector
-//! instructions. Every lane computes what the scalar f64 reference computes
-//! for its design, so outcomes do not depend on the width, the pack, the
-//! order of the queue or the thread.
+//! integrators are inlined into it (`#[inline(always)]` down the call trees
+//! of [`Stiff::step`] and [`Rk4::step`]), so their `Lanes<W>` arithmetic
+//! becomes W-wide vector instructions. Every lane computes what the scalar
+//! f64 reference computes for its design, so outcomes do not depend on the
+//! width, the pack, the order of the queue or the thread.
 
 use super::isa::Isa;
+use crate::integration::rk4::{outcome_of, Rk4};
 use crate::integration::stiff::{outcome, Control, Stiff};
-use crate::integration::Outcome;
+use crate::integration::{over_budget, Integrator, Outcome, Schedule};
 use crate::model::{Dynamics, Params};
 use crate::real::{Lanes, Mask, Real};
 use crate::scenario::Scenario;
 
-/// The outcomes of `designs` (every one with `designs[0]`'s link count and
-/// gait record, and the stiff integrator), in order, on `isa`'s lanes.
+/// The outcomes of `designs` (every one with `designs[0]`'s link count,
+/// gait record and integrator), in order, on `isa`'s lanes.
 pub fn run(isa: Isa, designs: &[&Scenario]) -> Vec<Outcome> {
+    let rk4 = designs
+        .first()
+        .is_some_and(|s| s.sim.integrator == Integrator::Rk4);
     match isa {
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 => {
             assert!(std::arch::is_x86_feature_detected!("avx512f"));
             // SAFETY: the CPU has AVX-512F (checked above).
-            unsafe { avx512(designs) }
+            unsafe { avx512(designs, rk4) }
         }
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 => {
@@ -35,11 +40,11 @@ pub fn run(isa: Isa, designs: &[&Scenario]) -> Vec<Outcome> {
                     && std::arch::is_x86_feature_detected!("fma")
             );
             // SAFETY: the CPU has AVX2 and FMA (checked above).
-            unsafe { avx2(designs) }
+            unsafe { avx2(designs, rk4) }
         }
         #[cfg(target_arch = "aarch64")]
-        Isa::Neon => queue::<Lanes<2>>(designs),
-        Isa::Scalar => queue::<f64>(designs),
+        Isa::Neon => either::<Lanes<2>>(designs, rk4),
+        Isa::Scalar => either::<f64>(designs, rk4),
         #[allow(unreachable_patterns)]
         other => unreachable!("{other:?} is not offered on this architecture"),
     }
@@ -47,59 +52,163 @@ pub fn run(isa: Isa, designs: &[&Scenario]) -> Vec<Outcome> {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn avx512(designs: &[&Scenario]) -> Vec<Outcome> {
-    queue::<Lanes<8>>(designs)
+unsafe fn avx512(designs: &[&Scenario], rk4: bool) -> Vec<Outcome> {
+    either::<Lanes<8>>(designs, rk4)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn avx2(designs: &[&Scenario]) -> Vec<Outcome> {
-    queue::<Lanes<4>>(designs)
+unsafe fn avx2(designs: &[&Scenario], rk4: bool) -> Vec<Outcome> {
+    either::<Lanes<4>>(designs, rk4)
+}
+
+#[inline(always)]
+fn either<R: Real>(designs: &[&Scenario], rk4: bool) -> Vec<Outcome> {
+    if rk4 {
+        queue::<R, Rk4Pack<R>>(designs)
+    } else {
+        queue::<R, Stiff<R>>(designs)
+    }
+}
+
+/// An integrator whose lanes a queue refills.
+trait Pack<R: Real> {
+    /// A pack for designs like `first`, no lane running.
+    fn new(first: &Scenario) -> Self;
+    /// Lane `lane` takes `design` — or None: the design's outcome is known
+    /// without running it (an RK4 grid over its step budget).
+    fn load(&mut self, lane: usize, design: &Scenario) -> Option<Outcome>;
+    fn start(&mut self, lanes: R::Mask);
+    fn running(&self) -> R::Mask;
+    fn step(&mut self);
+    /// The outcome of lane `lane`, which has ended, holding `design`.
+    fn outcome(&self, lane: usize, design: &Scenario) -> Outcome;
+}
+
+impl<R: Real> Pack<R> for Stiff<R> {
+    fn new(first: &Scenario) -> Self {
+        let mut stiff = Stiff::<R>::new(
+            Params::splat(&first.model),
+            first.model.robot.links,
+            Control::splat(&first.sim),
+        );
+        stiff.dynamics.set_gait(&first.model.gait);
+        stiff
+    }
+    fn load(&mut self, lane: usize, s: &Scenario) -> Option<Outcome> {
+        Stiff::load(self, lane, &Params::of(&s.model), &s.sim);
+        None
+    }
+    fn start(&mut self, lanes: R::Mask) {
+        Stiff::start(self, lanes);
+    }
+    #[inline(always)]
+    fn running(&self) -> R::Mask {
+        Stiff::running(self)
+    }
+    #[inline(always)]
+    fn step(&mut self) {
+        Stiff::step(
+            self,
+            false,
+            &mut |_: R, _: &[R], _: &Dynamics<R>, _: R::Mask| {},
+        );
+    }
+    fn outcome(&self, lane: usize, s: &Scenario) -> Outcome {
+        outcome(
+            &s.model,
+            &s.sim,
+            &self.finish_of(lane),
+            &self.acc.lane(lane),
+        )
+    }
+}
+
+/// RK4 lanes with each lane's grid, and the state they start from.
+struct Rk4Pack<R: Real> {
+    rk4: Rk4<R>,
+    schedules: Vec<Option<Schedule>>,
+    rest: Vec<f64>,
+}
+
+impl<R: Real> Pack<R> for Rk4Pack<R> {
+    fn new(first: &Scenario) -> Self {
+        let links = first.model.robot.links;
+        let mut rk4 = Rk4::<R>::new(Params::splat(&first.model), links);
+        rk4.dynamics.set_gait(&first.model.gait);
+        Rk4Pack {
+            rk4,
+            schedules: vec![None; R::LANES],
+            rest: vec![0.0; 2 * (links + 2)],
+        }
+    }
+    fn load(&mut self, lane: usize, s: &Scenario) -> Option<Outcome> {
+        let schedule = Schedule::new(&s.model, &s.sim);
+        if let Some(o) = over_budget(&schedule, &s.sim) {
+            return Some(o);
+        }
+        self.rk4.load(lane, &Params::of(&s.model), &schedule);
+        self.schedules[lane] = Some(schedule);
+        None
+    }
+    fn start(&mut self, lanes: R::Mask) {
+        self.rk4.start(lanes, &self.rest);
+    }
+    #[inline(always)]
+    fn running(&self) -> R::Mask {
+        self.rk4.running()
+    }
+    #[inline(always)]
+    fn step(&mut self) {
+        self.rk4
+            .step(&mut |_: R, _: R, _: &[R], _: &Dynamics<R>, _: R::Mask| {});
+    }
+    fn outcome(&self, lane: usize, s: &Scenario) -> Outcome {
+        let schedule = self.schedules[lane].expect("a running lane has its grid");
+        outcome_of(&self.rk4, lane, &s.model, &schedule)
+    }
 }
 
 /// Runs the queue `designs` through one pack, refilling lanes as they end.
 #[inline(always)]
-fn queue<R: Real>(designs: &[&Scenario]) -> Vec<Outcome> {
+fn queue<R: Real, P: Pack<R>>(designs: &[&Scenario]) -> Vec<Outcome> {
     let Some(first) = designs.first() else {
         return Vec::new();
     };
     let links = first.model.robot.links;
-    let mut stiff = Stiff::<R>::new(
-        Params::splat(&first.model),
-        links,
-        Control::splat(&first.sim),
-    );
-    stiff.dynamics.set_gait(&first.model.gait);
+    let mut pack = P::new(first);
     let mut out: Vec<Option<Outcome>> = vec![None; designs.len()];
     // Which design each lane holds.
     let mut owner: Vec<Option<usize>> = vec![None; R::LANES];
     let mut next = 0;
-    let mut quiet = |_: R, _: &[R], _: &Dynamics<R>, _: R::Mask| {};
     loop {
-        let running = stiff.running();
+        let running = pack.running();
         let mut started = R::Mask::splat(false);
         for (lane, held) in owner.iter_mut().enumerate() {
             if running.lane(lane) {
                 continue;
             }
             if let Some(d) = held.take() {
-                let s = designs[d];
-                let fin = stiff.finish_of(lane);
-                out[d] = Some(outcome(&s.model, &s.sim, &fin, &stiff.acc.lane(lane)));
+                out[d] = Some(pack.outcome(lane, designs[d]));
             }
-            if let Some(s) = designs.get(next) {
+            while let Some(s) = designs.get(next) {
                 debug_assert_eq!(s.model.robot.links, links);
-                stiff.load(lane, &Params::of(&s.model), &s.sim);
-                *held = Some(next);
-                started.set_lane(lane, true);
                 next += 1;
+                match pack.load(lane, s) {
+                    Some(known) => out[next - 1] = Some(known),
+                    None => {
+                        *held = Some(next - 1);
+                        started.set_lane(lane, true);
+                        break;
+                    }
+                }
             }
         }
-        stiff.start(started);
-        if !stiff.running().any() {
+        pack.start(started);
+        if !pack.running().any() {
             break;
         }
-        stiff.step(false, &mut quiet);
+        pack.step();
     }
     out.into_iter()
         .map(|o| o.expect("every design of the queue ran"))
