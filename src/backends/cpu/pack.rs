@@ -8,7 +8,11 @@
 //! Each width has an entry point compiled for its instruction set; the
 //! integrators are inlined into it (`#[inline(always)]` down the call trees
 //! of [`Stiff::step`] and [`Rk4::step`]), so their `Lanes<W>` arithmetic
-//! becomes W-wide vector instructions. Every lane computes what the scalar
+//! becomes W-wide vector instructions. The one large kernel they call, the
+//! dynamics' evaluation, is not inlined: it is compiled once per width for
+//! the same instruction set through [`Real::vectorised`]. The convention:
+//! `#[inline(always)]` on the small generic functions of the hot path, one
+//! `vectorised` boundary per large kernel. Every lane computes what the scalar
 //! f64 reference computes for its design, so outcomes do not depend on the
 //! width, the pack, the order of the queue or the thread.
 
