@@ -1,13 +1,18 @@
 //! Criterion benches of the f64 reference: one RK4 step and a whole 10-s
 //! RK4 simulation at the old ε = 1 mm/s (where RK4's automatic step is
 //! affordable), and a whole default design (T = 4 s, settle 1 s) with the
-//! stiff integrator, at N = 2, 4, 8, 16.
+//! stiff integrator, at N = 2, 4, 8, 16; and one right-hand side, one
+//! linearisation, and a Cholesky factorisation and solve of the n×n mass
+//! matrix on its own (a right-hand side factorises the slightly smaller
+//! N×N Schur complement), at N = 2 … 32: the factorisation's share of a
+//! right-hand side is at most `rhs/cholesky` ÷ `rhs/derivative`.
 //!
 //! `cargo bench --bench integrators`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use pamsnake::integration::{simulate, Integrator, Rk4, Schedule, SimSettings};
-use pamsnake::model::{Gait, Model, Params};
+use pamsnake::linalg::{cholesky_factor, cholesky_solve_factored};
+use pamsnake::model::{Dynamics, Gait, Model, Params};
 
 fn model(links: usize) -> Model {
     let mut m = Model::default();
@@ -91,5 +96,38 @@ fn stiff(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, rk4_step, whole_simulation, stiff);
+fn rhs(c: &mut Criterion) {
+    let mut group = c.benchmark_group("rhs");
+    for links in [2, 4, 8, 16, 32] {
+        let m = model(links);
+        let n = m.robot.dofs();
+        let mut d = Dynamics::<f64>::new(&m);
+        // A bent, moving state: every joint at 0.2 rad, sliding forward.
+        let mut y = vec![0.0; 2 * n];
+        for a in 3..n {
+            y[a] = 0.2;
+            y[n + a] = 0.5;
+        }
+        y[n] = 0.01;
+        let mut dy = vec![0.0; 2 * n];
+        group.bench_function(BenchmarkId::new("derivative", links), |b| {
+            b.iter(|| d.derivative(0.1, &y, &mut dy))
+        });
+        group.bench_function(BenchmarkId::new("linearise", links), |b| {
+            b.iter(|| d.linearise(0.1, &y, &mut dy))
+        });
+        let mass = d.mass().to_vec();
+        let (mut l, mut rhs) = (mass.clone(), vec![1.0; n]);
+        group.bench_function(BenchmarkId::new("cholesky", links), |b| {
+            b.iter(|| {
+                l.copy_from_slice(&mass);
+                assert!(cholesky_factor(&mut l, n));
+                cholesky_solve_factored(&l, n, &mut rhs);
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, rk4_step, whole_simulation, stiff, rhs);
 criterion_main!(benches);
