@@ -252,3 +252,26 @@ fn the_gpu_kernel_follows_a_recorded_gait_as_the_reference_does() {
     let failures = a.failures(Precision::F64);
     assert!(failures.is_empty(), "{failures:#?}");
 }
+
+#[test]
+fn loading_the_same_record_again_shares_it_instead_of_leaking_a_copy() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "sine.csv", &sine_csv(4, 40));
+    let body = "[robot]\nlinks = 4\n[gait]\nkind = \"recorded\"\nfile = \"sine.csv\"\nrepeat = true\nperiod_s = 2.0\n";
+    let a = scenario(dir.path(), body).model.gait.recorded.unwrap();
+    let b = scenario(dir.path(), body).model.gait.recorded.unwrap();
+    assert!(
+        std::ptr::eq(a, b),
+        "the same record loaded twice is one gait"
+    );
+    // Different settings of the same file are a different gait.
+    let c = scenario(
+        dir.path(),
+        &body.replace("period_s = 2.0", "period_s = 2.0\nharmonics = 3"),
+    )
+    .model
+    .gait
+    .recorded
+    .unwrap();
+    assert!(!std::ptr::eq(a, c) && c.fourier.harmonics == 3);
+}

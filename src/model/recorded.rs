@@ -5,8 +5,10 @@ use std::path::PathBuf;
 
 use super::fourier::Fourier;
 
-/// A joint-angle record and the series fitted to it. Built once per file
-/// load and kept for the process (`&'static`), so scenarios stay cheap to copy.
+/// A joint-angle record and the series fitted to it. Built when a file is
+/// loaded and kept for the process (`&'static`), so scenarios stay cheap to
+/// copy; loading the same record again returns the same one
+/// (`scenario::gait`'s `intern`), so repeated loads do not leak.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RecordedGait {
     /// The file, resolved against the scenario's folder.

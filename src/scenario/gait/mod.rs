@@ -292,7 +292,7 @@ pub fn parse(
         ));
         }
     }
-    Ok(Some(Box::leak(Box::new(RecordedGait {
+    Ok(Some(intern(RecordedGait {
         file,
         columns: layout.columns,
         time_unit: layout.time_unit,
@@ -302,5 +302,24 @@ pub fn parse(
         phi,
         notes,
         fourier,
-    }))))
+    })))
+}
+
+/// The one process-wide copy of `gait`. Recorded gaits are `&'static` so
+/// that scenarios, their settings and the GPU's batches stay cheap to copy;
+/// a fit, a sweep or a search reads its file once and shares the reference
+/// in every evaluation, so nothing is allocated per evaluation. What is
+/// parsed again — the same file loaded many times (a Python loop of
+/// `Scenario.from_toml`, the fuzz tests) — finds the gait it made before
+/// instead of leaking another copy: memory grows with the number of
+/// distinct records (file contents and settings), not with the loads.
+fn intern(gait: RecordedGait) -> &'static RecordedGait {
+    static GAITS: std::sync::Mutex<Vec<&'static RecordedGait>> = std::sync::Mutex::new(Vec::new());
+    let mut gaits = GAITS.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(&known) = gaits.iter().find(|&&g| *g == gait) {
+        return known;
+    }
+    let new: &'static RecordedGait = Box::leak(Box::new(gait));
+    gaits.push(new);
+    new
 }
