@@ -352,12 +352,14 @@ pub fn profile_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
     Ok(())
 }
 
-/// A key's unit as its name states it (`kp_nm_per_rad` → N·m/rad), or "–".
+/// A key's unit as its name states it (`kp_nm_per_rad` → N·m/rad), or
+/// "dimensionless" (friction coefficients, κ, tolerances).
 fn key_unit(name: &str) -> &'static str {
     match name {
-        n if n.ends_with("_mm") => "mm",
-        n if n.ends_with("_mm_s") => "mm/s",
+        // Longest suffixes first: `k_n_per_mm` is in N/mm, not mm.
         n if n.ends_with("_n_per_mm") => "N/mm",
+        n if n.ends_with("_mm_s") => "mm/s",
+        n if n.ends_with("_mm") => "mm",
         n if n.ends_with("_nm_per_rad") => "N·m/rad",
         n if n.ends_with("_nms_per_rad") => "N·m·s/rad",
         n if n.ends_with("_deg") => "deg",
@@ -366,5 +368,32 @@ fn key_unit(name: &str) -> &'static str {
         n if n.ends_with("_m_s2") => "m/s²",
         n if n.ends_with("_s") => "s",
         _ => "dimensionless",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::key_unit;
+
+    #[test]
+    fn every_fittable_key_has_its_unit_on_the_profile_axis() {
+        use crate::scenario::{Kind, KEYS};
+        for k in KEYS.iter().filter(|k| k.kind == Kind::Real) {
+            let want = match k.name {
+                "k_n_per_mm" => "N/mm",
+                "eps_mm_s" => "mm/s",
+                "kp_nm_per_rad" => "N·m/rad",
+                "kd_nms_per_rad" => "N·m·s/rad",
+                "m_kg" => "kg",
+                "g_m_s2" => "m/s²",
+                "frequency_hz" => "Hz",
+                n if n.ends_with("_deg") => "deg",
+                n if n.ends_with("_mm") => "mm",
+                n if n.ends_with("_s") => "s",
+                "contraction_limit" | "mu_n" | "mu_f" | "mu_b" | "rtol" | "atol" => "dimensionless",
+                other => panic!("`{other}`: which unit is its axis in?"),
+            };
+            assert_eq!(key_unit(k.name), want, "{}", k.path());
+        }
     }
 }
