@@ -12,7 +12,9 @@ pub enum Kind {
     Joint(usize),
     /// Forward speed v_t (mm/s).
     Speed,
-    /// The centre of mass's displacement from the window's first sample (mm).
+    /// The centre of mass's path (mm): measured as displacement from the
+    /// window's first sample, simulated placed so that its mean over the
+    /// window is the measured path's ([`Trace::com_shift`]).
     Com,
 }
 
@@ -336,13 +338,32 @@ impl Trace {
                 .map(|&t| [self.at(t, |k| self.vt[k]) * 1000.0, 0.0])
                 .collect(),
             Kind::Com => {
-                let c = |t: f64, i: usize| self.at(t, |k| self.com[k][i]) * 1000.0;
-                let (x0, y0) = (c(times[0], 0), c(times[0], 1));
+                let shift = self.com_shift(exp, signal, offset);
                 times
                     .iter()
-                    .map(|&t| [c(t, 0) - x0, c(t, 1) - y0])
+                    .map(|&t| {
+                        let c = |i: usize| self.at(t, |k| self.com[k][i]) * 1000.0 + shift[i];
+                        [c(0), c(1)]
+                    })
                     .collect()
             }
         }
+    }
+
+    /// What to add to the simulated centre of mass (mm, the simulation's
+    /// frame) to compare it with the measured path: the difference of the
+    /// two paths' means over the window's samples. The tracker's origin is
+    /// known only to within its noise; referring both paths to one noisy
+    /// sample (the first) would add that sample's error to every residual,
+    /// correlated, and the reported σ would not see it (docs/fitting.md).
+    pub fn com_shift(&self, exp: &Experiment, signal: &Signal, offset: f64) -> [f64; 2] {
+        let n = signal.values.len() as f64;
+        let mut shift = [0.0; 2];
+        for (t, m) in exp.sim_times(offset).zip(&signal.values) {
+            for (i, s) in shift.iter_mut().enumerate() {
+                *s += (m[i] - self.at(t, |k| self.com[k][i]) * 1000.0) / n;
+            }
+        }
+        shift
     }
 }

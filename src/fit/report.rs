@@ -242,7 +242,19 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
         "v_t (mm/s)",
         &speed,
     )?;
+    // The simulated path as the misfit compares it: shifted onto the
+    // measured one's mean (or, with no path measured, from its first sample).
     let k0 = window.first().copied().unwrap_or(0);
+    let shift = exp
+        .signals
+        .iter()
+        .find(|s| s.kind == Kind::Com)
+        .map(|s| tr.com_shift(exp, s, r.offset))
+        .unwrap_or_else(|| {
+            tr.com
+                .get(k0)
+                .map_or([0.0; 2], |c| [-1000.0 * c[0], -1000.0 * c[1]])
+        });
     let mut com = vec![
         Series {
             label: "measured",
@@ -260,8 +272,8 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
                 .iter()
                 .map(|&k| {
                     (
-                        1000.0 * (tr.com[k][0] - tr.com[k0][0]),
-                        1000.0 * (tr.com[k][1] - tr.com[k0][1]),
+                        1000.0 * tr.com[k][0] + shift[0],
+                        1000.0 * tr.com[k][1] + shift[1],
                     )
                 })
                 .collect(),
@@ -270,7 +282,7 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
     com.retain(|s| !s.points.is_empty());
     panel(
         &panels[3],
-        "Centre of mass displacement over the window",
+        "Centre of mass path (measured from its first sample; simulated on its mean)",
         "x (mm)",
         "y (mm)",
         &com,
