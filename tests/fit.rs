@@ -46,18 +46,25 @@ fn study(dir: &Path, truth: &str, seed: u64, signals: &str, variables: &str, fit
     path.display().to_string()
 }
 
-// Fails on main (8 of 12 within 2σ; seed 1's search stops at kp's bound
-// with a misfit above the truth's): the fit's search and its linearised
-// uncertainty are not robust yet. Issue 11 stays open for it; run with
-// `cargo test --release --test fit -- --ignored`.
+/// A 2σ interval covers 95% of the time when σ is right. Over 8 noisy
+/// records of one robot (3 estimates each) at least 90% of the estimates
+/// must lie within 2σ of the truth, every σ must mean something (the 2σ
+/// interval excludes 0, and the variable is identifiable), and every fit
+/// must reach the truth's misfit (within Δχ² = 1): a fit stuck in a worse
+/// local minimum fails even if its σ happens to cover the truth.
+/// docs/fitting.md has the same check over 16 seeds.
 #[test]
-#[ignore = "the fit's search and linearised σ are not robust yet (issue 11 open): 8/12 within 2σ"]
 fn friction_and_gain_are_recovered_within_the_reported_uncertainty() {
+    // More seeds for a closer look: PAMSNAKE_FIT_SEEDS=16 (docs/fitting.md).
+    let seeds: u64 = std::env::var("PAMSNAKE_FIT_SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(8);
     let truth = "[robot]\nlinks = 4\n[ground]\nmu_n = 0.6\nmu_f = 0.07\n[control]\nkp_nm_per_rad = 22.0\n[sim]\nduration_s = 3.0\nsettle_s = 0.5\n";
     let want = [0.6, 0.07, 22.0];
     let (mut inside, mut total) = (0, 0);
     let mut lines = Vec::new();
-    for seed in 1..=4u64 {
+    for seed in 1..=seeds {
         let dir = tempfile::tempdir().unwrap();
         let path = study(
             dir.path(),
@@ -65,40 +72,53 @@ fn friction_and_gain_are_recovered_within_the_reported_uncertainty() {
             seed,
             "{ phi1 = 1.0, phi2 = 1.0, phi3 = 1.0, com = 1.0, vt = 0.2 }",
             "\"ground.mu_n\" = [0.2, 1.2]\n\"ground.mu_f\" = [0.01, 0.2]\n\"control.kp_nm_per_rad\" = [5.0, 60.0]",
-            &format!("population = 8\ngenerations = 8\npolish = 6\nprofile_points = 5\nseed = {seed}"),
+            &format!("population = 8\ngenerations = 8\nprofile_points = 5\nseed = {seed}"),
         );
         let s = FitStudy::load(Path::new(&path), &[]).unwrap();
         let r = fit::fit(&s, |_| {});
         assert!(!r.worse_than_start, "seed {seed}");
         let at_truth = s.evaluate(&want).unwrap().1.total;
-        eprintln!(
-            "seed {seed}: misfit {} at the fit, {at_truth} at the truth",
+        // The least-squares minimum lies at or below the truth's misfit;
+        // Δχ² = 1 of slack, in the mean weighted squared residual.
+        let dof = (s.experiment.residual_count() - want.len()) as f64;
+        lines.push(format!(
+            "seed {seed}: misfit {:.6} at the fit, {at_truth:.6} at the truth",
             r.misfit.total
+        ));
+        assert!(
+            r.misfit.total.powi(2) <= at_truth.powi(2) * (1.0 + 1.0 / dof),
+            "seed {seed}: the fit's misfit {} exceeds the truth's {at_truth}:\n{}",
+            r.misfit.total,
+            fit::report::summary(&s, &r)
         );
-        for (e, &w) in r.estimates.iter().zip(&want) {
-            // The uncertainty must mean something: under 30% of the value.
+        for ((e, &w), v) in r.estimates.iter().zip(&want).zip(&s.variables) {
             assert!(
                 e.not_identifiable.is_none(),
-                "seed {seed}: {:?}",
+                "seed {seed} {}: {:?}",
+                v.name,
                 e.not_identifiable
             );
+            assert!(
+                e.sigma.is_finite() && 2.0 * e.sigma < e.value.abs(),
+                "seed {seed} {}: {} ± {} does not exclude 0 at 2σ",
+                v.name,
+                e.value,
+                e.sigma
+            );
             total += 1;
-            if (e.value - w).abs() <= 2.0 * e.sigma {
+            let z = (e.value - w) / e.sigma;
+            if z.abs() <= 2.0 {
                 inside += 1;
             }
             lines.push(format!(
-                "seed {seed}: {} ± {:.3e} (true {w})",
-                e.value, e.sigma
+                "  {}: {:.5} ± {:.3e} (true {w}, {z:+.2}σ)",
+                v.name, e.value, e.sigma
             ));
         }
     }
-    // A 2σ interval covers 95% of the time; allow 2 misses in 12.
-    assert!(
-        inside + 2 >= total,
-        "{inside}/{total} within 2σ:\n{}",
-        lines.join("\n")
-    );
-    eprintln!("{inside}/{total} within 2σ:\n{}", lines.join("\n"));
+    let report = format!("{inside}/{total} within 2σ:\n{}", lines.join("\n"));
+    eprintln!("{report}");
+    assert!(10 * inside >= 9 * total, "{report}");
 }
 
 #[test]

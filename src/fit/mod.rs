@@ -2,10 +2,13 @@
 //! recorded experiment. A population optimiser (CMA-ES or DE, over the unit
 //! box of the variables' bounds) proposes whole generations, evaluated in
 //! parallel on the f64 reference (trajectories are needed, which the batched
-//! GPU evaluator does not return); Levenberg–Marquardt steps then polish the
-//! best point, and the residuals' Jacobian there gives each parameter's
-//! standard error. A misfit slice across each variable's bounds shows
-//! whether the data can see it at all.
+//! GPU evaluator does not return); bounded Levenberg–Marquardt then polishes
+//! several distinct good points of the search to convergence, and the
+//! residuals' Jacobian at the best gives each parameter's standard error. A
+//! misfit slice across each variable's bounds shows whether the data can see
+//! it at all. Every simulation of a fit runs at a tightened integrator
+//! tolerance ([`Settings::tolerance`]): the finite differences need a trace
+//! that is smooth in the parameters. docs/fitting.md says why each choice.
 
 pub mod experiment;
 pub mod report;
@@ -51,10 +54,17 @@ pub struct Settings {
     pub population: usize,
     /// Generations (default 20).
     pub generations: usize,
-    /// Levenberg–Marquardt iterations after the search (default 8).
+    /// Most Levenberg–Marquardt iterations per start (default 30; 0: no
+    /// polish). Each start stops earlier once it has converged.
     pub polish: usize,
+    /// How many distinct good points of the search are polished (default 3).
+    pub starts: usize,
     /// Points of each variable's misfit slice (default 21).
     pub profile_points: usize,
+    /// The stiff integrator's `rtol` and `atol` for every simulation of the
+    /// fit (default 1e-8; the scenario's own where they are tighter). The
+    /// fitted scenario keeps the scenario's own tolerances.
+    pub tolerance: f64,
     pub seed: u64,
 }
 
@@ -64,12 +74,33 @@ impl Default for Settings {
             optimizer: "cmaes",
             population: 12,
             generations: 20,
-            polish: 8,
+            polish: 30,
+            starts: 3,
             profile_points: 21,
+            tolerance: DEFAULT_TOLERANCE,
             seed: 1,
         }
     }
 }
+
+/// The fit's integrator tolerance (docs/fitting.md: at the default 1e-6 the
+/// residuals jump by ~1e-5 between neighbouring parameter values as the
+/// adaptive steps change, at 1e-8 by ~1e-9, for 10% more time).
+pub const DEFAULT_TOLERANCE: f64 = 1e-8;
+
+/// Finite-difference step of the Jacobians (the polish's forward, the
+/// covariance's central), unit coordinates (docs/fitting.md: the truncation error is
+/// ~1e-3 of the derivative there, the residuals' roughness at the fit's
+/// tolerance ~1e-5 of it).
+const STEP: f64 = 1e-3;
+
+/// Two starts of the polish are distinct when this far apart (unit coordinates, Euclidean).
+const SEPARATION: f64 = 0.1;
+
+/// A start has converged when the Gauss–Newton step predicts, or an accepted
+/// step gains, less than this fraction of the mean weighted squared
+/// residual (Δχ² < 0.01).
+const CONVERGED: f64 = 0.01;
 
 /// A scenario, an experiment and what to fit.
 #[derive(Clone, Debug)]
@@ -83,13 +114,15 @@ pub struct FitStudy {
     pub warnings: Vec<String>,
 }
 
-const FIT_KEYS: [&str; 7] = [
+const FIT_KEYS: [&str; 9] = [
     "variables",
     "optimizer",
     "population",
     "generations",
     "polish",
+    "starts",
     "profile_points",
+    "tolerance",
     "seed",
 ];
 
@@ -141,6 +174,20 @@ impl FitStudy {
                 };
                 continue;
             }
+            if k == "tolerance" {
+                settings.tolerance = item
+                    .as_value()
+                    .and_then(crate::scenario::number)
+                    .filter(|x| *x >= 1e-14 && *x <= 1e-3)
+                    .ok_or_else(|| {
+                        source.error(
+                            fit,
+                            k,
+                            "`fit.tolerance` must be a number from 1e-14 to 1e-3 (the integrator's rtol and atol during the fit)",
+                        )
+                    })?;
+                continue;
+            }
             let n = item
                 .as_integer()
                 .filter(|n| *n >= 0 && *n <= 100_000)
@@ -155,6 +202,7 @@ impl FitStudy {
                 "population" => settings.population = n.max(4),
                 "generations" => settings.generations = n,
                 "polish" => settings.polish = n,
+                "starts" => settings.starts = n.max(1),
                 "profile_points" => settings.profile_points = n.max(3),
                 _ => settings.seed = n as u64,
             }
@@ -283,9 +331,19 @@ impl FitStudy {
         Some((s, offset))
     }
 
-    /// The simulation at `x` and its misfit; None when it is invalid or fails.
+    /// The scenario and offset at `x` as the fit simulates it: with the
+    /// integrator's tolerances tightened to [`Settings::tolerance`].
+    pub fn simulated_at(&self, x: &[f64]) -> Option<(Scenario, f64)> {
+        let (mut s, offset) = self.scenario_at(x)?;
+        s.sim.rtol = s.sim.rtol.min(self.settings.tolerance);
+        s.sim.atol = s.sim.atol.min(self.settings.tolerance);
+        Some((s, offset))
+    }
+
+    /// The simulation at `x` (at the fit's tolerance) and its misfit; None
+    /// when it is invalid or fails.
     pub fn evaluate(&self, x: &[f64]) -> Option<(Trace, Misfit)> {
-        let (s, offset) = self.scenario_at(x)?;
+        let (s, offset) = self.simulated_at(x)?;
         let trace = Trace::of(&s)?;
         let misfit = Misfit::of(&self.experiment, &trace, offset);
         misfit.total.is_finite().then_some((trace, misfit))
@@ -293,7 +351,7 @@ impl FitStudy {
 
     /// Residuals at `x`, in the misfit's weighting (`√a_i r_i`), or None.
     fn weighted_residuals(&self, x: &[f64]) -> Option<Vec<f64>> {
-        let (s, offset) = self.scenario_at(x)?;
+        let (s, offset) = self.simulated_at(x)?;
         let trace = Trace::of(&s)?;
         let r = residuals(&self.experiment, &trace, offset);
         let out: Vec<f64> = r
@@ -382,15 +440,54 @@ pub struct Estimate {
     pub not_identifiable: Option<String>,
 }
 
+/// Why one start of the polish stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stop {
+    /// The Gauss–Newton step predicts, or the last step gained, less than
+    /// Δχ² = 0.01.
+    Converged,
+    /// No damped step lowered the misfit (a kink or the integrator's noise
+    /// floor): a local minimum as far as the residuals can tell.
+    NoBetterStep,
+    /// `fit.polish` iterations ran out first.
+    IterationLimit,
+    /// A simulation of the Jacobian failed.
+    Failed,
+}
+
+impl Stop {
+    pub fn describe(self) -> &'static str {
+        match self {
+            Stop::Converged => "converged",
+            Stop::NoBetterStep => "no step lowers the misfit",
+            Stop::IterationLimit => "NOT CONVERGED (iteration limit `fit.polish`)",
+            Stop::Failed => "a simulation failed",
+        }
+    }
+}
+
+/// One start of the polish: from a good point of the global search.
+#[derive(Clone, Debug)]
+pub struct Polished {
+    /// Where it started and ended (file units), with the total misfits there.
+    pub from: Vec<f64>,
+    pub from_misfit: f64,
+    pub to: Vec<f64>,
+    pub misfit: f64,
+    pub iterations: usize,
+    pub stop: Stop,
+}
+
 /// What a fit found.
 #[derive(Clone, Debug)]
 pub struct FitResult {
     pub estimates: Vec<Estimate>,
     pub start_misfit: Option<Misfit>,
     pub misfit: Misfit,
-    /// The fitted scenario and offset.
+    /// The fitted scenario (the scenario's own tolerances) and offset.
     pub scenario: Scenario,
     pub offset: f64,
+    /// The fitted simulation, at the fit's tolerance.
     pub trace: Trace,
     /// The fit is no better than the starting design.
     pub worse_than_start: bool,
@@ -399,6 +496,8 @@ pub struct FitResult {
     /// Estimated noise per signal (file units): the best fit's RMS, corrected
     /// for the fitted degrees of freedom.
     pub noise: Vec<f64>,
+    /// The polish's starts, in the order of their search misfits.
+    pub starts: Vec<Polished>,
 }
 
 /// A simulation with no result scores this.
@@ -435,8 +534,9 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
             study.settings.seed,
         )),
     };
-    let (mut best_u, mut best) = (start_u.clone(), score(&start_u));
-    sims += 1;
+    // Every point the search scores; the polish starts from the best distinct ones.
+    let start_score = start_misfit.as_ref().map_or(FAILED, |m| m.total);
+    let mut seen: Vec<(Vec<f64>, f64)> = vec![(start_u.clone(), start_score)];
     for g in 0..study.settings.generations {
         if opt.converged() {
             break;
@@ -453,77 +553,53 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
             })
             .collect();
         opt.tell(&fitness);
-        for (u, &s) in pop.iter().zip(&scores) {
-            if s < best {
-                best = s;
-                best_u = u.clone();
-            }
-        }
+        seen.extend(pop.into_iter().zip(scores));
+        let best = seen.iter().map(|p| p.1).fold(FAILED, f64::min);
         progress(&format!("generation {}: best misfit {best:.6}", g + 1));
     }
-    // Levenberg–Marquardt on the weighted residuals, in unit coordinates.
-    // Central differences with step h (unit coordinates): the valley across
-    // a ridge is narrow. A larger step for the covariance (3e-3, tried) made
-    // the coverage worse, not better (docs/fitting.md).
-    let (h_polish, h_cov) = (1e-4, 1e-4);
-    let jacobian = |u: &[f64], h: f64| -> Option<(DVector<f64>, DMatrix<f64>)> {
-        let r0 = study.weighted_residuals(&to_x(u))?;
-        let cols: Vec<Option<Vec<f64>>> = (0..d)
-            .into_par_iter()
-            .map(|i| {
-                let (mut up, mut dn) = (u.to_vec(), u.to_vec());
-                let (a, b) = ((u[i] + h).min(1.0), (u[i] - h).max(0.0));
-                up[i] = a;
-                dn[i] = b;
-                let (rp, rm) = (
-                    study.weighted_residuals(&to_x(&up))?,
-                    study.weighted_residuals(&to_x(&dn))?,
-                );
-                Some(rp.iter().zip(&rm).map(|(p, m)| (p - m) / (a - b)).collect())
-            })
-            .collect();
-        let mut j = DMatrix::zeros(r0.len(), d);
-        for (i, c) in cols.into_iter().enumerate() {
-            j.set_column(i, &DVector::from_vec(c?));
-        }
-        Some((DVector::from_vec(r0), j))
-    };
-    let mut lambda = 1e-3;
-    for _ in 0..study.settings.polish {
-        let Some((r, j)) = jacobian(&best_u, h_polish) else {
-            break;
-        };
-        sims += 1 + 2 * d;
-        let jtj = j.transpose() * &j;
-        let g = j.transpose() * &r;
-        let mut improved = false;
-        for _ in 0..4 {
-            let mut a = jtj.clone();
-            for i in 0..d {
-                a[(i, i)] += lambda * jtj[(i, i)].max(1e-12);
+    seen.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let (mut best_u, mut best) = seen[0].clone();
+    // Levenberg–Marquardt on the weighted residuals, in unit coordinates,
+    // from several distinct good points (the misfit has local minima: a
+    // single start ended at kp's bound with a misfit above the truth's).
+    let mut candidates: Vec<(Vec<f64>, f64)> = Vec::new();
+    if study.settings.polish > 0 {
+        for (u, s) in seen.iter().filter(|p| p.1.is_finite()) {
+            if candidates.iter().all(|(c, _)| distance(c, u) >= SEPARATION) {
+                candidates.push((u.clone(), *s));
+                if candidates.len() == study.settings.starts {
+                    break;
+                }
             }
-            let Some(step) = a.lu().solve(&(-&g)) else {
-                break;
+        }
+    }
+    let polished: Vec<(Polished, Vec<f64>, usize)> = candidates
+        .par_iter()
+        .map(|(u, s)| {
+            let (run, u_end, n) = polish(study, u, study.settings.polish);
+            let run = Polished {
+                from: to_x(u),
+                from_misfit: *s,
+                ..run
             };
-            let trial: Vec<f64> = best_u
-                .iter()
-                .zip(step.iter())
-                .map(|(u, s)| (u + s).clamp(0.0, 1.0))
-                .collect();
-            let s = score(&trial);
-            sims += 1;
-            if s < best {
-                best = s;
-                best_u = trial;
-                lambda = (lambda / 10.0).max(1e-9);
-                improved = true;
-                break;
-            }
-            lambda *= 10.0;
+            (run, u_end, n)
+        })
+        .collect();
+    let mut starts = Vec::new();
+    for (run, u, n) in polished {
+        sims += n;
+        progress(&format!(
+            "polish from misfit {:.6}: {:.6} after {} iteration(s), {}",
+            run.from_misfit,
+            run.misfit,
+            run.iterations,
+            run.stop.describe()
+        ));
+        if run.misfit < best {
+            best = run.misfit;
+            best_u = u;
         }
-        if !improved {
-            break;
-        }
+        starts.push(run);
     }
     progress(&format!("polished: misfit {best:.6}"));
     let best_x = to_x(&best_u);
@@ -538,9 +614,17 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
         (Trace::default(), failed)
     });
     sims += 1;
-    // Noise per signal: the best fit's RMS with n/(n − d) for the fitted parameters.
+    // Noise per signal: the best fit's RMS with n/(n − p) for the p fitted
+    // constants (the d variables, and the centre of mass path's x and y
+    // offsets).
     let n = study.experiment.residual_count() as f64;
-    let dof = (n / (n - d as f64).max(1.0)).sqrt();
+    let offsets = 2 * study
+        .experiment
+        .signals
+        .iter()
+        .filter(|s| s.kind == Kind::Com)
+        .count();
+    let dof = (n / (n - (d + offsets) as f64).max(1.0)).sqrt();
     let noise: Vec<f64> = misfit.per_signal.iter().map(|r| r * dof).collect();
     // Sandwich covariance of the weighted least squares:
     // (JᵀAJ)⁻¹ JᵀAΣAJ (JᵀAJ)⁻¹, Σ the per-signal noise variance.
@@ -556,47 +640,48 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
             std::iter::repeat_n(sd, s.values.len() * per)
         })
         .collect();
-    let mut sigmas = vec![f64::INFINITY; d];
-    if let Some((_, j)) = jacobian(&best_u, h_cov) {
-        sims += 2 * d;
+    let weights = study.weights();
+    let covariance = |h: &[f64]| -> Option<Vec<f64>> {
+        let j = jacobian(study, &best_u, h)?;
         // j holds √a ∂r/∂u; Σ_w = a σ² on the diagonal.
-        let weights = study.weights();
         let jtj = j.transpose() * &j;
         let mut meat = DMatrix::zeros(d, d);
         for (row, (a, s)) in weights.iter().zip(&sigma_of_residual).enumerate() {
             let jr = j.row(row);
             meat += jr.transpose() * jr * (a * s * s);
         }
-        if let Some(inv) = jtj
-            .clone()
+        let inv = jtj
             .try_inverse()
-            .filter(|m| m.iter().all(|v| v.is_finite()))
-        {
-            let cov = &inv * meat * &inv;
-            for (i, v) in vars.iter().enumerate() {
-                let var_u = cov[(i, i)];
-                if var_u >= 0.0 {
-                    sigmas[i] = var_u.sqrt() * (v.hi - v.lo);
-                }
-            }
-        }
-    }
-    // Slices: each variable across its bounds, the others at the fit.
-    let chi2 = |m: &Misfit| -> f64 {
-        study
-            .experiment
-            .signals
-            .iter()
-            .zip(&m.per_signal)
-            .zip(&noise)
-            .map(|((s, r), sd)| {
-                // A centre-of-mass sample counts x and y.
-                let per = if s.kind == Kind::Com { 2.0 } else { 1.0 };
-                per * s.values.len() as f64 * (r / sd.max(1e-300)).powi(2)
-            })
-            .sum()
+            .filter(|m| m.iter().all(|v| v.is_finite()))?;
+        let cov = &inv * meat * &inv;
+        Some(
+            vars.iter()
+                .enumerate()
+                .map(|(i, v)| {
+                    let var_u = cov[(i, i)];
+                    if var_u >= 0.0 {
+                        var_u.sqrt() * (v.hi - v.lo)
+                    } else {
+                        f64::INFINITY
+                    }
+                })
+                .collect(),
+        )
     };
-    let chi2_best = chi2(&misfit);
+    // Central differences of step STEP: the secant over ±1σ instead
+    // (iterated from the tangent's σ) was tried and covered worse — at a
+    // kink it settles on a narrower valley (docs/fitting.md).
+    let sigmas = covariance(&vec![STEP; d]).unwrap_or_else(|| vec![f64::INFINITY; d]);
+    sims += 2 * d;
+    // Slices: each variable across its bounds, the others at the fit.
+    // Δχ² of a slice: the rise of the fit's own objective Σ a r² (the
+    // misfit squared) in units of its mean per residual at the fit,
+    // ss/(n − p). With weights proportional to 1/noise² this is the usual
+    // Δχ²; with others it still measures the misfit the fit minimised (a χ²
+    // weighted by the noise instead had minima elsewhere, and slices dipped
+    // below the fit).
+    let unit = misfit.total.powi(2) / (n - (d + offsets) as f64).max(1.0);
+    let chi2 = |m: &Misfit| -> f64 { (m.total.powi(2) - misfit.total.powi(2)) / unit };
     let points = study.settings.profile_points;
     let mut estimates = Vec::new();
     for (i, v) in vars.iter().enumerate() {
@@ -620,7 +705,7 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
                 u[i] = ui;
                 let x = to_x(&u);
                 match study.evaluate(&x) {
-                    Some((_, m)) => (x[i], m.total, chi2(&m) - chi2_best),
+                    Some((_, m)) => (x[i], m.total, chi2(&m)),
                     None => (x[i], f64::NAN, f64::NAN),
                 }
             })
@@ -666,5 +751,237 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
         worse_than_start,
         simulations: sims,
         noise,
+        starts,
     }
+}
+
+fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// The weighted residuals' Jacobian at `u` (unit coordinates) by central
+/// differences of half-width `h[i]`, one-sided at a bound.
+fn jacobian(study: &FitStudy, u: &[f64], h: &[f64]) -> Option<DMatrix<f64>> {
+    let d = u.len();
+    let to_x = |u: &[f64]| -> Vec<f64> {
+        study
+            .variables
+            .iter()
+            .zip(u)
+            .map(|(v, &ui)| v.value(ui))
+            .collect()
+    };
+    let cols: Vec<Option<Vec<f64>>> = (0..d)
+        .into_par_iter()
+        .map(|i| {
+            let (mut up, mut dn) = (u.to_vec(), u.to_vec());
+            let (a, b) = ((u[i] + h[i]).min(1.0), (u[i] - h[i]).max(0.0));
+            up[i] = a;
+            dn[i] = b;
+            let (rp, rm) = rayon::join(
+                || study.weighted_residuals(&to_x(&up)),
+                || study.weighted_residuals(&to_x(&dn)),
+            );
+            let (rp, rm) = (rp?, rm?);
+            Some(rp.iter().zip(&rm).map(|(p, m)| (p - m) / (a - b)).collect())
+        })
+        .collect();
+    let mut cols = cols.into_iter();
+    let first = cols.next()??;
+    let mut j = DMatrix::zeros(first.len(), d);
+    j.set_column(0, &DVector::from_vec(first));
+    for (i, c) in cols.enumerate() {
+        j.set_column(i + 1, &DVector::from_vec(c?));
+    }
+    Some(j)
+}
+
+/// The damped Gauss–Newton trial from `u` (unit coordinates) over the
+/// variables `free`: `(A + λ diag A) δ = −g` with `A = JᵀJ`, `g = Jᵀr`.
+/// A variable the step would carry out of the box is put on its bound and
+/// the step solved again for the rest (a clamped step is not the damped
+/// step of the box's problem, and can gain next to nothing while a proper
+/// one gains much), until the step stays inside.
+fn damped_step(
+    a: &DMatrix<f64>,
+    g: &DVector<f64>,
+    u: &[f64],
+    free: &[usize],
+    lambda: f64,
+) -> Option<Vec<f64>> {
+    let mut trial = u.to_vec();
+    let mut free = free.to_vec();
+    let mut placed: Vec<usize> = Vec::new();
+    loop {
+        let m = free.len();
+        if m == 0 {
+            return Some(trial);
+        }
+        // The displacement of the variables already placed on a bound moves
+        // the others' right-hand side: −(g_f + A_fp δ_p).
+        let rhs = DVector::from_fn(m, |p, _| {
+            let i = free[p];
+            -(g[i]
+                + placed
+                    .iter()
+                    .map(|&k| a[(i, k)] * (trial[k] - u[k]))
+                    .sum::<f64>())
+        });
+        let mut damped = DMatrix::from_fn(m, m, |p, q| a[(free[p], free[q])]);
+        for p in 0..m {
+            damped[(p, p)] += lambda * a[(free[p], free[p])].max(1e-12);
+        }
+        let step = damped.lu().solve(&rhs)?;
+        let out: Vec<usize> = (0..m)
+            .filter(|&p| !(0.0..=1.0).contains(&(u[free[p]] + step[p])))
+            .collect();
+        if out.is_empty() {
+            for (p, &i) in free.iter().enumerate() {
+                trial[i] = u[i] + step[p];
+            }
+            return Some(trial);
+        }
+        for &p in out.iter().rev() {
+            let i = free.remove(p);
+            trial[i] = (u[i] + step[p]).clamp(0.0, 1.0);
+            placed.push(i);
+        }
+    }
+}
+
+/// The polish's Jacobian at `u`, whose residuals `r` are known: forward
+/// differences of step [`STEP`] (backward at the upper bound), `d`
+/// simulations instead of central differences' `2d`. The polish needs only
+/// a descent direction and a convergence test, which an O(STEP) error in
+/// the derivative does not move by more than ~1e-3 in unit coordinates, far
+/// below any σ; the covariance takes central differences.
+fn forward_jacobian(study: &FitStudy, u: &[f64], r: &DVector<f64>) -> Option<DMatrix<f64>> {
+    let d = u.len();
+    let cols: Vec<Option<Vec<f64>>> = (0..d)
+        .into_par_iter()
+        .map(|i| {
+            let mut up = u.to_vec();
+            up[i] = if u[i] + STEP <= 1.0 {
+                u[i] + STEP
+            } else {
+                u[i] - STEP
+            };
+            let x: Vec<f64> = study
+                .variables
+                .iter()
+                .zip(&up)
+                .map(|(v, &ui)| v.value(ui))
+                .collect();
+            let rp = study.weighted_residuals(&x)?;
+            let h = up[i] - u[i];
+            Some(rp.iter().zip(r.iter()).map(|(p, m)| (p - m) / h).collect())
+        })
+        .collect();
+    let mut j = DMatrix::zeros(r.len(), d);
+    for (i, c) in cols.into_iter().enumerate() {
+        j.set_column(i, &DVector::from_vec(c?));
+    }
+    Some(j)
+}
+
+/// Bounded Levenberg–Marquardt from `u0` (unit coordinates) for at most
+/// `iterations` Jacobians: a variable at a bound whose gradient points out
+/// of the box is held there (the step is solved for the others), every
+/// trial is projected into the box, and the run stops once the undamped
+/// Gauss–Newton step predicts, or an accepted step gains, less than
+/// Δχ² = 0.01 (measured in the mean weighted squared residual). Returns the run (its `from` fields
+/// left for the caller), the end point and the simulations used.
+fn polish(study: &FitStudy, u0: &[f64], iterations: usize) -> (Polished, Vec<f64>, usize) {
+    let d = u0.len();
+    let to_x = |u: &[f64]| -> Vec<f64> {
+        study
+            .variables
+            .iter()
+            .zip(u)
+            .map(|(v, &ui)| v.value(ui))
+            .collect()
+    };
+    let mut sims = 1;
+    let mut u = u0.to_vec();
+    let done = |u: Vec<f64>, f: f64, it: usize, stop: Stop, sims: usize| {
+        (
+            Polished {
+                from: Vec::new(),
+                from_misfit: f64::NAN,
+                to: to_x(&u),
+                misfit: f.sqrt(),
+                iterations: it,
+                stop,
+            },
+            u,
+            sims,
+        )
+    };
+    let Some(r0) = study.weighted_residuals(&to_x(&u)) else {
+        return done(u, FAILED, 0, Stop::Failed, sims);
+    };
+    let mut r = DVector::from_vec(r0);
+    let mut f = r.norm_squared();
+    let dof = (r.len() as f64 - d as f64).max(1.0);
+    let mut lambda = 1e-3;
+    for it in 0..iterations {
+        let Some(j) = forward_jacobian(study, &u, &r) else {
+            return done(u, f, it, Stop::Failed, sims);
+        };
+        sims += d;
+        let a = j.transpose() * &j;
+        let g = j.transpose() * &r;
+        // Variables held at a bound: the descent direction −g points out.
+        let free: Vec<usize> = (0..d)
+            .filter(|&i| !((u[i] <= 0.0 && g[i] > 0.0) || (u[i] >= 1.0 && g[i] < 0.0)))
+            .collect();
+        let m = free.len();
+        if m == 0 {
+            return done(u, f, it, Stop::Converged, sims);
+        }
+        let af = DMatrix::from_fn(m, m, |p, q| a[(free[p], free[q])]);
+        let gf = DVector::from_fn(m, |p, _| g[free[p]]);
+        // The undamped step's predicted decrease of Σ a r²: gᵀ (JᵀJ)⁻¹ g.
+        let gain = af
+            .clone()
+            .lu()
+            .solve(&gf)
+            .map_or(f64::INFINITY, |x| gf.dot(&x));
+        let enough = CONVERGED * f / dof;
+        if gain < enough {
+            return done(u, f, it, Stop::Converged, sims);
+        }
+        let mut improved = false;
+        for _ in 0..10 {
+            let Some(trial) = damped_step(&a, &g, &u, &free, lambda) else {
+                break;
+            };
+            sims += 1;
+            if let Some(rt) = study.weighted_residuals(&to_x(&trial)) {
+                let ft: f64 = rt.iter().map(|v| v * v).sum();
+                if ft < f {
+                    let small = f - ft < enough;
+                    (u, r, f) = (trial, DVector::from_vec(rt), ft);
+                    if small {
+                        // The step gained less than Δχ² = 0.01: the misfit's
+                        // floor is rough on that scale (docs/fitting.md), and
+                        // the linearised gain no longer predicts the next step's.
+                        return done(u, f, it + 1, Stop::Converged, sims);
+                    }
+                    lambda = (lambda / 10.0).max(1e-9);
+                    improved = true;
+                    break;
+                }
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            return done(u, f, it + 1, Stop::NoBetterStep, sims);
+        }
+    }
+    done(u, f, iterations, Stop::IterationLimit, sims)
 }

@@ -56,14 +56,32 @@ pub fn summary(study: &FitStudy, r: &FitResult) -> String {
         "total", "", start, r.misfit.total
     );
     out += &format!(
-        "\nuncertainty: linearised standard errors (sandwich covariance of the weighted least squares from the residuals' Jacobian at the fit, noise per signal estimated from the fitted residuals; approximate where the misfit is not quadratic, e.g. along a ridge); identifiability: a misfit slice across each variable's bounds, the others held at the fit ({} simulations in all)\n",
-        r.simulations
+        "\npolish (Levenberg–Marquardt from {} distinct point(s) of the {} search):\n",
+        r.starts.len(),
+        study.settings.optimizer
+    );
+    for p in &r.starts {
+        out += &format!(
+            "  misfit {:.6} -> {:.6} in {} iteration(s): {}\n",
+            p.from_misfit,
+            p.misfit,
+            p.iterations,
+            p.stop.describe()
+        );
+    }
+    out += &format!(
+        "\nuncertainty: linearised standard errors — the sandwich covariance of the weighted least squares from the residuals' Jacobian at the fit (central differences, step 1e-3 of each variable's range), the noise per signal estimated from the fitted residuals; approximate where the misfit is not quadratic over ±1σ (a ridge, a kink); identifiability: a misfit slice across each variable's bounds, the others held at the fit\nsimulations: {} in all, at rtol = atol = {:e} (the fit's tolerance; fitted.toml keeps the scenario's own)\n",
+        r.simulations,
+        study.settings.tolerance,
     );
     if r.worse_than_start {
-        out += "\nTHE FIT IS NO BETTER THAN THE STARTING DESIGN: the search found no design with a smaller misfit; fitted.toml holds the best point found, which is not an improvement\n";
+        out += &format!("\n{NOT_IMPROVED}\n");
     }
     out
 }
+
+/// What the summary, fitted.toml and the command say when nothing beat the start.
+pub const NOT_IMPROVED: &str = "THE FIT IS NO BETTER THAN THE STARTING DESIGN: the search and the polish found no design with a smaller misfit; fitted.toml holds the best point found, which is no better than the start: it is not a fit";
 
 /// `fitted.toml`: the fitted scenario, with what it fits in a header.
 pub fn fitted_toml(study: &FitStudy, r: &FitResult) -> String {
@@ -73,6 +91,9 @@ pub fn fitted_toml(study: &FitStudy, r: &FitResult) -> String {
         study.experiment.file.display(),
         r.misfit.total
     );
+    if r.worse_than_start {
+        out += &format!("# {NOT_IMPROVED}\n");
+    }
     for (v, e) in study.variables.iter().zip(&r.estimates) {
         out += &format!(
             "# {} = {} ± {:.3e}{}\n",
