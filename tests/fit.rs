@@ -171,6 +171,26 @@ fn a_fit_that_does_not_improve_on_the_start_says_so() {
     let r = fit::fit(&s, |_| {});
     assert!(r.worse_than_start);
     assert!(fit::report::summary(&s, &r).contains("NO BETTER THAN THE STARTING DESIGN"));
+    assert!(fit::report::fitted_toml(&s, &r).contains("NO BETTER THAN THE STARTING DESIGN"));
+    // The command writes its outputs, to look at, and exits 3 saying why.
+    let out = dir.path().join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_pamsnake"))
+        .arg("fit")
+        .arg(&path)
+        .args(["--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("the fit is no better than the starting design"),
+        "{err}"
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("NO BETTER THAN THE STARTING DESIGN"));
+    for f in ["fitted.toml", "residuals.csv", "summary.txt", "fit.png"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
 }
 
 #[test]

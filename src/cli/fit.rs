@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
-use super::BadInput;
+use super::{BadInput, NotImproved};
 use crate::fit::{self, report, FitStudy};
 
 #[derive(clap::Args, Debug)]
@@ -57,7 +57,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.out.display()
     );
     if result.worse_than_start {
-        eprintln!("warning: the fit is no better than the starting design");
+        return Err(NotImproved(not_improved(&args, &result)).into());
     }
     Ok(())
+}
+
+/// Exit code 3's message: the outputs are written (to look at), but they are not a fit.
+fn not_improved(args: &Args, r: &fit::FitResult) -> String {
+    let start = r
+        .start_misfit
+        .as_ref()
+        .map_or("failed".to_string(), |m| format!("{:.6}", m.total));
+    format!(
+        "the fit is no better than the starting design (weighted RMS misfit {start} at the start, {:.6} at the best point found): {} holds that point's outputs, which are not a fit; widen the bounds, raise `fit.generations` or check the experiment's columns and window",
+        r.misfit.total,
+        args.out.display()
+    )
 }

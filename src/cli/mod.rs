@@ -57,6 +57,20 @@ impl std::fmt::Display for BadInput {
 
 impl std::error::Error for BadInput {}
 
+/// A command that ran and wrote its outputs, but whose result is not what
+/// was asked for: `pamsnake fit` found nothing better than the starting
+/// design (exit code 3).
+#[derive(Debug)]
+pub struct NotImproved(pub String);
+
+impl std::fmt::Display for NotImproved {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for NotImproved {}
+
 /// Runs a parsed command line; returns the process exit code.
 pub fn run(cli: Cli) -> ExitCode {
     let result = match cli.command {
@@ -84,6 +98,9 @@ pub fn run(cli: Cli) -> ExitCode {
                     )
                 );
             eprintln!("error: {e:#}");
+            if e.downcast_ref::<NotImproved>().is_some() {
+                return ExitCode::from(3);
+            }
             ExitCode::from(if bad_input { 2 } else { 1 })
         }
     }
