@@ -56,14 +56,32 @@ pub fn summary(study: &FitStudy, r: &FitResult) -> String {
         "total", "", start, r.misfit.total
     );
     out += &format!(
-        "\nuncertainty: linearised standard errors (sandwich covariance of the weighted least squares from the residuals' Jacobian at the fit, noise per signal estimated from the fitted residuals; approximate where the misfit is not quadratic, e.g. along a ridge); identifiability: a misfit slice across each variable's bounds, the others held at the fit ({} simulations in all)\n",
-        r.simulations
+        "\npolish (Levenberg–Marquardt from {} distinct point(s) of the {} search):\n",
+        r.starts.len(),
+        study.settings.optimizer
+    );
+    for p in &r.starts {
+        out += &format!(
+            "  misfit {:.6} -> {:.6} in {} iteration(s): {}\n",
+            p.from_misfit,
+            p.misfit,
+            p.iterations,
+            p.stop.describe()
+        );
+    }
+    out += &format!(
+        "\nuncertainty: linearised standard errors — the sandwich covariance of the weighted least squares from the residuals' Jacobian at the fit (central differences, step 1e-3 of each variable's range), the noise per signal estimated from the fitted residuals; approximate where the misfit is not quadratic over ±1σ (a ridge, a kink); identifiability: a misfit slice across each variable's bounds, the others held at the fit\nsimulations: {} in all, at rtol = atol = {:e} (the fit's tolerance; fitted.toml keeps the scenario's own)\n",
+        r.simulations,
+        study.settings.tolerance,
     );
     if r.worse_than_start {
-        out += "\nTHE FIT IS NO BETTER THAN THE STARTING DESIGN: the search found no design with a smaller misfit; fitted.toml holds the best point found, which is not an improvement\n";
+        out += &format!("\n{NOT_IMPROVED}\n");
     }
     out
 }
+
+/// What the summary, fitted.toml and the command say when nothing beat the start.
+pub const NOT_IMPROVED: &str = "THE FIT IS NO BETTER THAN THE STARTING DESIGN: the search and the polish found no design with a smaller misfit; fitted.toml holds the best point found, which is no better than the start: it is not a fit";
 
 /// `fitted.toml`: the fitted scenario, with what it fits in a header.
 pub fn fitted_toml(study: &FitStudy, r: &FitResult) -> String {
@@ -73,6 +91,9 @@ pub fn fitted_toml(study: &FitStudy, r: &FitResult) -> String {
         study.experiment.file.display(),
         r.misfit.total
     );
+    if r.worse_than_start {
+        out += &format!("# {NOT_IMPROVED}\n");
+    }
     for (v, e) in study.variables.iter().zip(&r.estimates) {
         out += &format!(
             "# {} = {} ± {:.3e}{}\n",
@@ -242,7 +263,19 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
         "v_t (mm/s)",
         &speed,
     )?;
+    // The simulated path as the misfit compares it: shifted onto the
+    // measured one's mean (or, with no path measured, from its first sample).
     let k0 = window.first().copied().unwrap_or(0);
+    let shift = exp
+        .signals
+        .iter()
+        .find(|s| s.kind == Kind::Com)
+        .map(|s| tr.com_shift(exp, s, r.offset))
+        .unwrap_or_else(|| {
+            tr.com
+                .get(k0)
+                .map_or([0.0; 2], |c| [-1000.0 * c[0], -1000.0 * c[1]])
+        });
     let mut com = vec![
         Series {
             label: "measured",
@@ -260,8 +293,8 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
                 .iter()
                 .map(|&k| {
                     (
-                        1000.0 * (tr.com[k][0] - tr.com[k0][0]),
-                        1000.0 * (tr.com[k][1] - tr.com[k0][1]),
+                        1000.0 * tr.com[k][0] + shift[0],
+                        1000.0 * tr.com[k][1] + shift[1],
                     )
                 })
                 .collect(),
@@ -270,7 +303,7 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
     com.retain(|s| !s.points.is_empty());
     panel(
         &panels[3],
-        "Centre of mass displacement over the window",
+        "Centre of mass path (measured from its first sample; simulated on its mean)",
         "x (mm)",
         "y (mm)",
         &com,
@@ -352,12 +385,14 @@ pub fn profile_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
     Ok(())
 }
 
-/// A key's unit as its name states it (`kp_nm_per_rad` → N·m/rad), or "–".
+/// A key's unit as its name states it (`kp_nm_per_rad` → N·m/rad), or
+/// "dimensionless" (friction coefficients, κ, tolerances).
 fn key_unit(name: &str) -> &'static str {
     match name {
-        n if n.ends_with("_mm") => "mm",
-        n if n.ends_with("_mm_s") => "mm/s",
+        // Longest suffixes first: `k_n_per_mm` is in N/mm, not mm.
         n if n.ends_with("_n_per_mm") => "N/mm",
+        n if n.ends_with("_mm_s") => "mm/s",
+        n if n.ends_with("_mm") => "mm",
         n if n.ends_with("_nm_per_rad") => "N·m/rad",
         n if n.ends_with("_nms_per_rad") => "N·m·s/rad",
         n if n.ends_with("_deg") => "deg",
@@ -366,5 +401,32 @@ fn key_unit(name: &str) -> &'static str {
         n if n.ends_with("_m_s2") => "m/s²",
         n if n.ends_with("_s") => "s",
         _ => "dimensionless",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::key_unit;
+
+    #[test]
+    fn every_fittable_key_has_its_unit_on_the_profile_axis() {
+        use crate::scenario::{Kind, KEYS};
+        for k in KEYS.iter().filter(|k| k.kind == Kind::Real) {
+            let want = match k.name {
+                "k_n_per_mm" => "N/mm",
+                "eps_mm_s" => "mm/s",
+                "kp_nm_per_rad" => "N·m/rad",
+                "kd_nms_per_rad" => "N·m·s/rad",
+                "m_kg" => "kg",
+                "g_m_s2" => "m/s²",
+                "frequency_hz" => "Hz",
+                n if n.ends_with("_deg") => "deg",
+                n if n.ends_with("_mm") => "mm",
+                n if n.ends_with("_s") => "s",
+                "contraction_limit" | "mu_n" | "mu_f" | "mu_b" | "rtol" | "atol" => "dimensionless",
+                other => panic!("`{other}`: which unit is its axis in?"),
+            };
+            assert_eq!(key_unit(k.name), want, "{}", k.path());
+        }
     }
 }
