@@ -52,7 +52,10 @@ fn study(dir: &Path, truth: &str, seed: u64, signals: &str, variables: &str, fit
 /// interval excludes 0, and the variable is identifiable), and every fit
 /// must reach the truth's misfit (within Δχ² = 1): a fit stuck in a worse
 /// local minimum fails even if its σ happens to cover the truth.
-/// docs/fitting.md has the same check over 16 seeds.
+/// Seeds 1–8 give 23/24. Over 16 seeds (PAMSNAKE_FIT_SEEDS=16) it is 42/48
+/// and fails: seed 11 is a genuine 3σ tail, and seed 15's fit lands in a
+/// narrow dimple of the misfit whose local σ is far too small
+/// (docs/fitting.md §6–7).
 #[test]
 fn friction_and_gain_are_recovered_within_the_reported_uncertainty() {
     // More seeds for a closer look: PAMSNAKE_FIT_SEEDS=16 (docs/fitting.md).
