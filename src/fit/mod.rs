@@ -85,7 +85,7 @@ impl Default for Settings {
 
 /// The fit's integrator tolerance (docs/fitting.md: at the default 1e-6 the
 /// residuals jump by ~1e-5 between neighbouring parameter values as the
-/// adaptive steps change, at 1e-8 by ~1e-9, for 10% more time).
+/// adaptive steps change, at 1e-8 by ~1e-9, for 10–20% more time).
 pub const DEFAULT_TOLERANCE: f64 = 1e-8;
 
 /// Finite-difference step of the Jacobians (the polish's forward, the
