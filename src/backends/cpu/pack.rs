@@ -79,8 +79,8 @@ fn either<R: Real>(designs: &[&Scenario], rk4: bool) -> Vec<Outcome> {
 trait Pack<R: Real> {
     /// A pack for designs like `first`, no lane running.
     fn new(first: &Scenario) -> Self;
-    /// Lane `lane` takes `design` — or None: the design's outcome is known
-    /// without running it (an RK4 grid over its step budget).
+    /// Lane `lane` takes `design` (None), or the design's outcome is known
+    /// without running it (Some: an RK4 grid over its step budget).
     fn load(&mut self, lane: usize, design: &Scenario) -> Option<Outcome>;
     fn start(&mut self, lanes: R::Mask);
     fn running(&self) -> R::Mask;
