@@ -41,6 +41,23 @@ fn reference(batch: &[Scenario]) -> Vec<Outcome> {
     batch.iter().map(|s| simulate(&s.model, &s.sim)).collect()
 }
 
+/// Every width this CPU runs, on 1 and 2 threads, gives `want` bit for bit.
+fn every_width_matches(batch: &[Scenario], want: &[Outcome]) {
+    for isa in Isa::supported() {
+        for threads in [1, 2] {
+            let got = CpuEvaluator::new(Some(threads), isa)
+                .evaluate(batch, &mut |_| {})
+                .unwrap();
+            for (i, (g, w)) in got.iter().zip(want).enumerate() {
+                assert!(
+                    same(g, w),
+                    "{isa}, {threads} thread(s): design {i} differs\n{g:?}\n{w:?}"
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn every_width_gives_the_references_bits() {
     let batch = mixed_batch();
@@ -51,21 +68,8 @@ fn every_width_gives_the_references_bits() {
     assert!(ended(|s| !s.is_ok() && !matches!(s, Status::StepLimit { .. })) >= 2);
     assert!(want.iter().any(|o| o.stats.rejected_steps > 0));
     assert!(want.iter().any(|o| o.metrics.saturated_fraction > 0.0));
-    let widths = Isa::supported();
-    eprintln!("widths on this CPU: {widths:?}");
-    for isa in widths {
-        for threads in [1, 2] {
-            let got = CpuEvaluator::new(Some(threads), isa)
-                .evaluate(&batch, &mut |_| {})
-                .unwrap();
-            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
-                assert!(
-                    same(g, w),
-                    "{isa}, {threads} thread(s): design {i} differs\n{g:?}\n{w:?}"
-                );
-            }
-        }
-    }
+    eprintln!("widths on this CPU: {:?}", Isa::supported());
+    every_width_matches(&batch, &want);
 }
 
 #[test]
@@ -121,19 +125,7 @@ fn rk4_lanes_give_the_references_bits() {
     );
     let ok = (0..batch.len()).filter(|&i| rk4(i) && want[i].status.is_ok());
     assert!(ok.count() >= 10);
-    for isa in Isa::supported() {
-        for threads in [1, 2] {
-            let got = CpuEvaluator::new(Some(threads), isa)
-                .evaluate(&batch, &mut |_| {})
-                .unwrap();
-            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
-                assert!(
-                    same(g, w),
-                    "{isa}, {threads} thread(s): design {i} differs\n{g:?}\n{w:?}"
-                );
-            }
-        }
-    }
+    every_width_matches(&batch, &want);
 }
 
 #[test]

@@ -127,6 +127,15 @@ const FIT_KEYS: [&str; 9] = [
 ];
 
 impl FitStudy {
+    /// The variables' values at `u`, their unit-box coordinates.
+    pub fn to_x(&self, u: &[f64]) -> Vec<f64> {
+        self.variables
+            .iter()
+            .zip(u)
+            .map(|(v, &ui)| v.value(ui))
+            .collect()
+    }
+
     /// Reads a study file; `overrides` are `--set section.key=value`.
     pub fn load(path: &std::path::Path, overrides: &[String]) -> Result<Self, ConfigError> {
         let source = Source::read(path)?;
@@ -507,7 +516,7 @@ const FAILED: f64 = f64::INFINITY;
 pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
     let vars = &study.variables;
     let d = vars.len();
-    let to_x = |u: &[f64]| -> Vec<f64> { vars.iter().zip(u).map(|(v, &ui)| v.value(ui)).collect() };
+    let to_x = |u: &[f64]| study.to_x(u);
     let start_x = study.start_values();
     let start_u: Vec<f64> = vars.iter().zip(&start_x).map(|(v, &x)| v.unit(x)).collect();
     let mut sims = 0usize;
@@ -767,14 +776,7 @@ fn distance(a: &[f64], b: &[f64]) -> f64 {
 /// differences of half-width `h[i]`, one-sided at a bound.
 fn jacobian(study: &FitStudy, u: &[f64], h: &[f64]) -> Option<DMatrix<f64>> {
     let d = u.len();
-    let to_x = |u: &[f64]| -> Vec<f64> {
-        study
-            .variables
-            .iter()
-            .zip(u)
-            .map(|(v, &ui)| v.value(ui))
-            .collect()
-    };
+    let to_x = |u: &[f64]| study.to_x(u);
     let cols: Vec<Option<Vec<f64>>> = (0..d)
         .into_par_iter()
         .map(|i| {
@@ -897,14 +899,7 @@ fn forward_jacobian(study: &FitStudy, u: &[f64], r: &DVector<f64>) -> Option<DMa
 /// left for the caller), the end point and the simulations used.
 fn polish(study: &FitStudy, u0: &[f64], iterations: usize) -> (Polished, Vec<f64>, usize) {
     let d = u0.len();
-    let to_x = |u: &[f64]| -> Vec<f64> {
-        study
-            .variables
-            .iter()
-            .zip(u)
-            .map(|(v, &ui)| v.value(ui))
-            .collect()
-    };
+    let to_x = |u: &[f64]| study.to_x(u);
     let mut sims = 1;
     let mut u = u0.to_vec();
     let done = |u: Vec<f64>, f: f64, it: usize, stop: Stop, sims: usize| {

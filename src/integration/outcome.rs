@@ -91,3 +91,23 @@ pub struct Outcome {
     pub metrics: Metrics,
     pub stats: Stats,
 }
+
+impl Outcome {
+    /// The outcome of a lane that ended with status `code` (at time `at`
+    /// if it failed): the metrics from `metrics` if it ran to the end,
+    /// NaN otherwise. A lane only ends with a final code; any other reads
+    /// as diverged.
+    pub fn of_lane(code: f64, at: f64, metrics: impl FnOnce() -> Metrics, stats: Stats) -> Self {
+        let status = Status::from_code(code as u32, at).unwrap_or(Status::Diverged { at });
+        let metrics = if status.is_ok() {
+            metrics()
+        } else {
+            Metrics::nan()
+        };
+        Outcome {
+            status,
+            metrics,
+            stats,
+        }
+    }
+}

@@ -146,37 +146,28 @@ impl<R: Real> Rk4<R> {
         fail(&mut self.code, &mut self.at, going & !finite, t + dt);
         self.step = step + R::select(going & finite, one, z);
     }
-
-    /// How lane `i` ended: its status (None while running) and steps taken.
-    pub fn finish_of(&self, i: usize) -> (Option<Status>, u64) {
-        let status = Status::from_code(self.code.lane(i) as u32, self.at.lane(i));
-        (status, self.step.lane(i) as u64)
-    }
 }
 
 /// Lane `i`'s outcome once it has ended: its status, metrics over the
 /// schedule's sampled time, and RK4's statistics.
 pub fn outcome_of(rk4: &Rk4<impl Real>, i: usize, model: &Model, schedule: &Schedule) -> Outcome {
-    let (status, steps) = rk4.finish_of(i);
-    let status = status.unwrap_or(Status::Diverged { at: rk4.at.lane(i) });
-    let metrics = if status.is_ok() {
-        rk4.acc
-            .lane(i)
-            .finish(&model.robot, model.ground.g, schedule.sampled_time)
-    } else {
-        Metrics::nan()
-    };
-    Outcome {
-        status,
-        metrics,
-        stats: Stats {
+    let steps = rk4.step.lane(i) as u64;
+    Outcome::of_lane(
+        rk4.code.lane(i),
+        rk4.at.lane(i),
+        || {
+            rk4.acc
+                .lane(i)
+                .finish(&model.robot, model.ground.g, schedule.sampled_time)
+        },
+        Stats {
             integrator: Integrator::Rk4,
             steps,
             rejected_steps: 0,
             rhs_evaluations: 4 * steps + 1,
             rk4: Some(*schedule),
         },
-    }
+    )
 }
 
 /// Simulates `model` with RK4 on `schedule` from state `initial = [q, q̇]`,

@@ -41,9 +41,9 @@
 //! Twin: `stiff_run`, `stiff_attempt` and `stiff_sample` in shaders/simulate.wgsl.
 
 use super::outcome::code;
-use super::{Outcome, SampleGrid, SimSettings, Stats, Status};
+use super::{Outcome, SampleGrid, SimSettings, Stats};
 use crate::linalg::{lu_factor, lu_solve};
-use crate::metrics::{Accumulator, Metrics};
+use crate::metrics::Accumulator;
 use crate::model::{Dynamics, Model, Params};
 use crate::real::{Mask, Real};
 
@@ -668,24 +668,17 @@ pub fn outcome(
     fin: &Finish<f64>,
     acc: &Accumulator<f64>,
 ) -> Outcome {
-    // A lane only leaves the loop with a final code.
-    let status =
-        Status::from_code(fin.code as u32, fin.at).unwrap_or(Status::Diverged { at: fin.at });
     let grid = SampleGrid::new(sim);
-    let metrics = if status.is_ok() {
-        acc.finish(&model.robot, model.ground.g, grid.sampled_time)
-    } else {
-        Metrics::nan()
-    };
-    Outcome {
-        status,
-        metrics,
-        stats: Stats {
+    Outcome::of_lane(
+        fin.code,
+        fin.at,
+        || acc.finish(&model.robot, model.ground.g, grid.sampled_time),
+        Stats {
             integrator: super::Integrator::Stiff,
             steps: fin.steps as u64,
             rejected_steps: fin.rejected as u64,
             rhs_evaluations: fin.rhs as u64,
             rk4: None,
         },
-    }
+    )
 }

@@ -155,40 +155,29 @@ pub trait Width {
     fn vectorised<T>(f: impl FnOnce() -> T) -> T;
 }
 
-#[cfg(target_arch = "x86_64")]
-impl Width for Lanes<8> {
-    #[inline(always)]
-    fn vectorised<T>(f: impl FnOnce() -> T) -> T {
-        #[target_feature(enable = "avx512f")]
-        unsafe fn avx512<T>(f: impl FnOnce() -> T) -> T {
-            f()
+/// A width compiled for `$feature`, which the CPU must have (`$detect`).
+macro_rules! feature_width {
+    ($w:literal, $feature:literal, $($detect:tt),+) => {
+        #[cfg(target_arch = "x86_64")]
+        impl Width for Lanes<$w> {
+            #[inline(always)]
+            fn vectorised<T>(f: impl FnOnce() -> T) -> T {
+                #[target_feature(enable = $feature)]
+                unsafe fn run<T>(f: impl FnOnce() -> T) -> T {
+                    f()
+                }
+                assert!(
+                    $(std::arch::is_x86_feature_detected!($detect))&&+,
+                    concat!($w, " f64 lanes need ", $feature)
+                );
+                // SAFETY: the CPU has the features (checked above).
+                unsafe { run(f) }
+            }
         }
-        assert!(
-            std::arch::is_x86_feature_detected!("avx512f"),
-            "8 f64 lanes need AVX-512F"
-        );
-        // SAFETY: the CPU has AVX-512F (checked above).
-        unsafe { avx512(f) }
-    }
+    };
 }
-
-#[cfg(target_arch = "x86_64")]
-impl Width for Lanes<4> {
-    #[inline(always)]
-    fn vectorised<T>(f: impl FnOnce() -> T) -> T {
-        #[target_feature(enable = "avx2,fma")]
-        unsafe fn avx2<T>(f: impl FnOnce() -> T) -> T {
-            f()
-        }
-        assert!(
-            std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma"),
-            "4 f64 lanes need AVX2 and FMA"
-        );
-        // SAFETY: the CPU has AVX2 and FMA (checked above).
-        unsafe { avx2(f) }
-    }
-}
+feature_width!(8, "avx512f", "avx512f");
+feature_width!(4, "avx2,fma", "avx2", "fma");
 
 /// Widths compiled for the baseline: 2 lanes everywhere (SSE2 on x86_64,
 /// NEON on aarch64), and 4 and 8 off x86_64.

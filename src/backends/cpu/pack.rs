@@ -5,12 +5,12 @@
 //! queue, so a pack never waits for its slowest design; once the queue is
 //! empty the tail runs masked.
 //!
-//! Each width has an entry point compiled for its instruction set; the
-//! integrators are inlined into it (`#[inline(always)]` down the call trees
+//! Each width has an entry point compiled for its instruction set
+//! ([`Real::vectorised`]); the integrators are inlined into it (`#[inline(always)]` down the call trees
 //! of [`Stiff::step`] and [`Rk4::step`]), so their `Lanes<W>` arithmetic
 //! becomes W-wide vector instructions. The one large kernel they call, the
 //! dynamics' evaluation, is not inlined: it is compiled once per width for
-//! the same instruction set through [`Real::vectorised`]. The convention:
+//! the same instruction set, through the same trampoline. The convention:
 //! `#[inline(always)]` on the small generic functions of the hot path, one
 //! `vectorised` boundary per large kernel. Every lane computes what the scalar
 //! f64 reference computes for its design, so outcomes do not depend on the
@@ -30,40 +30,25 @@ pub fn run(isa: Isa, designs: &[&Scenario]) -> Vec<Outcome> {
     let rk4 = designs
         .first()
         .is_some_and(|s| s.sim.integrator == Integrator::Rk4);
+    // Each width's entry point is compiled for its instruction set (and
+    // checks that the CPU has it): Real::vectorised.
     match isa {
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => {
-            assert!(std::arch::is_x86_feature_detected!("avx512f"));
-            // SAFETY: the CPU has AVX-512F (checked above).
-            unsafe { avx512(designs, rk4) }
-        }
+        Isa::Avx512 => Lanes::<8>::vectorised(
+            #[inline(always)]
+            || either::<Lanes<8>>(designs, rk4),
+        ),
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => {
-            assert!(
-                std::arch::is_x86_feature_detected!("avx2")
-                    && std::arch::is_x86_feature_detected!("fma")
-            );
-            // SAFETY: the CPU has AVX2 and FMA (checked above).
-            unsafe { avx2(designs, rk4) }
-        }
+        Isa::Avx2 => Lanes::<4>::vectorised(
+            #[inline(always)]
+            || either::<Lanes<4>>(designs, rk4),
+        ),
         #[cfg(target_arch = "aarch64")]
         Isa::Neon => either::<Lanes<2>>(designs, rk4),
         Isa::Scalar => either::<f64>(designs, rk4),
         #[allow(unreachable_patterns)]
         other => unreachable!("{other:?} is not offered on this architecture"),
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn avx512(designs: &[&Scenario], rk4: bool) -> Vec<Outcome> {
-    either::<Lanes<8>>(designs, rk4)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn avx2(designs: &[&Scenario], rk4: bool) -> Vec<Outcome> {
-    either::<Lanes<4>>(designs, rk4)
 }
 
 #[inline(always)]
