@@ -25,8 +25,7 @@ const MAX_SQUARE: u32 = MAX_DOFS * MAX_DOFS;
 
 // What `evaluate` computes.
 const MODE_DERIVATIVE: u32 = 0u;  // dy = f(t, ys) and the probe
-const MODE_LINEARISE: u32 = 1u;   // the same, and K into `damping`
-const MODE_FORCES: u32 = 2u;      // Q(t, ys) alone into `rhs`
+const MODE_LINEARISE: u32 = 1u;   // the same, K into `damping` and P into `stiffness`
 
 // One design, SI. twin: `Params` (src/model/params.rs) and the stiff
 // integrator's `Control`; host twin `DesignF32`/`DesignF64` in
@@ -92,6 +91,11 @@ var<private> weight: array<Real, MAX_STATE>; // 1 / (atol·scale + rtol·|y|)
 var<private> u: array<array<Real, MAX_STATE>, 4>;  // stage derivatives F_i
 var<private> sin_t: array<Real, MAX_LINKS>;
 var<private> cos_t: array<Real, MAX_LINKS>;
+var<private> omega_t: array<Real, MAX_LINKS>;  // θ̇i
+// While link i's friction enters P, per angle a ≤ i: ∂ċ_i/∂q_a and
+// (∂J_i[a]/∂q_a)·w_i (twin: `Dynamics::turn_friction`).
+var<private> turn: array<vec2<Real>, MAX_LINKS>;
+var<private> turn_force: array<Real, MAX_LINKS>;
 var<private> off_s: array<Real, MAX_LINKS>;  // sin (j−1)β
 var<private> harm_c: array<Real, MAX_HARMONICS>;  // cos kθ of the recorded series
 var<private> harm_s: array<Real, MAX_HARMONICS>;  // sin kθ
@@ -106,7 +110,6 @@ var<private> lin_mass: array<Real, MAX_PACKED>;
 var<private> lin_damping: array<Real, MAX_PACKED>;
 var<private> stiffness: array<Real, MAX_SQUARE>;
 var<private> w: array<Real, MAX_SQUARE>;     // W = M/(hγ) + K + hγP, then its LU
-var<private> q_base: array<Real, MAX_DOFS>;
 var<private> sol: array<Real, MAX_DOFS>;
 // The probe: what the last evaluation saw, for the metrics.
 var<private> p_vt: Real;
@@ -137,10 +140,8 @@ fn chain_resolve(sd: vec2<Real>, tau: Real, activated: bool, phi_dot: Real) -> v
     let slope = sd.y;
     let passive = d.k * max(0.0, span - d.lm0 - d.ls0);
     let limit_t = d.k * max(0.0, span - (1.0 - d.contraction_limit) * d.lm0 - d.ls0);
-    var cmd: Real = 0.0;
-    if (abs(slope) >= 1e-9) { cmd = abs(tau) / abs(slope); }          // (28)
-    var tension = passive;
-    if (activated) { tension = max(min(cmd, limit_t), passive); }
+    let cmd = chain_command(tau, slope);
+    let tension = chain_tension(sd, tau, activated);
     let live = activated && limit_t > 0.0;
     let limit = live && cmd >= limit_t;
     let contracting = limit || (live && cmd > passive);
@@ -156,9 +157,25 @@ fn chain_resolve(sd: vec2<Real>, tau: Real, activated: bool, phi_dot: Real) -> v
     return vec2<Real>(tension, select(Real(0.0), Real(1.0), contracting && !limit));
 }
 
+// twin: `control::command` (28).
+fn chain_command(tau: Real, slope: Real) -> Real {
+    if (abs(slope) >= 1e-9) { return abs(tau) / abs(slope); }
+    return 0.0;
+}
+
+// twin: `chain::resolve`'s tension, without the probe: passive, or the
+// command clamped to [passive, limit] where activated.
+fn chain_tension(sd: vec2<Real>, tau: Real, activated: bool) -> Real {
+    let passive = d.k * max(0.0, sd.x - d.lm0 - d.ls0);
+    if (!activated) { return passive; }
+    let limit_t = d.k * max(0.0, sd.x - (1.0 - d.contraction_limit) * d.lm0 - d.ls0);
+    return max(min(chain_command(tau, sd.y), limit_t), passive);
+}
+
 // ---- §4: friction ----
-// twin: `friction::body_force` — the body-frame force (f_n, f_t) and the
-// damping it adds, (−∂f_n/∂v_n, max(0, −∂f_t/∂v_t)).
+// twin: `friction::body_force` — the body-frame force (f_n, f_t) and its
+// slopes (−∂f_n/∂v_n, −∂f_t/∂v_t); K clips the second at 0
+// (`friction::damping_slope`), P does not.
 fn friction(vn: Real, vt: Real) -> vec4<Real> {
     let weight_n = d.m * d.g;
     let s_n = r_tanh(vn / d.eps);
@@ -168,18 +185,17 @@ fn friction(vn: Real, vt: Real) -> vec4<Real> {
     let mu_t = mean + skew * s_t;
     let slope_n = d.mu_n * weight_n * (1.0 - s_n * s_n) / d.eps;
     let slope_t = weight_n * (mean + 2.0 * skew * s_t) * (1.0 - s_t * s_t) / d.eps;
-    return vec4<Real>(-d.mu_n * weight_n * s_n, -mu_t * weight_n * s_t, slope_n, max(slope_t, 0.0));
+    return vec4<Real>(-d.mu_n * weight_n * s_n, -mu_t * weight_n * s_t, slope_n, slope_t);
 }
 
 // ---- §1–§4: the equations of motion ----
 // twin: `Dynamics::evaluate` (kinematics, assemble_mass, assemble_bias,
-// add_friction, add_chains, observe_body, solve_accelerations), on `ys`.
-// Returns false if M cannot be factorised.
+// add_friction, turn_friction, add_chains, observe_body,
+// solve_accelerations), on `ys`. Returns false if M cannot be factorised.
 fn evaluate(t: Real, mode: u32) -> bool {
     let nl = d.links;
     let n = nl + 2u;
     let half = 0.5 * d.h1;
-    let forces_only = mode == MODE_FORCES;
     let linearise = mode == MODE_LINEARISE;
     // kinematics: link angles (2) and their trigonometry.
     var th = ys[2];
@@ -191,7 +207,10 @@ fn evaluate(t: Real, mode: u32) -> bool {
         heading += th;
     }
     for (var c = 0u; c < n * (n + 1u) / 2u; c++) { mass[c] = 0.0; }
-    if (linearise) { for (var c = 0u; c < n * (n + 1u) / 2u; c++) { damping[c] = 0.0; } }
+    if (linearise) {
+        for (var c = 0u; c < n * (n + 1u) / 2u; c++) { damping[c] = 0.0; }
+        for (var c = 0u; c < n * n; c++) { stiffness[c] = 0.0; }
+    }
     for (var c = 0u; c < n; c++) { rhs[c] = 0.0; }
     p_vn2 = 0.0;
     p_power = 0.0;
@@ -213,6 +232,7 @@ fn evaluate(t: Real, mode: u32) -> bool {
     var e_prev = vec2<Real>(0.0, 0.0);
     for (var i = 0u; i < nl; i++) {
         if (i > 0u) { omega += ys[n + 2u + i]; }
+        omega_t[i] = omega;
         let s = sin_t[i];
         let c = cos_t[i];
         let e_half = vec2<Real>(-half * c, -half * s);
@@ -224,31 +244,53 @@ fn evaluate(t: Real, mode: u32) -> bool {
         for (var a = 0u; a <= i; a++) { v += col[2u + a] * ys[n + 2u + a]; }
         let uu = vec2<Real>(-s, c);
         let r = vec2<Real>(c, s);
-        var net = vec2<Real>(0.0, 0.0);
-        if (!forces_only) {
-            // assemble_mass: M += m J_iᵀ J_i + I j_iᵀ j_i (31).
-            for (var a = 0u; a < cols; a++) {
-                for (var b = 0u; b <= a; b++) {
-                    let inertia = select(0.0, d.inertia, b >= 2u);
-                    mass[packed(a, b)] += d.m * dot(col[a], col[b]) + inertia;
-                }
+        // assemble_mass: M += m J_iᵀ J_i + I j_iᵀ j_i (31).
+        for (var a = 0u; a < cols; a++) {
+            for (var b = 0u; b <= a; b++) {
+                let inertia = select(0.0, d.inertia, b >= 2u);
+                mass[packed(a, b)] += d.m * dot(col[a], col[b]) + inertia;
             }
-            // assemble_bias: J̇_i q̇ = acc_b − (h1/2) u(θi) θ̇i².
-            let w2 = omega * omega;
-            net = -d.m * (acc_b - half * w2 * uu);
-            acc_b -= d.h1 * w2 * uu;
         }
+        // assemble_bias: J̇_i q̇ = acc_b − (h1/2) u(θi) θ̇i².
+        let w2 = omega * omega;
+        var net = -d.m * (acc_b - half * w2 * uu);
+        acc_b -= d.h1 * w2 * uu;
         // add_friction (22)–(24) in the body frame, applied at c_i.
         let vn = dot(v, r);
         let vt = dot(v, uu);
         let fr = friction(vn, vt);
-        net += fr.x * r + fr.y * uu;
+        let world = fr.x * r + fr.y * uu;
+        net += world;
         for (var a = 0u; a < cols; a++) { rhs[a] += dot(col[a], net); }
         if (linearise) {
             // K += k_n g_nᵀ g_n + k_t g_tᵀ g_t, g_n = rᵀ J_i, g_t = uᵀ J_i.
+            let k_t = max(fr.w, 0.0);
             for (var a = 0u; a < cols; a++) {
                 for (var b = 0u; b <= a; b++) {
-                    damping[packed(a, b)] += fr.z * dot(col[a], r) * dot(col[b], r) + fr.w * dot(col[a], uu) * dot(col[b], uu);
+                    damping[packed(a, b)] += fr.z * dot(col[a], r) * dot(col[b], r) + k_t * dot(col[a], uu) * dot(col[b], uu);
+                }
+            }
+            // turn_friction: P[·, a] −= ∂(J_iᵀ w_i)/∂q_a for a ≤ i, from
+            // G(m) = −Σ_{k≥m} ℓ_k u_k and A(a) = −Σ_{k≥a} ℓ_k θ̇k u_k.
+            var g = vec2<Real>(0.0, 0.0);
+            var da = vec2<Real>(0.0, 0.0);
+            for (var back = 0u; back <= i; back++) {
+                let a = i - back;
+                let ua = vec2<Real>(-sin_t[a], cos_t[a]);
+                let l = select(d.h1, half, a == i);
+                g -= l * ua;
+                da -= (l * omega_t[a]) * ua;
+                turn_force[a] = dot(g, world);
+                turn[a] = da;
+            }
+            for (var a = 0u; a <= i; a++) {
+                let dvn = vt + dot(r, turn[a]);
+                let dvt = -vn + dot(uu, turn[a]);
+                let dw = (fr.x - fr.w * dvt) * uu + (-(fr.z * dvn) - fr.y) * r;
+                for (var c = 0u; c < cols; c++) {
+                    var dq = dot(col[c], dw);
+                    if (c >= 2u) { dq += turn_force[max(c - 2u, a)]; }
+                    stiffness[c * n + 2u + a] -= dq;
                 }
             }
         }
@@ -313,11 +355,22 @@ fn evaluate(t: Real, mode: u32) -> bool {
         let right = chain_resolve(sd_r, tau, tau < 0.0, phi_dot);
         let left = chain_resolve(sd_l, tau, tau > 0.0, phi_dot);
         rhs[2u + j] -= right.x * sd_r.y + left.x * sd_l.y;
-        if (linearise && (right.y + left.y) > 0.0) {
-            damping[packed(2u + j, 2u + j)] += d.kd;
+        if (linearise) {
+            let c = 2u + j;
+            if ((right.y + left.y) > 0.0) { damping[packed(c, c)] += d.kd; }
+            // P's chain share: a forward difference in φj alone.
+            let stepped = phi + ANGLE_STEP;
+            let taken = stepped - phi;
+            let sin_m = sin_phi * COS_STEP + cos_phi * SIN_STEP;
+            let cos_m = cos_phi * COS_STEP - sin_phi * SIN_STEP;
+            let tau_m = d.kp * (phi_d - stepped) + d.kd * (phi_d_dot - phi_dot);
+            let sm_r = chain_span(1.0, sin_m, cos_m);
+            let sm_l = chain_span(-1.0, sin_m, cos_m);
+            let moved = chain_tension(sm_r, tau_m, tau_m < 0.0) * sm_r.y + chain_tension(sm_l, tau_m, tau_m > 0.0) * sm_l.y;
+            let here = right.x * sd_r.y + left.x * sd_l.y;
+            stiffness[c * n + c] += (moved - here) / taken;
         }
     }
-    if (forces_only) { return true; }
 
     // observe_body: heading, centre of mass and forward speed (16)–(18).
     let mean_heading = heading / Real(nl);
@@ -378,23 +431,9 @@ fn evaluate(t: Real, mode: u32) -> bool {
     return true;
 }
 
-// twin: `Dynamics::linearise` — P = −∂Q/∂q by forward differences in the
-// angles (into `stiffness`), then f, K and M at (t, ys) (into `dy`,
-// `damping`, `mass`).
+// twin: `Dynamics::linearise` — f, M, K and P at (t, ys) (into `dy`,
+// `mass`, `damping`, `stiffness`).
 fn linearise(t: Real) -> bool {
-    let n = d.links + 2u;
-    evaluate(t, MODE_FORCES);
-    for (var r = 0u; r < n; r++) { q_base[r] = rhs[r]; }
-    for (var c = 0u; c < n * n; c++) { stiffness[c] = 0.0; }
-    for (var c = 2u; c < n; c++) {
-        let keep = ys[c];
-        ys[c] = keep + ANGLE_STEP;
-        // The step actually taken, exact in the kernel's precision.
-        let taken = ys[c] - keep;
-        evaluate(t, MODE_FORCES);
-        ys[c] = keep;
-        for (var r = 0u; r < n; r++) { stiffness[r * n + c] = (q_base[r] - rhs[r]) / taken; }
-    }
     return evaluate(t, MODE_LINEARISE);
 }
 
@@ -551,19 +590,24 @@ fn loops_still_run() -> bool {
 
 // twin: `Stiff::run`, resumable: up to `slice.attempts` step attempts per
 // dispatch, the integration's place kept in `states`.
+// Design idx into `d`, with its wave's phase offsets (twin: `control::Wave::new`).
+fn load_design(idx: u32) {
+    d = designs[idx];
+    for (var j = 0u; j + 1u < d.links; j++) {
+        off_s[j] = r_sin(Real(j) * d.phase);
+        off_c[j] = r_cos(Real(j) * d.phase);
+    }
+}
+
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let idx = gid.x;
     if (idx >= slice.count) { return; }
     st = states[idx];
     if (st.status != STATUS_RUNNING) { return; }
-    d = designs[idx];
+    load_design(idx);
     let n = d.links + 2u;
     let dim = 2u * n;
-    for (var j = 0u; j + 1u < d.links; j++) {
-        off_s[j] = r_sin(Real(j) * d.phase);
-        off_c[j] = r_cos(Real(j) * d.phase);
-    }
     var t = st.t;
     var h = st.h;
     // The linearisation point (t, y): recomputed at each dispatch's start

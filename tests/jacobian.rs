@@ -64,12 +64,13 @@ fn the_velocity_jacobian_is_minus_the_force_slope() {
 #[test]
 fn the_position_jacobian_is_minus_the_force_slope_in_the_angles() {
     let mut rng = Rng::new(11);
-    // P is full (row-major n×n), a forward difference of Q in the angles
-    // (columns 2…n−1; Q does not depend on x and y). Checked against a
-    // central difference: kp and the chains' springs on the joints alone
-    // (friction off), then with friction turning with the links too.
+    // P is full (row-major n×n; columns 2…n−1, Q does not depend on x and
+    // y): friction's share analytic, the chains' a forward difference in
+    // their joint's angle. Checked against a central difference: kp and the
+    // chains' springs on the joints alone (friction off), then with
+    // friction turning with the links too.
     for friction in [false, true] {
-        for links in [2, 4] {
+        for links in [2, 4, 9] {
             let mut m = model(links, 1e-3);
             if !friction {
                 (m.ground.mu_n, m.ground.mu_f, m.ground.mu_b) = (0.0, 0.0, 0.0);

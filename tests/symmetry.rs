@@ -69,13 +69,13 @@ fn mirrored_start_and_gait_give_the_mirrored_trajectory() {
 
 /// The stiff integrator from rest: the mirrored design's samples are the
 /// mirrored samples to within the integration tolerance. Not to rounding,
-/// as RK4's are: P = −∂Q/∂q is a forward difference in the angles
-/// (+1e-7 rad), which the mirror turns into a backward one, so the Newton
+/// as RK4's are: P's chain share is a forward difference in each joint's
+/// angle (+1e-7 rad), which the mirror turns into a backward one, so the Newton
 /// matrices, the converged stages and at times the accepted steps differ.
 /// Measured, as the worst difference over the run relative to each
-/// component's largest magnitude: 2.7e-9, 7.1e-6 (ẏ at N = 3) and 2.2e-6
-/// at the default rtol = atol = 1e-6 for N = 2, 3, 5, and 7e-13, 2.9e-10 and
-/// 6.1e-10 at 1e-10; a broken mirror (a sign in one chain or one friction
+/// component's largest magnitude: 2.7e-9, 6.1e-6 (N = 3) and 2.4e-6
+/// at the default rtol = atol = 1e-6 for N = 2, 3, 5, and 8.8e-14, 1.3e-12 and
+/// 1.8e-10 at 1e-10; a broken mirror (a sign in one chain or one friction
 /// side) is an O(1) difference.
 #[test]
 fn the_stiff_integrator_keeps_the_mirror_symmetry() {

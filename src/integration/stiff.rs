@@ -98,11 +98,10 @@ pub const SHRINK: f64 = 0.2;
 pub const GROW: f64 = 5.0;
 /// The step after Newton failed to converge, as a share of the one tried.
 pub const NEWTON_SHRINK: f64 = 0.25;
-/// The angle step of the forward differences in P for f32 kernels (rad):
-/// f64's [`crate::model::dynamics::ANGLE_STEP`] is near f32's resolution
-/// (the divisor is the step actually taken, so roundoff of the angle does
-/// not matter; a longer step would carry the velocities it changes, about
-/// h1·θ̇·δ, out of friction's linear range |v| < ε).
+/// The angle step of the chains' forward differences in P for f32 kernels
+/// (rad): f64's [`crate::model::dynamics::ANGLE_STEP`] is near f32's
+/// resolution (the divisor is the step actually taken, so roundoff of the
+/// angle does not matter).
 pub const ANGLE_STEP_F32: f64 = 1e-6;
 /// The first step (s); the controller takes it from there.
 pub const FIRST_STEP: f64 = 1e-5;

@@ -35,11 +35,11 @@ pub struct Probe<R: Real> {
 
 /// The linearisation of the forces at one state, for the stiff integrator:
 /// `K = −∂Q/∂q̇` (analytic: kd on joints whose chain follows the command,
-/// friction's slope) and `P = −∂Q/∂q` (forward differences in the angles:
-/// kp, the chains' springs, and friction turning with the links — a link
-/// sliding along itself at v_t that rotates slides sideways at ∓v_t θ̇,
-/// against the stiff sideways friction, so P is not small and not
-/// symmetric; Q does not depend on x and y).
+/// friction's slope) and `P = −∂Q/∂q` (friction analytic: a link sliding
+/// along itself at v_t that rotates slides sideways at ∓v_t θ̇, against the
+/// stiff sideways friction, so P is not small and not symmetric; the
+/// chains, whose force on φj depends on φj alone, by a forward difference
+/// in φj: kp, the springs, the clamp; Q does not depend on x and y).
 #[derive(Clone, Debug)]
 pub struct Linearisation<R> {
     /// K, row-major n×n, lower triangle filled.
@@ -48,8 +48,15 @@ pub struct Linearisation<R> {
     pub stiffness: Vec<R>,
 }
 
-/// The angle step of the forward differences in P (rad).
+/// The angle step of the chains' forward differences in P (rad).
 pub const ANGLE_STEP: f64 = 1e-7;
+
+/// `sin` and `cos` of a step δ by their series, exact to rounding for
+/// δ ≤ 1e-4: the perturbed joint's `sin(φ + δ)` comes from the angle sum,
+/// without a transcendental.
+pub const fn step_sin_cos(step: f64) -> (f64, f64) {
+    (step * (1.0 - step * step / 6.0), 1.0 - step * step / 2.0)
+}
 
 /// The model of one design (or one pack of designs with the same link
 /// count) with its evaluation buffers.
@@ -75,9 +82,10 @@ pub struct Dynamics<R: Real> {
     rhs: Vec<R>,
     /// One row `g = rᵀ J_i` or `uᵀ J_i` while the damping is assembled.
     row: Vec<R>,
-    /// Q at the linearisation point and a perturbed q, for P.
-    q_base: Vec<R>,
-    q_step: Vec<R>,
+    /// While link i's friction enters P, per angle a ≤ i: `∂ċ_i/∂q_a` and
+    /// `(∂J_i[a]/∂q_a) · w_i` (see [`Dynamics::turn_friction`]).
+    turn: Vec<[R; 2]>,
+    turn_force: Vec<R>,
     /// Filled by [`Dynamics::linearise`].
     pub lin: Linearisation<R>,
     /// The last evaluation's observations.
@@ -119,8 +127,8 @@ impl<R: Real> Dynamics<R> {
             schur: vec![z; links * links],
             rhs: vec![z; n],
             row: vec![z; n],
-            q_base: vec![z; n],
-            q_step: vec![z; n],
+            turn: vec![[z; 2]; links],
+            turn_force: vec![z; links],
             lin: Linearisation {
                 damping: vec![z; n * n],
                 stiffness: vec![z; n * n],
@@ -197,8 +205,8 @@ impl<R: Real> Dynamics<R> {
         let n = self.n;
         let (q, qd) = y.split_at(n);
         if linearise {
-            self.position_jacobian(t, q, qd);
             self.lin.damping.fill(R::zero());
+            self.lin.stiffness.fill(R::zero());
         }
         self.kinematics(q, qd);
         self.assemble_mass();
@@ -213,36 +221,6 @@ impl<R: Real> Dynamics<R> {
         let ok = self.solve_accelerations();
         dy[n..].copy_from_slice(&self.rhs);
         ok
-    }
-
-    /// `P = −∂Q/∂q` by forward differences in the angles (columns 2…n−1;
-    /// x and y move nothing). Overwrites the kinematics: call it first.
-    #[inline(always)]
-    fn position_jacobian(&mut self, t: R, q: &[R], qd: &[R]) {
-        let n = self.n;
-        let step = R::splat(ANGLE_STEP);
-        // Pass 1 is Q at q itself (coordinate 1, y, moves nothing), then
-        // one pass per angle: one call site of `forces`, so the inlined
-        // model appears once here.
-        for c in 1..n {
-            let mut qp = std::mem::take(&mut self.q_step);
-            qp.copy_from_slice(q);
-            if c > 1 {
-                qp[c] += step;
-            }
-            // The step actually taken, exact in the arithmetic at hand.
-            let taken = qp[c] - q[c];
-            self.forces(t, &qp, qd);
-            self.q_step = qp;
-            if c == 1 {
-                self.q_base.copy_from_slice(&self.rhs);
-                self.lin.stiffness.fill(R::zero());
-                continue;
-            }
-            for r in 0..n {
-                self.lin.stiffness[r * n + c] = (self.q_base[r] - self.rhs[r]) / taken;
-            }
-        }
     }
 
     /// The generalised force Q(t, q, q̇) of friction and chains, into `rhs`.
@@ -395,7 +373,8 @@ impl<R: Real> Dynamics<R> {
 
     /// Friction (22)–(24) at each centre: `Q += J_iᵀ R(θi) (f_n, f_t)`; with
     /// `linearise`, its damping `K += Σ_i (k_n g_nᵀ g_n + k_t g_tᵀ g_t)`,
-    /// `g_n = rᵀ J_i`, `g_t = uᵀ J_i` (the rows mapping q̇ to v_n and v_t).
+    /// `g_n = rᵀ J_i`, `g_t = uᵀ J_i` (the rows mapping q̇ to v_n and v_t),
+    /// and its share of P ([`Dynamics::turn_friction`]).
     #[inline(always)]
     fn add_friction(&mut self, linearise: bool) {
         let n = self.n;
@@ -413,27 +392,84 @@ impl<R: Real> Dynamics<R> {
                 *q += col[0] * world[0] + col[1] * world[1];
             }
             if linearise {
+                let k = friction::damping_slope(slope);
                 damp_rows(
                     &mut self.lin.damping,
                     n,
                     row[..cols].iter().map(|col| col[0] * r[0] + col[1] * r[1]),
-                    slope[0],
+                    k[0],
                     &mut self.row,
                 );
                 damp_rows(
                     &mut self.lin.damping,
                     n,
                     row[..cols].iter().map(|col| col[0] * u[0] + col[1] * u[1]),
-                    slope[1],
+                    k[1],
                     &mut self.row,
                 );
+                self.turn_friction(i, [vn, vt], f, slope, world);
+            }
+        }
+    }
+
+    /// Link i's friction in P: `P[·, a] −= ∂(J_iᵀ w_i)/∂q_a` for the angles
+    /// a ≤ i (the others do not move link i), `w_i = R(θi) f` the world force.
+    /// With `ℓ_k = h1` for k < i and h1/2 for k = i, `J_i[b] = −Σ_{k≥b} ℓ_k r_k`
+    /// (k ≤ i), and since `∂r_k/∂q_a = u_k`, `∂u_k/∂q_a = −r_k` for a ≤ k:
+    /// - `∂J_i[b]/∂q_a = G(max(a, b))`, `G(m) = −Σ_{k≥m} ℓ_k u_k`;
+    /// - `∂ċ_i/∂q_a = A(a) = −Σ_{k≥a} ℓ_k θ̇k u_k`, so
+    ///   `∂v_n/∂q_a = v_t + r·A(a)` and `∂v_t/∂q_a = −v_n + u·A(a)`;
+    /// - `∂w_i/∂q_a = (f_n + ∂f_t/∂q_a) u + (∂f_n/∂q_a − f_t) r`, with
+    ///   `∂f/∂q_a = −slope · ∂v/∂q_a`.
+    ///
+    /// O(i²) per link, no transcendentals.
+    #[inline(always)]
+    fn turn_friction(&mut self, i: usize, v: [R; 2], f: [R; 2], slope: [R; 2], world: [R; 2]) {
+        let n = self.n;
+        let h1 = self.p.h1;
+        let half = R::splat(0.5) * h1;
+        let z = R::zero();
+        // From a = i down: G(a) · w_i and A(a).
+        let (mut g, mut turn) = ([z; 2], [z; 2]);
+        for a in (0..=i).rev() {
+            let (s, c) = self.trig[a];
+            let u = along(s, c);
+            let l = if a == i { half } else { h1 };
+            let lw = l * self.omega[a];
+            g = [g[0] - l * u[0], g[1] - l * u[1]];
+            turn = [turn[0] - lw * u[0], turn[1] - lw * u[1]];
+            self.turn_force[a] = g[0] * world[0] + g[1] * world[1];
+            self.turn[a] = turn;
+        }
+        let (s, c) = self.trig[i];
+        let (r, u) = (right(s, c), along(s, c));
+        let row = &self.jac[i * n..(i + 1) * n];
+        for a in 0..=i {
+            let da = self.turn[a];
+            let dvn = v[1] + r[0] * da[0] + r[1] * da[1];
+            let dvt = -v[0] + u[0] * da[0] + u[1] * da[1];
+            let along_u = f[0] - slope[1] * dvt;
+            let along_r = -(slope[0] * dvn) - f[1];
+            let dw = [
+                along_u * u[0] + along_r * r[0],
+                along_u * u[1] + along_r * r[1],
+            ];
+            let col = 2 + a;
+            for (cq, jc) in row[..3 + i].iter().enumerate() {
+                let mut dq = jc[0] * dw[0] + jc[1] * dw[1];
+                if cq >= 2 {
+                    dq += self.turn_force[(cq - 2).max(a)];
+                }
+                self.lin.stiffness[cq * n + col] -= dq;
             }
         }
     }
 
     /// PD control (25)–(28) and the chains it drives: `Q_φj += −T_s ∂d_s/∂φ`.
     /// Linearised: an active (unclamped) chain makes `Q_φj = τj`, so kd
-    /// enters K.
+    /// enters K; and since `Q_φj` depends on φj alone, P gains
+    /// `−∂Q_φj/∂φj` by a forward difference in φj (the chains again at
+    /// φj + δ, its sine and cosine from the angle sum).
     #[inline(always)]
     fn add_chains(&mut self, t: R, q: &[R], qd: &[R], linearise: bool) {
         let p = self.p;
@@ -442,6 +478,8 @@ impl<R: Real> Dynamics<R> {
             r.clock(t);
         }
         let n = self.n;
+        let (sin_step, cos_step) = step_sin_cos(ANGLE_STEP);
+        let (sin_step, cos_step) = (R::splat(sin_step), R::splat(cos_step));
         for j in 1..self.links {
             let (phi, phi_dot) = (q[2 + j], qd[2 + j]);
             let target = match &self.recorded {
@@ -449,24 +487,31 @@ impl<R: Real> Dynamics<R> {
                 None => self.wave.target(j, clock),
             };
             let tau = control::torque(&p, target, phi, phi_dot);
-            let active = control::active_sides(tau);
             // φj = θ(j+1) − θj: its sine and cosine from the links' (no new sin_cos).
             let ((s0, c0), (s1, c1)) = (self.trig[j - 1], self.trig[j]);
             let (sin_phi, cos_phi) = (s1 * c0 - c1 * s0, c1 * c0 + s1 * s0);
-            let mut sides = [ChainSide::default(); 2];
-            for (idx, side) in sides.iter_mut().enumerate() {
-                let (d, dd) = chain::span(SIDES[idx], sin_phi, cos_phi, p.w, p.h2);
-                let cmd = control::command(tau, dd);
-                *side = chain::resolve(&p, d, dd, active[idx], cmd);
-                self.rhs[2 + j] -= side.tension * dd;
+            let sides = joint_chains(&p, tau, sin_phi, cos_phi);
+            let c = 2 + j;
+            for side in &sides {
+                self.rhs[c] -= side.tension * side.dd;
             }
             if linearise {
                 // An active, unclamped chain makes Q_φj = τj: kd damps the joint.
                 let follows = sides
                     .iter()
                     .fold(R::Mask::splat(false), |m, s| m | (s.contracting & !s.limit));
-                let c = 2 + j;
                 self.lin.damping[c * n + c] += R::select(follows, p.kd, R::zero());
+                let stepped = phi + R::splat(ANGLE_STEP);
+                // The step actually taken, exact in the arithmetic at hand.
+                let taken = stepped - phi;
+                let moved = joint_chains(
+                    &p,
+                    control::torque(&p, target, stepped, phi_dot),
+                    sin_phi * cos_step + cos_phi * sin_step,
+                    cos_phi * cos_step - sin_phi * sin_step,
+                );
+                let pull = |s: &[ChainSide<R>; 2]| s[0].tension * s[0].dd + s[1].tension * s[1].dd;
+                self.lin.stiffness[c * n + c] += (pull(&moved) - pull(&sides)) / taken;
             }
             self.probe.target[j - 1] = target;
             self.probe.tau[j - 1] = tau;
@@ -498,6 +543,17 @@ impl<R: Real> Dynamics<R> {
         self.probe.com = [c[0] / nl, c[1] / nl];
         self.probe.vt = v[1] * ch - v[0] * sh;
     }
+}
+
+/// The right and left chains of a joint at angle φ (from its sine and
+/// cosine) under the PD torque `tau`.
+#[inline(always)]
+fn joint_chains<R: Real>(p: &Params<R>, tau: R, sin_phi: R, cos_phi: R) -> [ChainSide<R>; 2] {
+    let active = control::active_sides(tau);
+    std::array::from_fn(|idx| {
+        let (d, dd) = chain::span(SIDES[idx], sin_phi, cos_phi, p.w, p.h2);
+        chain::resolve(p, d, dd, active[idx], control::command(tau, dd))
+    })
 }
 
 /// `K += k gᵀ g` for the row `g` (lower triangle), `g` staged in `buf`.

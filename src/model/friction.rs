@@ -6,11 +6,12 @@ use super::Params;
 use crate::real::Real;
 
 /// Body-frame friction force `(f_n, f_t)` on a link moving at `(v_n, v_t)`
-/// (sideways, along the link) (22)–(24), with `sgn_ε(v) = tanh(v/ε)`, and the
-/// damping it adds, `(−∂f_n/∂v_n, −∂f_t/∂v_t)`, the latter clipped at 0 so
-/// the damping matrix stays positive semidefinite (it is negative only where
-/// `μb > 3 μf` and the slope is tiny anyway; an approximate Jacobian costs a
-/// W-method steps, never accuracy).
+/// (sideways, along the link) (22)–(24), with `sgn_ε(v) = tanh(v/ε)`, and
+/// its slopes `(−∂f_n/∂v_n, −∂f_t/∂v_t)`. The tangential slope is negative
+/// where `μb > 3 μf` and the link slides forward fast; the damping matrix K
+/// clips it at 0 ([`damping_slope`]) so it stays positive semidefinite (an
+/// approximate Jacobian costs Newton iterations, never accuracy), P takes
+/// it as it is.
 #[inline(always)]
 pub fn body_force<R: Real>(p: &Params<R>, v_n: R, v_t: R) -> ([R; 2], [R; 2]) {
     let (half, one) = (R::splat(0.5), R::splat(1.0));
@@ -24,5 +25,12 @@ pub fn body_force<R: Real>(p: &Params<R>, v_n: R, v_t: R) -> ([R; 2], [R; 2]) {
     // d tanh(v/ε)/dv = (1 − tanh²)/ε; d(μt s)/ds = mean + 2 skew s.
     let slope_n = p.mu_n * weight * (one - s_n * s_n) / p.eps;
     let slope_t = weight * (mean + R::splat(2.0) * skew * s_t) * (one - s_t * s_t) / p.eps;
-    (force, [slope_n, slope_t.max(R::zero())])
+    (force, [slope_n, slope_t])
+}
+
+/// The slopes of [`body_force`] as the damping matrix K takes them: the
+/// tangential one clipped at 0.
+#[inline(always)]
+pub fn damping_slope<R: Real>(slope: [R; 2]) -> [R; 2] {
+    [slope[0], slope[1].max(R::zero())]
 }

@@ -38,6 +38,7 @@ pub fn shared_constants(precision: Precision, max_links: usize) -> String {
         Precision::F64 => crate::model::dynamics::ANGLE_STEP,
         Precision::F32 => ANGLE_STEP_F32,
     };
+    let (sin_step, cos_step) = crate::model::dynamics::step_sin_cos(angle_step);
     format!(
         "const MAX_LINKS: u32 = {max_links}u;\n\
          const MAX_HARMONICS: u32 = {max_harmonics}u;\n\
@@ -58,7 +59,9 @@ pub fn shared_constants(precision: Precision, max_links: usize) -> String {
          const SHRINK: Real = {shrink};\n\
          const GROW: Real = {grow};\n\
          const UNDERFLOW: Real = {underflow};\n\
-         const ANGLE_STEP: Real = {angle};\n",
+         const ANGLE_STEP: Real = {angle};\n\
+         const SIN_STEP: Real = {sin_step};\n\
+         const COS_STEP: Real = {cos_step};\n",
         running = code::RUNNING,
         done = code::DONE,
         diverged = code::DIVERGED,
@@ -77,6 +80,8 @@ pub fn shared_constants(precision: Precision, max_links: usize) -> String {
         grow = real(GROW),
         underflow = real(UNDERFLOW),
         angle = real(angle_step),
+        sin_step = real(sin_step),
+        cos_step = real(cos_step),
     )
 }
 

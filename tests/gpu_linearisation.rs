@@ -1,0 +1,214 @@
+//! The f64 kernel's linearisation is its CPU twin's: at random states, the
+//! derivative f, the mass matrix M, the damping K and the position
+//! Jacobian P from `linearise` in shaders/simulate.wgsl against
+//! `Dynamics::linearise`. The agreement tests cannot see a wrong Jacobian:
+//! simplified Newton converges with an approximate one (it costs
+//! iterations, and moves the converged stages only within Newton's own
+//! tolerance), so this compares the matrices themselves.
+
+mod common;
+
+use pamsnake::backends::gpu::layout::{DesignF64, DesignParams};
+use pamsnake::backends::gpu::shader;
+use pamsnake::backends::Precision;
+use pamsnake::model::Dynamics;
+use pamsnake::rng::Rng;
+use pamsnake::scenario::Scenario;
+use wgpu::util::DeviceExt;
+
+/// `[ok, f (2n), M (packed lower), K (packed lower), P (n×n)]` from the
+/// device for `design` at `(t, y)`.
+fn device_linearisation(
+    ctx: &pamsnake::backends::gpu::GpuContext,
+    design: &DesignF64,
+    links: usize,
+    t: f64,
+    y: &[f64],
+) -> Vec<f64> {
+    let n = links + 2;
+    let len = 1 + 2 * n + n * (n + 1) + n * n;
+    let src = format!(
+        "{}\n@group(1) @binding(0) var<storage, read> probe_in: array<Real>;\n\
+         @group(1) @binding(1) var<storage, read_write> probe_out: array<Real>;\n\
+         @compute @workgroup_size(1) fn probe() {{\n\
+           load_design(0u);\n\
+           let n = d.links + 2u;\n\
+           for (var c = 0u; c < 2u * n; c++) {{ ys[c] = probe_in[1u + c]; }}\n\
+           let ok = linearise(probe_in[0]);\n\
+           probe_out[0] = select(Real(0.0), Real(1.0), ok);\n\
+           var o = 1u;\n\
+           for (var c = 0u; c < 2u * n; c++) {{ probe_out[o] = dy[c]; o++; }}\n\
+           for (var c = 0u; c < n * (n + 1u) / 2u; c++) {{ probe_out[o] = mass[c]; o++; }}\n\
+           for (var c = 0u; c < n * (n + 1u) / 2u; c++) {{ probe_out[o] = damping[c]; o++; }}\n\
+           for (var c = 0u; c < n * n; c++) {{ probe_out[o] = stiffness[c]; o++; }}\n\
+         }}\n",
+        shader::simulate_source(Precision::F64, links)
+    );
+    shader::validate(&src).unwrap();
+    let dev = &ctx.device;
+    let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: None,
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    });
+    let pipeline = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: None,
+        layout: None,
+        module: &module,
+        entry_point: Some("probe"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let storage = |bytes: &[u8]| {
+        dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: None,
+            contents: bytes,
+            usage: wgpu::BufferUsages::STORAGE,
+        })
+    };
+    let designs = storage(bytemuck::bytes_of(design));
+    let gait = storage(&[0u8; 8]);
+    let mut input = vec![t];
+    input.extend_from_slice(y);
+    let inp = storage(bytemuck::cast_slice(&input));
+    let size = (len * 8) as u64;
+    let out = dev.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let staging = dev.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+        wgpu::BindGroupEntry {
+            binding,
+            resource: buffer.as_entire_binding(),
+        }
+    }
+    let group0 = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &[entry(0, &designs), entry(4, &gait)],
+    });
+    let group1 = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &pipeline.get_bind_group_layout(1),
+        entries: &[entry(0, &inp), entry(1, &out)],
+    });
+    let mut enc = dev.create_command_encoder(&Default::default());
+    {
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &group0, &[]);
+        pass.set_bind_group(1, &group1, &[]);
+        pass.dispatch_workgroups(1, 1, 1);
+    }
+    enc.copy_buffer_to_buffer(&out, 0, &staging, 0, size);
+    ctx.queue.submit([enc.finish()]);
+    staging.map_async(wgpu::MapMode::Read, .., |r| r.unwrap());
+    dev.poll(wgpu::PollType::wait_indefinitely()).unwrap();
+    let view = staging.get_mapped_range(..).unwrap();
+    bytemuck::cast_slice::<u8, f64>(&view).to_vec()
+}
+
+/// A state with the links sliding at a few ε (friction's slopes live
+/// there), joints inside the side rule, at a random time.
+fn state(rng: &mut Rng, n: usize, speed: f64) -> Vec<f64> {
+    let mut y = vec![0.0; 2 * n];
+    for angle in &mut y[2..n] {
+        *angle = rng.range(-0.4, 0.4);
+    }
+    for rate in &mut y[n..] {
+        *rate = rng.range(-speed, speed);
+    }
+    y
+}
+
+/// Largest difference between two matrices relative to the larger one's
+/// largest entry.
+fn apart(a: &[f64], b: &[f64]) -> f64 {
+    let scale = a
+        .iter()
+        .chain(b)
+        .fold(0.0f64, |m, x| m.max(x.abs()))
+        .max(1e-300);
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        / scale
+}
+
+#[test]
+fn the_kernels_linearisation_is_the_references() {
+    let Some(gpu) = common::gpu_or_skip(
+        Precision::F64,
+        "the_kernels_linearisation_is_the_references",
+    ) else {
+        return;
+    };
+    let mut rng = Rng::new(41);
+    let mut worst = [0.0f64; 5];
+    for links in [2, 3, 6, 9] {
+        let n = links + 2;
+        let scenario = Scenario::with_links(links);
+        let design = DesignF64::from(&DesignParams::new(&scenario, 0.0));
+        let mut cpu = Dynamics::<f64>::new(&scenario.model);
+        let eps = scenario.model.ground.eps;
+        for trial in 0..12 {
+            // From well inside friction's linear range to far outside it.
+            let speed = eps * [0.5, 3.0, 30.0, 1e4][trial % 4];
+            let y = state(&mut rng, n, speed);
+            let t = rng.range(0.0, 4.0);
+            let got = device_linearisation(gpu.context(), &design, links, t, &y);
+            let mut f = vec![0.0; 2 * n];
+            assert!(cpu.linearise(t, &y, &mut f));
+            assert_eq!(got[0], 1.0, "N={links}: the kernel could not factorise M");
+            let packed = |m: &[f64]| -> Vec<f64> {
+                (0..n)
+                    .flat_map(|a| (0..=a).map(move |b| m[a * n + b]))
+                    .collect()
+            };
+            let tri = n * (n + 1) / 2;
+            let (gf, rest) = got[1..].split_at(2 * n);
+            let (gm, rest) = rest.split_at(tri);
+            let (gk, gp) = rest.split_at(tri);
+            let diffs = [
+                apart(gf, &f),
+                apart(gm, &packed(cpu.mass())),
+                apart(gk, &packed(&cpu.lin.damping)),
+                apart(gp, &cpu.lin.stiffness),
+                0.0,
+            ];
+            // Off the joints' diagonal P is friction's analytic share alone.
+            let off: Vec<(f64, f64)> = (0..n * n)
+                .filter(|&i| i / n != i % n)
+                .map(|i| (gp[i], cpu.lin.stiffness[i]))
+                .collect();
+            let (a, b): (Vec<f64>, Vec<f64>) = off.into_iter().unzip();
+            let diffs = [diffs[0], diffs[1], diffs[2], diffs[3], apart(&a, &b)];
+            for (w, d) in worst.iter_mut().zip(diffs) {
+                *w = w.max(d);
+            }
+            let names = ["f", "M", "K", "P", "P off the diagonal"];
+            for (k, d) in diffs.iter().enumerate() {
+                // Rounding alone, about 100× what was measured on lavapipe
+                // (1.3e-12, 2.3e-16, 1.2e-14, 2.3e-10, 1.2e-15): f passes
+                // through the solve with M; P's joint diagonal is a forward
+                // difference over 1e-7 rad, which divides the rounding of
+                // the chains' forces by the step.
+                let bound = [1e-10, 1e-13, 1e-12, 1e-8, 1e-13][k];
+                assert!(
+                    *d <= bound,
+                    "N={links} trial {trial}: {} differs by {d:e} of its scale",
+                    names[k]
+                );
+            }
+        }
+    }
+    let shown: Vec<String> = worst.iter().map(|w| format!("{w:.1e}")).collect();
+    println!("worst relative differences (f, M, K, P, P off the diagonal): {shown:?}");
+}
