@@ -184,3 +184,20 @@ fn lanes_the_cpu_lacks_are_refused() {
     }
     assert!(printed.windows(2).all(|w| w[0] == w[1]));
 }
+
+#[test]
+fn lane_use_is_the_share_of_lane_work_a_design_needed() {
+    let batch = mixed_batch();
+    let mut one = CpuEvaluator::new(Some(1), Isa::Scalar);
+    one.evaluate(&batch, &mut |_| {}).unwrap();
+    assert_eq!(one.lane_use(), Some(1.0), "a single lane never runs masked");
+    for isa in Isa::supported().into_iter().filter(|i| i.lanes() > 1) {
+        let mut wide = CpuEvaluator::new(Some(1), isa);
+        wide.evaluate(&batch, &mut |_| {}).unwrap();
+        let used = wide.lane_use().unwrap();
+        eprintln!("{isa}: lane use {used:.3}");
+        // Designs with their own steps and Newton iterations, some ending
+        // early: some lanes wait for their neighbours.
+        assert!(used > 0.0 && used < 1.0, "{isa}: lane use {used}");
+    }
+}

@@ -94,6 +94,12 @@ pub trait Evaluator {
         batch: &[Scenario],
         progress: &mut dyn FnMut(Progress),
     ) -> Result<Vec<Outcome>, BackendError>;
+    /// For the last batch on CPU lanes: the share of the evaluations the
+    /// lanes computed that a running design needed (1 on one lane; less
+    /// where lanes wait masked for their neighbours). None elsewhere.
+    fn lane_use(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// What the user asked for.

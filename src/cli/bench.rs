@@ -65,6 +65,9 @@ struct Row {
     designs_per_s: f64,
     /// Per on-CPU second: per core busy (CPU backend).
     designs_per_cpu_s: Option<f64>,
+    /// CPU lanes: the share of the lanes' evaluations that a running design
+    /// needed (the rest ran masked).
+    lane_use: Option<f64>,
 }
 
 /// On-CPU seconds of this process so far (user + system, all threads).
@@ -214,14 +217,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     design_steps_per_s: steps as f64 / wall,
                     designs_per_s: per_s(wall),
                     designs_per_cpu_s: cpu_s.map(per_s),
+                    lane_use: e.lane_use(),
                 };
                 if !args.json {
                     let per_cpu = row
                         .designs_per_cpu_s
                         .map(|d| format!(" {d:>10.3e} designs/cpu-s"))
                         .unwrap_or_default();
+                    let lane_use = row
+                        .lane_use
+                        .map(|u| format!(", lane use {:.0}%", 100.0 * u))
+                        .unwrap_or_default();
                     println!(
-                        "N={:<2} {:<5} {:<4} {} {:<40} {:>10.3e} designs/s{per_cpu} {:>10.3e} design-steps/s ({} designs × {} s, {:.2e} steps, {:.2} s)",
+                        "N={:<2} {:<5} {:<4} {} {:<40} {:>10.3e} designs/s{per_cpu} {:>10.3e} design-steps/s ({} designs × {} s, {:.2e} steps, {:.2} s{lane_use})",
                         row.links, row.integrator, row.backend, row.precision, row.device, row.designs_per_s, row.design_steps_per_s, row.batch, row.measured_duration_s, row.steps as f64, row.wall_s
                     );
                 }

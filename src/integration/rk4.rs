@@ -25,6 +25,9 @@ pub struct Rk4<R: Real> {
     pub dynamics: Dynamics<R>,
     /// Each lane's metrics so far.
     pub acc: Accumulator<R>,
+    /// Evaluations of the dynamics so far, each over every lane (see
+    /// [`crate::integration::stiff::Stiff::evaluations`]).
+    pub evaluations: u64,
     /// Each lane's step (s), step count and first sampled step.
     dt: R,
     n_steps: R,
@@ -47,6 +50,7 @@ impl<R: Real> Rk4<R> {
         Self {
             dynamics: Dynamics::with_params(p, links),
             acc: Accumulator::default(),
+            evaluations: 0,
             dt: z,
             n_steps: z,
             first: z,
@@ -105,6 +109,7 @@ impl<R: Real> Rk4<R> {
         let (dt, step) = (self.dt, self.step);
         let t = step * dt;
         let ok = self.dynamics.derivative(t, &self.y, &mut self.k[0]);
+        self.evaluations += 1;
         let fail = |code: &mut R, at: &mut R, lanes: R::Mask, when: R| {
             *code = R::select(lanes, R::splat(DIVERGED), *code);
             *at = R::select(lanes, when, *at);
@@ -131,6 +136,7 @@ impl<R: Real> Rk4<R> {
             let ok = self
                 .dynamics
                 .derivative(t + h, &self.tmp, &mut self.k[i + 1]);
+            self.evaluations += 1;
             fail(&mut self.code, &mut self.at, going & !ok, t + h);
             going = going & ok;
         }

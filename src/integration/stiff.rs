@@ -213,6 +213,10 @@ pub struct Stiff<R: Real> {
     pub ctl: Control<R>,
     /// Each lane's metrics so far.
     pub acc: Accumulator<R>,
+    /// Evaluations of the dynamics so far, each over every lane (a lane
+    /// that does not need one still computes it): with the lanes' own
+    /// counts, the share of lane work that served a running design.
+    pub evaluations: u64,
     lanes: Lanes<R>,
     tab: Tableau,
     n: usize,
@@ -249,6 +253,7 @@ impl<R: Real> Stiff<R> {
             dynamics: Dynamics::with_params(p, links),
             ctl,
             acc: Accumulator::default(),
+            evaluations: 0,
             lanes: Lanes {
                 t: z,
                 h: z,
@@ -406,6 +411,7 @@ impl<R: Real> Stiff<R> {
         if pending.any() {
             // The linearisation at the new state, whose probe is its sample.
             let ok = self.dynamics.linearise(t_next, &self.y1, &mut self.f1);
+            self.evaluations += 1;
             rhs += sel(pending, one, z);
             let broke = pending & !ok;
             code = sel(broke, R::splat(DIVERGED), code);
@@ -554,6 +560,7 @@ impl<R: Real> Stiff<R> {
                 // Only lanes still iterating can fail here; a lane that stalled
                 // or converged is not evaluated at a stage it will not use.
                 ok = ok & (self.dynamics.derivative(ti, &self.ys, &mut self.fs) | !active);
+                self.evaluations += 1;
                 rhs += R::select(active, one, z);
                 // −G = base + hγ f(Z) − Z = [g_q, g_v]; solve for the update.
                 for c in 0..2 * n {

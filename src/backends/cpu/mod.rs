@@ -17,6 +17,8 @@ use crate::scenario::Scenario;
 pub struct CpuEvaluator {
     pool: rayon::ThreadPool,
     isa: Isa,
+    /// The last batch's lane work: (needed by its designs, computed).
+    lane_work: (u64, u64),
 }
 
 /// Packs' worth of designs one task takes from a batch (more: less of each
@@ -30,7 +32,11 @@ impl CpuEvaluator {
             .num_threads(threads.unwrap_or(0))
             .build()
             .expect("a rayon pool with a positive or default thread count");
-        Self { pool, isa }
+        Self {
+            pool,
+            isa,
+            lane_work: (0, 0),
+        }
     }
 
     pub fn threads(&self) -> usize {
@@ -41,8 +47,9 @@ impl CpuEvaluator {
         self.isa
     }
 
-    /// The outcomes of `part`, in order.
-    fn run(&self, part: &[Scenario]) -> Vec<Outcome> {
+    /// The outcomes of `part`, in order, and the lane evaluations its packs
+    /// computed.
+    fn run(&self, part: &[Scenario]) -> (Vec<Outcome>, u64) {
         // Tasks: runs of designs that can share a pack, at most
         // PACKS_PER_TASK packs each but enough tasks for every thread.
         let lanes = self.isa.lanes();
@@ -72,25 +79,29 @@ impl CpuEvaluator {
             tasks.extend(group.chunks(per_task).map(<[usize]>::to_vec));
         }
         let isa = self.isa;
-        let done: Vec<(Vec<usize>, Vec<Outcome>)> = self.pool.install(|| {
+        let done: Vec<(Vec<usize>, pack::Ran)> = self.pool.install(|| {
             tasks
                 .into_par_iter()
                 .map(|task| {
                     let designs: Vec<&Scenario> = task.iter().map(|&i| &part[i]).collect();
-                    let out = pack::run(isa, &designs);
-                    (task, out)
+                    let ran = pack::run(isa, &designs);
+                    (task, ran)
                 })
                 .collect()
         });
         let mut out: Vec<Option<Outcome>> = vec![None; part.len()];
-        for (task, outcomes) in done {
-            for (i, o) in task.into_iter().zip(outcomes) {
+        let mut computed = 0;
+        for (task, ran) in done {
+            computed += ran.lane_evaluations;
+            for (i, o) in task.into_iter().zip(ran.outcomes) {
                 out[i] = Some(o);
             }
         }
-        out.into_iter()
+        let out = out
+            .into_iter()
             .map(|o| o.expect("every design belongs to one task"))
-            .collect()
+            .collect();
+        (out, computed)
     }
 }
 
@@ -119,8 +130,11 @@ impl Evaluator for CpuEvaluator {
         // Chunks keep progress reports coming on long batches.
         let chunk = (self.threads() * self.isa.lanes() * 32).max(1);
         let mut out = Vec::with_capacity(batch.len());
+        let mut computed = 0;
         for part in batch.chunks(chunk) {
-            out.extend(self.run(part));
+            let (outcomes, lanes) = self.run(part);
+            out.extend(outcomes);
+            computed += lanes;
             progress(Progress {
                 designs_done: out.len(),
                 designs_total: batch.len(),
@@ -128,6 +142,13 @@ impl Evaluator for CpuEvaluator {
                 slices: 1,
             });
         }
+        let needed = out.iter().map(|o| o.stats.rhs_evaluations).sum();
+        self.lane_work = (needed, computed);
         Ok(out)
+    }
+
+    fn lane_use(&self) -> Option<f64> {
+        let (needed, computed) = self.lane_work;
+        (computed > 0).then(|| needed as f64 / computed as f64)
     }
 }

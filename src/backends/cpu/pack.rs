@@ -24,9 +24,20 @@ use crate::model::{Dynamics, Params};
 use crate::real::{Lanes, Mask, Real};
 use crate::scenario::Scenario;
 
+/// What one pack did with its queue.
+pub struct Ran {
+    /// The designs' outcomes, in order.
+    pub outcomes: Vec<Outcome>,
+    /// Evaluations of the dynamics × lanes: the lane work the pack computed.
+    /// The outcomes' right-hand-side counts are the share of it that a
+    /// running design needed; the rest is masked (lanes waiting for their
+    /// neighbours' Newton iterations, an empty tail).
+    pub lane_evaluations: u64,
+}
+
 /// The outcomes of `designs` (every one with `designs[0]`'s link count,
 /// gait record and integrator), in order, on `isa`'s lanes.
-pub fn run(isa: Isa, designs: &[&Scenario]) -> Vec<Outcome> {
+pub fn run(isa: Isa, designs: &[&Scenario]) -> Ran {
     let rk4 = designs
         .first()
         .is_some_and(|s| s.sim.integrator == Integrator::Rk4);
@@ -52,7 +63,7 @@ pub fn run(isa: Isa, designs: &[&Scenario]) -> Vec<Outcome> {
 }
 
 #[inline(always)]
-fn either<R: Real>(designs: &[&Scenario], rk4: bool) -> Vec<Outcome> {
+fn either<R: Real>(designs: &[&Scenario], rk4: bool) -> Ran {
     if rk4 {
         queue::<R, Rk4Pack<R>>(designs)
     } else {
@@ -72,6 +83,8 @@ trait Pack<R: Real> {
     fn step(&mut self);
     /// The outcome of lane `lane`, which has ended, holding `design`.
     fn outcome(&self, lane: usize, design: &Scenario) -> Outcome;
+    /// Evaluations of the dynamics so far (each over every lane).
+    fn evaluations(&self) -> u64;
 }
 
 impl<R: Real> Pack<R> for Stiff<R> {
@@ -110,6 +123,9 @@ impl<R: Real> Pack<R> for Stiff<R> {
             &self.finish_of(lane),
             &self.acc.lane(lane),
         )
+    }
+    fn evaluations(&self) -> u64 {
+        self.evaluations
     }
 }
 
@@ -156,13 +172,19 @@ impl<R: Real> Pack<R> for Rk4Pack<R> {
         let schedule = self.schedules[lane].expect("a running lane has its grid");
         outcome_of(&self.rk4, lane, &s.model, &schedule)
     }
+    fn evaluations(&self) -> u64 {
+        self.rk4.evaluations
+    }
 }
 
 /// Runs the queue `designs` through one pack, refilling lanes as they end.
 #[inline(always)]
-fn queue<R: Real, P: Pack<R>>(designs: &[&Scenario]) -> Vec<Outcome> {
+fn queue<R: Real, P: Pack<R>>(designs: &[&Scenario]) -> Ran {
     let Some(first) = designs.first() else {
-        return Vec::new();
+        return Ran {
+            outcomes: Vec::new(),
+            lane_evaluations: 0,
+        };
     };
     let links = first.model.robot.links;
     let mut pack = P::new(first);
@@ -199,7 +221,11 @@ fn queue<R: Real, P: Pack<R>>(designs: &[&Scenario]) -> Vec<Outcome> {
         }
         pack.step();
     }
-    out.into_iter()
-        .map(|o| o.expect("every design of the queue ran"))
-        .collect()
+    Ran {
+        outcomes: out
+            .into_iter()
+            .map(|o| o.expect("every design of the queue ran"))
+            .collect(),
+        lane_evaluations: pack.evaluations() * R::LANES as u64,
+    }
 }
