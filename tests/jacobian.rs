@@ -68,13 +68,17 @@ fn the_position_jacobian_is_minus_the_force_slope_in_the_angles() {
     // y): friction's share analytic, the chains' a forward difference in
     // their joint's angle. Checked against a central difference: kp and the
     // chains' springs on the joints alone (friction off), then with
-    // friction turning with the links too.
-    for friction in [false, true] {
+    // friction turning with the links too, at the paper's coefficients and
+    // with μb > 3 μf, where the tangential slope is negative (K clips it, P
+    // must not).
+    for (friction, mu) in [
+        (false, [0.0; 3]),
+        (true, [0.5, 0.05, 0.15]),
+        (true, [0.5, 0.05, 0.4]),
+    ] {
         for links in [2, 4, 9] {
             let mut m = model(links, 1e-3);
-            if !friction {
-                (m.ground.mu_n, m.ground.mu_f, m.ground.mu_b) = (0.0, 0.0, 0.0);
-            }
+            (m.ground.mu_n, m.ground.mu_f, m.ground.mu_b) = (mu[0], mu[1], mu[2]);
             let n = m.robot.dofs();
             let mut d = Dynamics::<f64>::new(&m);
             let mut checked = 0;
@@ -105,7 +109,7 @@ fn the_position_jacobian_is_minus_the_force_slope_in_the_angles() {
                         // switching) the forward difference is O(h) off.
                         assert!(
                             err <= 1e-5 * fd.abs().max(1.0) + 0.75 * h * curvature,
-                            "N={links} friction {friction}: P[{r},{c}] = {} but −∂Q/∂q = {fd}",
+                            "N={links} friction {friction} {mu:?}: P[{r},{c}] = {} but −∂Q/∂q = {fd}",
                             p[r * n + c]
                         );
                         if c < 2 {
