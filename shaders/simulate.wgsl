@@ -138,10 +138,11 @@ fn chain_span(s: Real, sin_phi: Real, cos_phi: Real) -> vec2<Real> {
 fn chain_resolve(sd: vec2<Real>, tau: Real, activated: bool, phi_dot: Real) -> vec2<Real> {
     let span = sd.x;
     let slope = sd.y;
-    let passive = d.k * max(0.0, span - d.lm0 - d.ls0);
-    let limit_t = d.k * max(0.0, span - (1.0 - d.contraction_limit) * d.lm0 - d.ls0);
+    let bounds = chain_bounds(span);
+    let passive = bounds.x;
+    let limit_t = bounds.y;
     let cmd = chain_command(tau, slope);
-    let tension = chain_tension(sd, tau, activated);
+    let tension = chain_tension(bounds, cmd, activated);
     let live = activated && limit_t > 0.0;
     let limit = live && cmd >= limit_t;
     let contracting = limit || (live && cmd > passive);
@@ -163,13 +164,25 @@ fn chain_command(tau: Real, slope: Real) -> Real {
     return 0.0;
 }
 
-// twin: `chain::resolve`'s tension, without the probe: passive, or the
-// command clamped to [passive, limit] where activated.
-fn chain_tension(sd: vec2<Real>, tau: Real, activated: bool) -> Real {
-    let passive = d.k * max(0.0, sd.x - d.lm0 - d.ls0);
-    if (!activated) { return passive; }
-    let limit_t = d.k * max(0.0, sd.x - (1.0 - d.contraction_limit) * d.lm0 - d.ls0);
-    return max(min(chain_command(tau, sd.y), limit_t), passive);
+// twin: `chain::passive_tension` and `chain::limit_tension` at span d.
+fn chain_bounds(span: Real) -> vec2<Real> {
+    return vec2<Real>(d.k * max(0.0, span - d.lm0 - d.ls0),
+                      d.k * max(0.0, span - (1.0 - d.contraction_limit) * d.lm0 - d.ls0));
+}
+
+// twin: `chain::resolve`'s tension: passive, or the command clamped to
+// [passive, limit] where activated.
+fn chain_tension(bounds: vec2<Real>, cmd: Real, activated: bool) -> Real {
+    if (!activated) { return bounds.x; }
+    return max(min(cmd, bounds.y), bounds.x);
+}
+
+// T·∂d/∂φ of side s at φ (from its sine and cosine) under torque tau,
+// without the probe: the chains' share of −Q_φ, for P's forward difference.
+fn chain_pull(s: Real, sin_phi: Real, cos_phi: Real, tau: Real) -> Real {
+    let sd = chain_span(s, sin_phi, cos_phi);
+    let activated = select((tau > 0.0), (tau < 0.0), s > 0.0);
+    return chain_tension(chain_bounds(sd.x), chain_command(tau, sd.y), activated) * sd.y;
 }
 
 // ---- §4: friction ----
@@ -364,9 +377,7 @@ fn evaluate(t: Real, mode: u32) -> bool {
             let sin_m = sin_phi * COS_STEP + cos_phi * SIN_STEP;
             let cos_m = cos_phi * COS_STEP - sin_phi * SIN_STEP;
             let tau_m = d.kp * (phi_d - stepped) + d.kd * (phi_d_dot - phi_dot);
-            let sm_r = chain_span(1.0, sin_m, cos_m);
-            let sm_l = chain_span(-1.0, sin_m, cos_m);
-            let moved = chain_tension(sm_r, tau_m, tau_m < 0.0) * sm_r.y + chain_tension(sm_l, tau_m, tau_m > 0.0) * sm_l.y;
+            let moved = chain_pull(1.0, sin_m, cos_m, tau_m) + chain_pull(-1.0, sin_m, cos_m, tau_m);
             let here = right.x * sd_r.y + left.x * sd_l.y;
             stiffness[c * n + c] += (moved - here) / taken;
         }

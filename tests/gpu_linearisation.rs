@@ -7,6 +7,7 @@
 //! tolerance), so this compares the matrices themselves.
 
 mod common;
+mod kernel;
 
 use pamsnake::backends::gpu::layout::{DesignF64, DesignParams};
 use pamsnake::backends::gpu::shader;
@@ -14,7 +15,6 @@ use pamsnake::backends::Precision;
 use pamsnake::model::Dynamics;
 use pamsnake::rng::Rng;
 use pamsnake::scenario::Scenario;
-use wgpu::util::DeviceExt;
 
 /// `[ok, f (2n), M (packed lower), K (packed lower), P (n×n)]` from the
 /// device for `design` at `(t, y)`.
@@ -44,75 +44,22 @@ fn device_linearisation(
          }}\n",
         shader::simulate_source(Precision::F64, links)
     );
-    shader::validate(&src).unwrap();
-    let dev = &ctx.device;
-    let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: None,
-        source: wgpu::ShaderSource::Wgsl(src.into()),
-    });
-    let pipeline = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: None,
-        layout: None,
-        module: &module,
-        entry_point: Some("probe"),
-        compilation_options: Default::default(),
-        cache: None,
-    });
-    let storage = |bytes: &[u8]| {
-        dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: None,
-            contents: bytes,
-            usage: wgpu::BufferUsages::STORAGE,
-        })
-    };
-    let designs = storage(bytemuck::bytes_of(design));
-    let gait = storage(&[0u8; 8]);
     let mut input = vec![t];
     input.extend_from_slice(y);
-    let inp = storage(bytemuck::cast_slice(&input));
-    let size = (len * 8) as u64;
-    let out = dev.create_buffer(&wgpu::BufferDescriptor {
-        label: None,
-        size,
-        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-        mapped_at_creation: false,
-    });
-    let staging = dev.create_buffer(&wgpu::BufferDescriptor {
-        label: None,
-        size,
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
-    });
-    fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-        wgpu::BindGroupEntry {
-            binding,
-            resource: buffer.as_entire_binding(),
-        }
-    }
-    let group0 = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: None,
-        layout: &pipeline.get_bind_group_layout(0),
-        entries: &[entry(0, &designs), entry(4, &gait)],
-    });
-    let group1 = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: None,
-        layout: &pipeline.get_bind_group_layout(1),
-        entries: &[entry(0, &inp), entry(1, &out)],
-    });
-    let mut enc = dev.create_command_encoder(&Default::default());
-    {
-        let mut pass = enc.begin_compute_pass(&Default::default());
-        pass.set_pipeline(&pipeline);
-        pass.set_bind_group(0, &group0, &[]);
-        pass.set_bind_group(1, &group1, &[]);
-        pass.dispatch_workgroups(1, 1, 1);
-    }
-    enc.copy_buffer_to_buffer(&out, 0, &staging, 0, size);
-    ctx.queue.submit([enc.finish()]);
-    staging.map_async(wgpu::MapMode::Read, .., |r| r.unwrap());
-    dev.poll(wgpu::PollType::wait_indefinitely()).unwrap();
-    let view = staging.get_mapped_range(..).unwrap();
-    bytemuck::cast_slice::<u8, f64>(&view).to_vec()
+    let bytes = kernel::run(
+        ctx,
+        &src,
+        "probe",
+        &[
+            (0, 0, bytemuck::bytes_of(design)),
+            (0, 4, &[0u8; 8]),
+            (1, 0, bytemuck::cast_slice(&input)),
+        ],
+        (1, 1),
+        (len * 8) as u64,
+        1,
+    );
+    bytemuck::cast_slice::<u8, f64>(&bytes).to_vec()
 }
 
 /// A state with the links sliding at a few ε (friction's slopes live

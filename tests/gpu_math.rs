@@ -4,10 +4,10 @@
 //! garbage on Vulkan (gfx-rs/wgpu#6087).
 
 mod common;
+mod kernel;
 
 use pamsnake::backends::gpu::{shader, GpuContext};
 use pamsnake::backends::Precision;
-use wgpu::util::DeviceExt;
 
 /// Runs `out[i] = (r_sin(x), r_cos(x), r_tanh(x))` for every input on the device.
 fn run(ctx: &GpuContext, precision: Precision, xs: &[f64]) -> Vec<[f64; 3]> {
@@ -21,20 +21,6 @@ fn run(ctx: &GpuContext, precision: Precision, xs: &[f64]) -> Vec<[f64; 3]> {
          }}\n",
         shader::prelude(precision)
     );
-    shader::validate(&src).unwrap();
-    let dev = &ctx.device;
-    let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: None,
-        source: wgpu::ShaderSource::Wgsl(src.into()),
-    });
-    let pipeline = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: None,
-        layout: None,
-        module: &module,
-        entry_point: Some("main"),
-        compilation_options: Default::default(),
-        cache: None,
-    });
     let input: Vec<u8> = match precision {
         Precision::F32 => {
             bytemuck::cast_slice(&xs.iter().map(|&x| x as f32).collect::<Vec<_>>()).to_vec()
@@ -42,56 +28,21 @@ fn run(ctx: &GpuContext, precision: Precision, xs: &[f64]) -> Vec<[f64; 3]> {
         Precision::F64 => bytemuck::cast_slice(xs).to_vec(),
     };
     let width = if precision == Precision::F32 { 4 } else { 8 };
-    let size = (3 * xs.len() * width) as u64;
-    let inp = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: None,
-        contents: &input,
-        usage: wgpu::BufferUsages::STORAGE,
-    });
-    let out = dev.create_buffer(&wgpu::BufferDescriptor {
-        label: None,
-        size,
-        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-        mapped_at_creation: false,
-    });
-    let staging = dev.create_buffer(&wgpu::BufferDescriptor {
-        label: None,
-        size,
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
-    });
-    let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: None,
-        layout: &pipeline.get_bind_group_layout(0),
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: inp.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: out.as_entire_binding(),
-            },
-        ],
-    });
-    let mut enc = dev.create_command_encoder(&Default::default());
-    {
-        let mut pass = enc.begin_compute_pass(&Default::default());
-        pass.set_pipeline(&pipeline);
-        pass.set_bind_group(0, &bind, &[]);
-        pass.dispatch_workgroups((xs.len() as u32).div_ceil(64), 1, 1);
-    }
-    enc.copy_buffer_to_buffer(&out, 0, &staging, 0, size);
-    ctx.queue.submit([enc.finish()]);
-    staging.map_async(wgpu::MapMode::Read, .., |r| r.unwrap());
-    dev.poll(wgpu::PollType::wait_indefinitely()).unwrap();
-    let view = staging.get_mapped_range(..).unwrap();
+    let bytes = kernel::run(
+        ctx,
+        &src,
+        "main",
+        &[(0, 0, &input)],
+        (0, 1),
+        (3 * xs.len() * width) as u64,
+        (xs.len() as u32).div_ceil(64),
+    );
     let vals: Vec<f64> = match precision {
-        Precision::F32 => bytemuck::cast_slice::<u8, f32>(&view)
+        Precision::F32 => bytemuck::cast_slice::<u8, f32>(&bytes)
             .iter()
             .map(|&v| v as f64)
             .collect(),
-        Precision::F64 => bytemuck::cast_slice::<u8, f64>(&view).to_vec(),
+        Precision::F64 => bytemuck::cast_slice::<u8, f64>(&bytes).to_vec(),
     };
     vals.chunks(3).map(|c| [c[0], c[1], c[2]]).collect()
 }
