@@ -1,11 +1,13 @@
 //! Criterion benches of the f64 reference: one RK4 step and a whole 10-s
 //! RK4 simulation at the old ε = 1 mm/s (where RK4's automatic step is
 //! affordable), and a whole default design (T = 4 s, settle 1 s) with the
-//! stiff integrator, at N = 2, 4, 8, 16; and one right-hand side, one
-//! linearisation, and a Cholesky factorisation and solve of the n×n mass
-//! matrix on its own (a right-hand side factorises the slightly smaller
-//! N×N Schur complement), at N = 2 … 32: the factorisation's share of a
-//! right-hand side is at most `rhs/cholesky` ÷ `rhs/derivative`.
+//! stiff integrator, at N = 2, 4, 8, 16; and one right-hand side (RK4's),
+//! one net force with its mass matrix (what each of the stiff integrator's
+//! Newton iterations evaluates: no factorisation), one linearisation, and a
+//! Cholesky factorisation and solve of the n×n mass matrix on its own (a
+//! right-hand side factorises the slightly smaller N×N Schur complement),
+//! at N = 2 … 32: the factorisation's share of a right-hand side is at most
+//! `rhs/cholesky` ÷ `rhs/derivative`.
 //!
 //! `cargo bench --bench integrators`
 
@@ -112,6 +114,9 @@ fn rhs(c: &mut Criterion) {
         let mut dy = vec![0.0; 2 * n];
         group.bench_function(BenchmarkId::new("derivative", links), |b| {
             b.iter(|| d.derivative(0.1, &y, &mut dy))
+        });
+        group.bench_function(BenchmarkId::new("net_force", links), |b| {
+            b.iter(|| d.net_force(0.1, &y).0[2])
         });
         group.bench_function(BenchmarkId::new("linearise", links), |b| {
             b.iter(|| d.linearise(0.1, &y, &mut dy))

@@ -24,8 +24,8 @@ const MAX_SQUARE: u32 = MAX_DOFS * MAX_DOFS;
 // invocation): the state is garbage, never a result.
 
 // What `evaluate` computes.
-const MODE_DERIVATIVE: u32 = 0u;  // dy = f(t, ys) and the probe
-const MODE_LINEARISE: u32 = 1u;   // the same, K into `damping` and P into `stiffness`
+const MODE_LINEARISE: u32 = 1u;  // dy = f(t, ys), the probe, K into `damping` and P into `stiffness`
+const MODE_NET_FORCE: u32 = 2u;  // `mass` and `rhs` = Q − b only: no solve, no body observations
 
 // One design, SI. twin: `Params` (src/model/params.rs) and the stiff
 // integrator's `Control`; host twin `DesignF32`/`DesignF64` in
@@ -204,7 +204,8 @@ fn friction(vn: Real, vt: Real) -> vec4<Real> {
 // ---- §1–§4: the equations of motion ----
 // twin: `Dynamics::evaluate` (kinematics, assemble_mass, assemble_bias,
 // add_friction, turn_friction, add_chains, observe_body,
-// solve_accelerations), on `ys`. Returns false if M cannot be factorised.
+// solve_accelerations), on `ys`. Returns false if M cannot be factorised;
+// MODE_NET_FORCE stops before observe_body and solves nothing.
 fn evaluate(t: Real, mode: u32) -> bool {
     let nl = d.links;
     let n = nl + 2u;
@@ -383,6 +384,8 @@ fn evaluate(t: Real, mode: u32) -> bool {
         }
     }
 
+    if (mode == MODE_NET_FORCE) { return true; }
+
     // observe_body: heading, centre of mass and forward speed (16)–(18).
     let mean_heading = heading / Real(nl);
     let pv = vsum / Real(nl);
@@ -527,17 +530,24 @@ fn stiff_attempt(t: Real, h: Real) -> vec3<Real> {
         var last: Real = REAL_BIG;
         for (var it = 0u; it < NEWTON_ITERATIONS; it++) {
             if (!(converged && ok && !done)) { break; }
-            ok = ok && evaluate(ti, MODE_DERIVATIVE);
+            // The residual in force form (twin: `Dynamics::net_force`):
+            // W Δ_v = Q − b + M(Z)(base_v − Z_v)/(hγ) − P g_q.
+            evaluate(ti, MODE_NET_FORCE);
             st.rhs += 1u;
-            for (var c = 0u; c < dim; c++) { dy[c] = base[c] + hg * dy[c] - ys[c]; }
+            for (var c = 0u; c < n; c++) {
+                dy[c] = base[c] + hg * ys[n + c] - ys[c];
+                dy[n + c] = (base[n + c] - ys[n + c]) * inv_hg;
+            }
             for (var a = 0u; a < n; a++) {
                 var mv: Real = 0.0;
                 var pq: Real = 0.0;
                 for (var b = 0u; b < n; b++) {
-                    mv += lin_mass[sym(a, b)] * dy[n + b];
+                    mv += mass[sym(a, b)] * dy[n + b];
+                }
+                for (var b = 0u; b < n; b++) {
                     pq += stiffness[a * n + b] * dy[b];
                 }
-                sol[a] = (mv - hg * pq) * inv_hg;
+                sol[a] = rhs[a] + mv - pq;
             }
             // lu_solve.
             for (var a = 0u; a < n; a++) {
@@ -567,7 +577,8 @@ fn stiff_attempt(t: Real, h: Real) -> vec3<Real> {
             let rate = norm / last;
             var left = norm;
             if (known && rate < 1.0) { left = rate / (1.0 - rate) * norm; }
-            if (known && rate >= NEWTON_RATE) { converged = false; }
+            // Not shrinking, or not finite: stalled.
+            if ((known && rate >= NEWTON_RATE) || !(norm <= REAL_BIG)) { converged = false; }
             if (norm <= 1e-3 * NEWTON_TOL || left <= NEWTON_TOL) { done = true; }
             last = norm;
         }

@@ -180,3 +180,40 @@ fn bias_matches_lagrange_from_finite_differences() {
         }
     }
 }
+
+/// The stiff integrator's Newton iteration evaluates `net_force` (Q − b and
+/// M, no solve) where RK4 evaluates `derivative` (q̈ = M⁻¹(Q − b)): the two
+/// must describe the same equations, `M q̈ = Q − b`, at any state and time.
+#[test]
+fn net_force_and_derivative_describe_the_same_equations() {
+    let mut rng = Rng::new(23);
+    for links in [2, 3, 8, 16] {
+        let m = model(links);
+        let mut dynamics = Dynamics::new(&m);
+        let n = links + 2;
+        for _ in 0..5 {
+            let (q, qd) = random_state(&mut rng, n);
+            // Slow enough that some links stick and some slide.
+            let y: Vec<f64> = q
+                .iter()
+                .copied()
+                .chain(qd.iter().map(|v| v * 1e-3))
+                .collect();
+            let t = rng.range(0.0, 2.0);
+            let mut dy = vec![0.0; 2 * n];
+            assert!(dynamics.derivative(t, &y, &mut dy));
+            let (force, lower) = dynamics.net_force(t, &y);
+            let mass = nalgebra::DMatrix::from_fn(n, n, |a, b| lower[a.max(b) * n + a.min(b)]);
+            let force = nalgebra::DVector::from_column_slice(force);
+            let accel = nalgebra::DVector::from_column_slice(&dy[n..]);
+            assert_eq!(&dy[..n], &y[n..], "q̇ is not passed through");
+            let residual = &mass * &accel - &force;
+            let scale = force.amax().max((&mass * &accel).amax());
+            assert!(
+                residual.amax() < 1e-12 * scale,
+                "N={links}: |M q̈ − (Q − b)| = {:e} of {scale:e}",
+                residual.amax()
+            );
+        }
+    }
+}

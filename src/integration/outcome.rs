@@ -77,7 +77,10 @@ pub struct Stats {
     pub steps: u64,
     /// Rejected step attempts (0 for RK4).
     pub rejected_steps: u64,
-    /// Right-hand-side evaluations, samples included.
+    /// Evaluations of the dynamics, samples included: right-hand sides
+    /// (RK4; the stiff integrator's linearisations) and net forces (each of
+    /// the stiff integrator's Newton iterations, which needs no
+    /// factorisation of M).
     pub rhs_evaluations: u64,
     /// RK4's time grid (None for the stiff integrator).
     pub rk4: Option<Schedule>,

@@ -18,7 +18,11 @@
 //! ```
 //!
 //! one LU of size N + 2 per step (no pivoting: the matrix is dominated by
-//! its symmetric positive definite part `M/(hγ) + K`).
+//! its symmetric positive definite part `M/(hγ) + K`). The residual's
+//! velocity part enters only as `M g_v/(hγ)`, which is evaluated in force
+//! form, `Q − b + M(Z)(base_v − Z_v)/(hγ)` with M at the iterate Z
+//! ([`Dynamics::net_force`]): same fixed point, and the iteration never
+//! factorises M (a right-hand side `M⁻¹(Q − b)` would, every time).
 //!
 //! Why not a Rosenbrock–W method, which needs no Newton iteration: ROS34PW2
 //! (Rang & Angermann 2005) was built first. It was accurate but its steps
@@ -226,7 +230,9 @@ pub struct Stiff<R: Real> {
     f: Vec<R>,
     y1: Vec<R>,
     f1: Vec<R>,
-    /// The stage being solved, its residual, and `y + h Σ a_ij F_j`.
+    /// The stage being solved Z; its residual `[g_q, (base_v − Z_v)/(hγ)]`
+    /// (the velocity part times M(Z) and plus Q − b is `M g_v/(hγ)`); and
+    /// `base = y + h Σ a_ij F_j`.
     ys: Vec<R>,
     fs: Vec<R>,
     base: Vec<R>,
@@ -531,7 +537,7 @@ impl<R: Real> Stiff<R> {
         for c in 0..n * n {
             self.w[c] = self.mass[c] * inv_hg + self.damping[c] + hg * self.stiffness[c];
         }
-        let mut ok = lu_factor(&mut self.w, n);
+        let ok = lu_factor(&mut self.w, n);
         let mut converged = R::Mask::splat(true);
         let mut rhs = z;
         // Error weights from y: the scale of each component.
@@ -557,22 +563,28 @@ impl<R: Real> Stiff<R> {
                 if !active.any() {
                     break;
                 }
-                // Only lanes still iterating can fail here; a lane that stalled
-                // or converged is not evaluated at a stage it will not use.
-                ok = ok & (self.dynamics.derivative(ti, &self.ys, &mut self.fs) | !active);
+                // The residual in force form (no factorisation of M here):
+                // with g_q = base_q + hγ Z_v − Z_q, the update solves
+                // W Δ_v = Q − b + M(Z)(base_v − Z_v)/(hγ) − P g_q.
+                let (force, mass) = self.dynamics.net_force(ti, &self.ys);
                 self.evaluations += 1;
                 rhs += R::select(active, one, z);
-                // −G = base + hγ f(Z) − Z = [g_q, g_v]; solve for the update.
-                for c in 0..2 * n {
-                    self.fs[c] = self.base[c] + hg * self.fs[c] - self.ys[c];
+                for c in 0..n {
+                    self.fs[c] = self.base[c] + hg * self.ys[n + c] - self.ys[c];
+                    self.fs[n + c] = (self.base[n + c] - self.ys[n + c]) * inv_hg;
                 }
                 for a in 0..n {
                     let (mut mv, mut pq) = (z, z);
+                    for b in 0..=a {
+                        mv += mass[a * n + b] * self.fs[n + b];
+                    }
+                    for b in a + 1..n {
+                        mv += mass[b * n + a] * self.fs[n + b];
+                    }
                     for b in 0..n {
-                        mv += self.mass[a * n + b] * self.fs[n + b];
                         pq += self.stiffness[a * n + b] * self.fs[b];
                     }
-                    self.rhs[a] = (mv - hg * pq) * inv_hg;
+                    self.rhs[a] = force[a] + mv - pq;
                 }
                 lu_solve(&self.w, n, &mut self.rhs);
                 let mut sum = z;
@@ -591,7 +603,10 @@ impl<R: Real> Stiff<R> {
                 let rate = norm / last;
                 let known = last.finite() & rate.lt(one);
                 let left = R::select(known, rate / (one - rate) * norm, norm);
-                let stalled = active & last.finite() & rate.ge(R::splat(NEWTON_RATE));
+                // An update that does not shrink, or is not finite (the
+                // iterate left the range of the arithmetic), stalls.
+                let stalled =
+                    active & ((last.finite() & rate.ge(R::splat(NEWTON_RATE))) | !norm.finite());
                 converged = converged & !stalled;
                 done = done
                     | (active

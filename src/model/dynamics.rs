@@ -4,9 +4,8 @@
 //!
 //! State layout: `y = [q, q̇]`, `q = [x, y, θ1, φ1, …, φ(N−1)]`; coordinate
 //! index `2 + a` is the angle coordinate a (a = 0 is θ1, a = j is φj).
-//! Twin: `evaluate` (behind `derivative` and `linearise`) and the functions
-//! it calls in shaders/simulate.wgsl,
-//! in the same order.
+//! Twin: `evaluate` (behind `derivative`, `linearise` and `net_force`) and
+//! the functions it calls in shaders/simulate.wgsl, in the same order.
 
 use super::chain::{self, ChainSide, SIDES};
 use super::kinematics::{along, right};
@@ -56,6 +55,14 @@ pub const ANGLE_STEP: f64 = 1e-7;
 /// without a transcendental.
 pub const fn step_sin_cos(step: f64) -> (f64, f64) {
     (step * (1.0 - step * step / 6.0), 1.0 - step * step / 2.0)
+}
+
+/// What one evaluation computes (see the public methods that name them).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    Derivative,
+    Linearise,
+    NetForce,
 }
 
 /// The model of one design (or one pack of designs with the same link
@@ -177,33 +184,45 @@ impl<R: Real> Dynamics<R> {
     /// The mask is clear in lanes whose mass matrix could not be factorised.
     #[inline(always)]
     pub fn derivative(&mut self, t: R, y: &[R], dy: &mut [R]) -> R::Mask {
-        self.evaluate(t, y, dy, false)
+        self.evaluate(t, y, dy, Mode::Derivative)
     }
 
     /// [`Dynamics::derivative`], and the linearisation `self.lin` at `(t, y)`;
     /// `self.mass()` is M(q) afterwards.
     #[inline(always)]
     pub fn linearise(&mut self, t: R, y: &[R], dy: &mut [R]) -> R::Mask {
-        self.evaluate(t, y, dy, true)
+        self.evaluate(t, y, dy, Mode::Linearise)
     }
 
-    /// The one evaluation behind [`Dynamics::derivative`] and
-    /// [`Dynamics::linearise`]. Not inlined into the integrators: it is
-    /// compiled once per width, for that width's instruction set
-    /// ([`Real::vectorised`]), which keeps the integrators' own inlined
-    /// code, and the build, small.
+    /// The net force `Q − b` and the mass matrix M(q) (row-major, lower
+    /// triangle) at `(t, y)`, without solving for q̈: the stiff
+    /// integrator's Newton iteration takes its residual in this form, so
+    /// it factorises only its own iteration matrix, once per step. The
+    /// probe's body observations (heading, centre, v_t) are not updated.
+    #[inline(always)]
+    pub fn net_force(&mut self, t: R, y: &[R]) -> (&[R], &[R]) {
+        self.evaluate(t, y, &mut [], Mode::NetForce);
+        (&self.rhs, &self.mass)
+    }
+
+    /// The one evaluation behind [`Dynamics::derivative`],
+    /// [`Dynamics::linearise`] and [`Dynamics::net_force`]. Not inlined
+    /// into the integrators: it is compiled once per width, for that
+    /// width's instruction set ([`Real::vectorised`]), which keeps the
+    /// integrators' own inlined code, and the build, small.
     #[inline(never)]
-    fn evaluate(&mut self, t: R, y: &[R], dy: &mut [R], linearise: bool) -> R::Mask {
+    fn evaluate(&mut self, t: R, y: &[R], dy: &mut [R], mode: Mode) -> R::Mask {
         R::vectorised(
             #[inline(always)]
-            || self.evaluate_inlined(t, y, dy, linearise),
+            || self.evaluate_inlined(t, y, dy, mode),
         )
     }
 
     #[inline(always)]
-    fn evaluate_inlined(&mut self, t: R, y: &[R], dy: &mut [R], linearise: bool) -> R::Mask {
+    fn evaluate_inlined(&mut self, t: R, y: &[R], dy: &mut [R], mode: Mode) -> R::Mask {
         let n = self.n;
         let (q, qd) = y.split_at(n);
+        let linearise = mode == Mode::Linearise;
         if linearise {
             self.lin.damping.fill(R::zero());
             self.lin.stiffness.fill(R::zero());
@@ -216,6 +235,9 @@ impl<R: Real> Dynamics<R> {
         }
         self.add_friction(linearise);
         self.add_chains(t, q, qd, linearise);
+        if mode == Mode::NetForce {
+            return R::Mask::splat(true);
+        }
         self.observe_body(q);
         dy[..n].copy_from_slice(qd);
         let ok = self.solve_accelerations();
