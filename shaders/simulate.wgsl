@@ -177,12 +177,18 @@ fn chain_tension(bounds: vec2<Real>, cmd: Real, activated: bool) -> Real {
     return max(min(cmd, bounds.y), bounds.x);
 }
 
+// twin: `control::active_sides` — the side rule: torque τ < 0 activates
+// the right chain (s = +1), τ > 0 the left (s = −1).
+fn chain_activated(s: Real, tau: Real) -> bool {
+    if (s > 0.0) { return tau < 0.0; }
+    return tau > 0.0;
+}
+
 // T·∂d/∂φ of side s at φ (from its sine and cosine) under torque tau,
 // without the probe: the chains' share of −Q_φ, for P's forward difference.
 fn chain_pull(s: Real, sin_phi: Real, cos_phi: Real, tau: Real) -> Real {
     let sd = chain_span(s, sin_phi, cos_phi);
-    let activated = select((tau > 0.0), (tau < 0.0), s > 0.0);
-    return chain_tension(chain_bounds(sd.x), chain_command(tau, sd.y), activated) * sd.y;
+    return chain_tension(chain_bounds(sd.x), chain_command(tau, sd.y), chain_activated(s, tau)) * sd.y;
 }
 
 // ---- §4: friction ----
@@ -366,8 +372,8 @@ fn evaluate(t: Real, mode: u32) -> bool {
         let cos_phi = cos_t[j] * cos_t[j - 1u] + sin_t[j] * sin_t[j - 1u];
         let sd_r = chain_span(1.0, sin_phi, cos_phi);
         let sd_l = chain_span(-1.0, sin_phi, cos_phi);
-        let right = chain_resolve(sd_r, tau, tau < 0.0, phi_dot);
-        let left = chain_resolve(sd_l, tau, tau > 0.0, phi_dot);
+        let right = chain_resolve(sd_r, tau, chain_activated(1.0, tau), phi_dot);
+        let left = chain_resolve(sd_l, tau, chain_activated(-1.0, tau), phi_dot);
         rhs[2u + j] -= right.x * sd_r.y + left.x * sd_l.y;
         if (linearise) {
             let c = 2u + j;

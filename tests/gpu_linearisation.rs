@@ -1,7 +1,8 @@
 //! The f64 kernel's linearisation is its CPU twin's: at random states, the
 //! derivative f, the mass matrix M, the damping K and the position
 //! Jacobian P from `linearise` in shaders/simulate.wgsl against
-//! `Dynamics::linearise`. The agreement tests cannot see a wrong Jacobian:
+//! `Dynamics::linearise`, and the net force Q − b that each Newton
+//! iteration evaluates (`MODE_NET_FORCE`) against `Dynamics::net_force`. The agreement tests cannot see a wrong Jacobian:
 //! simplified Newton converges with an approximate one (it costs
 //! iterations, and moves the converged stages only within Newton's own
 //! tolerance), so this compares the matrices themselves.
@@ -16,8 +17,8 @@ use pamsnake::model::Dynamics;
 use pamsnake::rng::Rng;
 use pamsnake::scenario::Scenario;
 
-/// `[ok, f (2n), M (packed lower), K (packed lower), P (n×n)]` from the
-/// device for `design` at `(t, y)`.
+/// `[ok, f (2n), M (packed lower), K (packed lower), P (n×n), Q − b (n)]`
+/// from the device for `design` at `(t, y)`.
 fn device_linearisation(
     ctx: &pamsnake::backends::gpu::GpuContext,
     design: &DesignF64,
@@ -26,7 +27,7 @@ fn device_linearisation(
     y: &[f64],
 ) -> Vec<f64> {
     let n = links + 2;
-    let len = 1 + 2 * n + n * (n + 1) + n * n;
+    let len = 1 + 2 * n + n * (n + 1) + n * n + n;
     let src = format!(
         "{}\n@group(1) @binding(0) var<storage, read> probe_in: array<Real>;\n\
          @group(1) @binding(1) var<storage, read_write> probe_out: array<Real>;\n\
@@ -41,6 +42,8 @@ fn device_linearisation(
            for (var c = 0u; c < n * (n + 1u) / 2u; c++) {{ probe_out[o] = mass[c]; o++; }}\n\
            for (var c = 0u; c < n * (n + 1u) / 2u; c++) {{ probe_out[o] = damping[c]; o++; }}\n\
            for (var c = 0u; c < n * n; c++) {{ probe_out[o] = stiffness[c]; o++; }}\n\
+           evaluate(probe_in[0], MODE_NET_FORCE);\n\
+           for (var c = 0u; c < n; c++) {{ probe_out[o] = rhs[c]; o++; }}\n\
          }}\n",
         shader::simulate_source(Precision::F64, links)
     );
@@ -98,7 +101,7 @@ fn the_kernels_linearisation_is_the_references() {
         return;
     };
     let mut rng = Rng::new(41);
-    let mut worst = [0.0f64; 5];
+    let mut worst = [0.0f64; 6];
     for links in [2, 3, 6, 9] {
         let n = links + 2;
         let scenario = Scenario::with_links(links);
@@ -122,32 +125,33 @@ fn the_kernels_linearisation_is_the_references() {
             let tri = n * (n + 1) / 2;
             let (gf, rest) = got[1..].split_at(2 * n);
             let (gm, rest) = rest.split_at(tri);
-            let (gk, gp) = rest.split_at(tri);
-            let diffs = [
-                apart(gf, &f),
-                apart(gm, &packed(cpu.mass())),
-                apart(gk, &packed(&cpu.lin.damping)),
-                apart(gp, &cpu.lin.stiffness),
-                0.0,
-            ];
+            let (gk, rest) = rest.split_at(tri);
+            let (gp, gq) = rest.split_at(n * n);
             // Off the joints' diagonal P is friction's analytic share alone.
             let off: Vec<(f64, f64)> = (0..n * n)
                 .filter(|&i| i / n != i % n)
                 .map(|i| (gp[i], cpu.lin.stiffness[i]))
                 .collect();
             let (a, b): (Vec<f64>, Vec<f64>) = off.into_iter().unzip();
-            let diffs = [diffs[0], diffs[1], diffs[2], diffs[3], apart(&a, &b)];
+            let diffs = [
+                apart(gf, &f),
+                apart(gm, &packed(cpu.mass())),
+                apart(gk, &packed(&cpu.lin.damping)),
+                apart(gp, &cpu.lin.stiffness),
+                apart(&a, &b),
+                apart(gq, cpu.net_force(t, &y).0),
+            ];
             for (w, d) in worst.iter_mut().zip(diffs) {
                 *w = w.max(d);
             }
-            let names = ["f", "M", "K", "P", "P off the diagonal"];
+            let names = ["f", "M", "K", "P", "P off the diagonal", "Q − b"];
             for (k, d) in diffs.iter().enumerate() {
                 // Rounding alone, about 100× what was measured on lavapipe
-                // (1.3e-12, 2.3e-16, 1.2e-14, 2.3e-10, 1.2e-15): f passes
+                // (1.3e-12, 2.3e-16, 1.2e-14, 2.3e-10, 1.2e-15, 1.9e-15): f passes
                 // through the solve with M; P's joint diagonal is a forward
                 // difference over 1e-7 rad, which divides the rounding of
                 // the chains' forces by the step.
-                let bound = [1e-10, 1e-13, 1e-12, 1e-8, 1e-13][k];
+                let bound = [1e-10, 1e-13, 1e-12, 1e-8, 1e-13, 1e-13][k];
                 assert!(
                     *d <= bound,
                     "N={links} trial {trial}: {} differs by {d:e} of its scale",
@@ -157,5 +161,5 @@ fn the_kernels_linearisation_is_the_references() {
         }
     }
     let shown: Vec<String> = worst.iter().map(|w| format!("{w:.1e}")).collect();
-    println!("worst relative differences (f, M, K, P, P off the diagonal): {shown:?}");
+    println!("worst relative differences (f, M, K, P, P off the diagonal, Q − b): {shown:?}");
 }
