@@ -93,7 +93,8 @@ var<private> sin_t: array<Real, MAX_LINKS>;
 var<private> cos_t: array<Real, MAX_LINKS>;
 var<private> omega_t: array<Real, MAX_LINKS>;  // θ̇i
 // While link i's friction enters P, per angle a ≤ i: ∂ċ_i/∂q_a and
-// (∂J_i[a]/∂q_a)·w_i (twin: `Dynamics::turn_friction`).
+// (∂J_i[a]/∂q_a)·w_i (twin: `model::linearisation::add_friction`, which
+// sums the same terms in O(N²) from suffix sums instead of link by link).
 var<private> turn: array<vec2<Real>, MAX_LINKS>;
 var<private> turn_force: array<Real, MAX_LINKS>;
 var<private> off_s: array<Real, MAX_LINKS>;  // sin (j−1)β
@@ -209,7 +210,7 @@ fn friction(vn: Real, vt: Real) -> vec4<Real> {
 
 // ---- §1–§4: the equations of motion ----
 // twin: `Dynamics::evaluate` (kinematics, assemble_mass, assemble_bias,
-// add_friction, turn_friction, add_chains, observe_body,
+// add_friction with model::linearisation, add_chains, observe_body,
 // solve_accelerations), on `ys`. Returns false if M cannot be factorised;
 // MODE_NET_FORCE stops before observe_body and solves nothing.
 fn evaluate(t: Real, mode: u32) -> bool {
@@ -290,7 +291,7 @@ fn evaluate(t: Real, mode: u32) -> bool {
                     damping[packed(a, b)] += fr.z * dot(col[a], r) * dot(col[b], r) + k_t * dot(col[a], uu) * dot(col[b], uu);
                 }
             }
-            // turn_friction: P[·, a] −= ∂(J_iᵀ w_i)/∂q_a for a ≤ i, from
+            // Friction turning with the links: P[·, a] −= ∂(J_iᵀ w_i)/∂q_a for a ≤ i, from
             // G(m) = −Σ_{k≥m} ℓ_k u_k and A(a) = −Σ_{k≥a} ℓ_k θ̇k u_k.
             var g = vec2<Real>(0.0, 0.0);
             var da = vec2<Real>(0.0, 0.0);

@@ -102,7 +102,7 @@ fn the_kernels_linearisation_is_the_references() {
     };
     let mut rng = Rng::new(41);
     let mut worst = [0.0f64; 6];
-    for links in [2, 3, 6, 9] {
+    for links in [2, 3, 6, 9, 16] {
         let n = links + 2;
         let scenario = Scenario::with_links(links);
         let design = DesignF64::from(&DesignParams::new(&scenario, 0.0));
@@ -147,7 +147,8 @@ fn the_kernels_linearisation_is_the_references() {
             let names = ["f", "M", "K", "P", "P off the diagonal", "Q − b"];
             for (k, d) in diffs.iter().enumerate() {
                 // Rounding alone, about 100× what was measured on lavapipe
-                // (1.3e-12, 2.3e-16, 1.2e-14, 2.3e-10, 1.2e-15, 1.9e-15): f passes
+                // (6.4e-12, 6.8e-16, 1.2e-14, 2.3e-10, 1.2e-15, 1.9e-15 at N = 2–16,
+                // K and P against the kernel's link-by-link form): f passes
                 // through the solve with M; P's joint diagonal is a forward
                 // difference over 1e-7 rad, which divides the rounding of
                 // the chains' forces by the step.

@@ -30,7 +30,7 @@ fn state(rng: &mut Rng, n: usize, speed: f64) -> Vec<f64> {
 #[test]
 fn the_velocity_jacobian_is_minus_the_force_slope() {
     let mut rng = Rng::new(7);
-    for links in [2, 3, 5, 8] {
+    for links in [2, 3, 5, 8, 16] {
         // ε large enough that the slope is resolved by a 1e-7 difference.
         let m = model(links, 0.02);
         let n = m.robot.dofs();
@@ -76,7 +76,7 @@ fn the_position_jacobian_is_minus_the_force_slope_in_the_angles() {
         (true, [0.5, 0.05, 0.15]),
         (true, [0.5, 0.05, 0.4]),
     ] {
-        for links in [2, 4, 9] {
+        for links in [2, 4, 9, 16] {
             let mut m = model(links, 1e-3);
             (m.ground.mu_n, m.ground.mu_f, m.ground.mu_b) = (mu[0], mu[1], mu[2]);
             let n = m.robot.dofs();

@@ -9,6 +9,7 @@
 
 use super::chain::{self, ChainSide, SIDES};
 use super::kinematics::{along, right};
+use super::linearisation::{self, LinkFriction, Suffix};
 use super::{control, friction, Model, Params};
 use crate::linalg::{cholesky_factor, cholesky_solve_factored};
 use crate::real::{Mask, Real};
@@ -87,12 +88,10 @@ pub struct Dynamics<R: Real> {
     schur: Vec<R>,
     /// Right-hand side `Q − b`, then q̈.
     rhs: Vec<R>,
-    /// One row `g = rᵀ J_i` or `uᵀ J_i` while the damping is assembled.
-    row: Vec<R>,
-    /// While link i's friction enters P, per angle a ≤ i: `∂ċ_i/∂q_a` and
-    /// `(∂J_i[a]/∂q_a) · w_i` (see [`Dynamics::turn_friction`]).
-    turn: Vec<[R; 2]>,
-    turn_force: Vec<R>,
+    /// Each link's friction at a linearisation, and the suffix sums that
+    /// turn it into K and P.
+    friction: Vec<LinkFriction<R>>,
+    suffix: Vec<Suffix<R>>,
     /// Filled by [`Dynamics::linearise`].
     pub lin: Linearisation<R>,
     /// The last evaluation's observations.
@@ -133,9 +132,8 @@ impl<R: Real> Dynamics<R> {
             mass: vec![z; n * n],
             schur: vec![z; links * links],
             rhs: vec![z; n],
-            row: vec![z; n],
-            turn: vec![[z; 2]; links],
-            turn_force: vec![z; links],
+            friction: vec![LinkFriction::default(); links],
+            suffix: vec![Suffix::default(); links],
             lin: Linearisation {
                 damping: vec![z; n * n],
                 stiffness: vec![z; n * n],
@@ -393,10 +391,9 @@ impl<R: Real> Dynamics<R> {
         }
     }
 
-    /// Friction (22)–(24) at each centre: `Q += J_iᵀ R(θi) (f_n, f_t)`; with
-    /// `linearise`, its damping `K += Σ_i (k_n g_nᵀ g_n + k_t g_tᵀ g_t)`,
-    /// `g_n = rᵀ J_i`, `g_t = uᵀ J_i` (the rows mapping q̇ to v_n and v_t),
-    /// and its share of P ([`Dynamics::turn_friction`]).
+    /// Friction (22)–(24) at each centre: `Q += J_iᵀ R(θi) (f_n, f_t)`;
+    /// with `linearise`, its share of K and P in O(N²)
+    /// ([`linearisation::add_friction`]).
     #[inline(always)]
     fn add_friction(&mut self, linearise: bool) {
         let n = self.n;
@@ -409,81 +406,29 @@ impl<R: Real> Dynamics<R> {
             let (f, slope) = friction::body_force(&self.p, vn, vt);
             let world = [f[0] * r[0] + f[1] * u[0], f[0] * r[1] + f[1] * u[1]];
             let row = &self.jac[i * n..(i + 1) * n];
-            let cols = 3 + i;
-            for (q, col) in self.rhs.iter_mut().zip(&row[..cols]) {
+            for (q, col) in self.rhs.iter_mut().zip(&row[..3 + i]) {
                 *q += col[0] * world[0] + col[1] * world[1];
             }
             if linearise {
-                let k = friction::damping_slope(slope);
-                damp_rows(
-                    &mut self.lin.damping,
-                    n,
-                    row[..cols].iter().map(|col| col[0] * r[0] + col[1] * r[1]),
-                    k[0],
-                    &mut self.row,
-                );
-                damp_rows(
-                    &mut self.lin.damping,
-                    n,
-                    row[..cols].iter().map(|col| col[0] * u[0] + col[1] * u[1]),
-                    k[1],
-                    &mut self.row,
-                );
-                self.turn_friction(i, [vn, vt], f, slope, world);
+                self.friction[i] = LinkFriction {
+                    right: r,
+                    along: u,
+                    rate: self.omega[i],
+                    velocity: [vn, vt],
+                    force: f,
+                    slope,
+                    damping: friction::damping_slope(slope),
+                };
             }
         }
-    }
-
-    /// Link i's friction in P: `P[·, a] −= ∂(J_iᵀ w_i)/∂q_a` for the angles
-    /// a ≤ i (the others do not move link i), `w_i = R(θi) f` the world force.
-    /// With `ℓ_k = h1` for k < i and h1/2 for k = i, `J_i[b] = −Σ_{k≥b} ℓ_k r_k`
-    /// (k ≤ i), and since `∂r_k/∂q_a = u_k`, `∂u_k/∂q_a = −r_k` for a ≤ k:
-    /// - `∂J_i[b]/∂q_a = G(max(a, b))`, `G(m) = −Σ_{k≥m} ℓ_k u_k`;
-    /// - `∂ċ_i/∂q_a = A(a) = −Σ_{k≥a} ℓ_k θ̇k u_k`, so
-    ///   `∂v_n/∂q_a = v_t + r·A(a)` and `∂v_t/∂q_a = −v_n + u·A(a)`;
-    /// - `∂w_i/∂q_a = (f_n + ∂f_t/∂q_a) u + (∂f_n/∂q_a − f_t) r`, with
-    ///   `∂f/∂q_a = −slope · ∂v/∂q_a`.
-    ///
-    /// O(i²) per link, no transcendentals.
-    #[inline(always)]
-    fn turn_friction(&mut self, i: usize, v: [R; 2], f: [R; 2], slope: [R; 2], world: [R; 2]) {
-        let n = self.n;
-        let h1 = self.p.h1;
-        let half = R::splat(0.5) * h1;
-        let z = R::zero();
-        // From a = i down: G(a) · w_i and A(a).
-        let (mut g, mut turn) = ([z; 2], [z; 2]);
-        for a in (0..=i).rev() {
-            let (s, c) = self.trig[a];
-            let u = along(s, c);
-            let l = if a == i { half } else { h1 };
-            let lw = l * self.omega[a];
-            g = [g[0] - l * u[0], g[1] - l * u[1]];
-            turn = [turn[0] - lw * u[0], turn[1] - lw * u[1]];
-            self.turn_force[a] = g[0] * world[0] + g[1] * world[1];
-            self.turn[a] = turn;
-        }
-        let (s, c) = self.trig[i];
-        let (r, u) = (right(s, c), along(s, c));
-        let row = &self.jac[i * n..(i + 1) * n];
-        for a in 0..=i {
-            let da = self.turn[a];
-            let dvn = v[1] + r[0] * da[0] + r[1] * da[1];
-            let dvt = -v[0] + u[0] * da[0] + u[1] * da[1];
-            let along_u = f[0] - slope[1] * dvt;
-            let along_r = -(slope[0] * dvn) - f[1];
-            let dw = [
-                along_u * u[0] + along_r * r[0],
-                along_u * u[1] + along_r * r[1],
-            ];
-            let col = 2 + a;
-            for (cq, jc) in row[..3 + i].iter().enumerate() {
-                let mut dq = jc[0] * dw[0] + jc[1] * dw[1];
-                if cq >= 2 {
-                    dq += self.turn_force[(cq - 2).max(a)];
-                }
-                self.lin.stiffness[cq * n + col] -= dq;
-            }
+        if linearise {
+            linearisation::add_friction(
+                &self.friction,
+                self.p.h1,
+                &mut self.suffix,
+                &mut self.lin.damping,
+                &mut self.lin.stiffness,
+            );
         }
     }
 
@@ -576,28 +521,6 @@ fn joint_chains<R: Real>(p: &Params<R>, tau: R, sin_phi: R, cos_phi: R) -> [Chai
         let (d, dd) = chain::span(SIDES[idx], sin_phi, cos_phi, p.w, p.h2);
         chain::resolve(p, d, dd, active[idx], control::command(tau, dd))
     })
-}
-
-/// `K += k gᵀ g` for the row `g` (lower triangle), `g` staged in `buf`.
-#[inline(always)]
-fn damp_rows<R: Real>(
-    damping: &mut [R],
-    n: usize,
-    g: impl Iterator<Item = R>,
-    k: R,
-    buf: &mut [R],
-) {
-    let mut cols = 0;
-    for (slot, x) in buf.iter_mut().zip(g) {
-        *slot = x;
-        cols += 1;
-    }
-    for a in 0..cols {
-        let ka = k * buf[a];
-        for b in 0..=a {
-            damping[a * n + b] += ka * buf[b];
-        }
-    }
 }
 
 impl Dynamics<f64> {

@@ -10,6 +10,7 @@ pub mod dynamics;
 pub mod fourier;
 pub mod friction;
 pub mod kinematics;
+pub mod linearisation;
 pub mod params;
 pub mod recorded;
 
