@@ -146,7 +146,7 @@ fn the_kernels_linearisation_is_the_references() {
             }
             let names = ["f", "M", "K", "P", "P off the diagonal", "Q − b"];
             for (k, d) in diffs.iter().enumerate() {
-                // Rounding alone, about 100× what was measured on lavapipe
+                // Rounding alone, 15–100× what was measured on lavapipe
                 // (6.4e-12, 6.8e-16, 1.2e-14, 2.3e-10, 1.2e-15, 1.9e-15 at N = 2–16,
                 // K and P against the kernel's link-by-link form): f passes
                 // through the solve with M; P's joint diagonal is a forward

@@ -17,7 +17,9 @@
 //! - **P**: with `∂ċ_i/∂q_a = A_i(a) = −Σ_{k=a}^{i} ℓ_k θ̇k u_k`, the world
 //!   force's derivative is `∂w_i/∂q_a = ω_i − B_i A_i(a)`, where
 //!   `B_i = s_n r_i r_iᵀ + s_t u_i u_iᵀ` (the slopes as they are) and
-//!   `ω_i = (f_n + s_t v_n) u_i − (s_n v_t + f_t) r_i`; and the Jacobian's
+//!   `ω_i = (f_n + s_t v_n) u_i − (s_n v_t + f_t) r_i` (from `∂r/∂θ = u`,
+//!   `∂u/∂θ = −r`, `∂v_n/∂q_a = v_t + r_i·A_i(a)`, `∂v_t/∂q_a = −v_n +
+//!   u_i·A_i(a)` and `∂f = −slope · ∂v`, for a ≤ i); and the Jacobian's
 //!   own turn gives `∂J_i[b]/∂q_a · w_i = −Σ_{k≥max(a,b)} ℓ_k u_k · w_i`,
 //!   whose sum over i is `T_max(a,b)`. Then, with `X_a = Σ_{i≥a}
 //!   ∂w_i/∂q_a · d_ia`, `Y_a = Σ_{i≥a} B_i d_ia` and `Z_a = Σ_{i≥a}
