@@ -209,10 +209,12 @@ fn friction(vn: Real, vt: Real) -> vec4<Real> {
 }
 
 // ---- §1–§4: the equations of motion ----
-// twin: `Dynamics::evaluate` (kinematics, assemble_mass, assemble_bias,
-// add_friction with model::linearisation, add_chains, observe_body,
-// solve_accelerations), on `ys`. Returns false if M cannot be factorised;
-// MODE_NET_FORCE stops before observe_body and solves nothing.
+// twin: `Dynamics::evaluate` (kinematics, assemble_mass, bias_forces,
+// add_friction with model::linearisation, apply_link_forces, add_chains,
+// observe_body, solve_accelerations), on `ys`; the kernel sums link by link
+// with the Jacobians' columns what the CPU sums by recursions over the
+// links. Returns false if M cannot be factorised; MODE_NET_FORCE stops
+// before observe_body and solves nothing.
 fn evaluate(t: Real, mode: u32) -> bool {
     let nl = d.links;
     let n = nl + 2u;
@@ -272,7 +274,7 @@ fn evaluate(t: Real, mode: u32) -> bool {
                 mass[packed(a, b)] += d.m * dot(col[a], col[b]) + inertia;
             }
         }
-        // assemble_bias: J̇_i q̇ = acc_b − (h1/2) u(θi) θ̇i².
+        // bias_forces: J̇_i q̇ = acc_b − (h1/2) u(θi) θ̇i².
         let w2 = omega * omega;
         var net = -d.m * (acc_b - half * w2 * uu);
         acc_b -= d.h1 * w2 * uu;

@@ -78,8 +78,9 @@ pub struct Dynamics<R: Real> {
     theta: Vec<R>,
     omega: Vec<R>,
     trig: Vec<(R, R)>,
-    /// `J_i` column by column: `jac[i * n + c]` is `∂c_i/∂q_c`.
-    jac: Vec<[R; 2]>,
+    /// The world force on each link at its centre (the bias's inertial
+    /// share and friction) before it is mapped to `Q` by `J_iᵀ`.
+    link_force: Vec<[R; 2]>,
     /// Centre velocities ċ_i.
     cdot: Vec<[R; 2]>,
     /// Mass matrix, row-major n×n (lower triangle filled).
@@ -127,7 +128,7 @@ impl<R: Real> Dynamics<R> {
             theta: vec![z; links],
             omega: vec![z; links],
             trig: vec![(z, R::splat(1.0)); links],
-            jac: vec![[z; 2]; links * n],
+            link_force: vec![[z; 2]; links],
             cdot: vec![[z; 2]; links],
             mass: vec![z; n * n],
             schur: vec![z; links * links],
@@ -227,11 +228,9 @@ impl<R: Real> Dynamics<R> {
         }
         self.kinematics(q, qd);
         self.assemble_mass();
-        self.assemble_bias();
-        for r in self.rhs.iter_mut() {
-            *r = -*r;
-        }
+        self.bias_forces();
         self.add_friction(linearise);
+        self.apply_link_forces();
         self.add_chains(t, q, qd, linearise);
         if mode == Mode::NetForce {
             return R::Mask::splat(true);
@@ -247,8 +246,9 @@ impl<R: Real> Dynamics<R> {
     #[inline(always)]
     fn forces(&mut self, t: R, q: &[R], qd: &[R]) {
         self.kinematics(q, qd);
-        self.rhs.fill(R::zero());
+        self.link_force.fill([R::zero(); 2]);
         self.add_friction(false);
+        self.apply_link_forces();
         self.add_chains(t, q, qd, false);
     }
 
@@ -282,13 +282,15 @@ impl<R: Real> Dynamics<R> {
         ok
     }
 
-    /// Link angles and rates (2), (14), the Jacobians `J_i` and velocities ċ_i.
+    /// Link angles and rates (2), (14) and the centre velocities ċ_i, in
+    /// O(N): with `r = (cos θ, sin θ)`, link i's centre moves at
+    /// `ċ_i = (ẋ, ẏ) − Σ_{k<i} h1 θ̇k r_k − (h1/2) θ̇i r_i`.
     #[inline(always)]
     fn kinematics(&mut self, q: &[R], qd: &[R]) {
-        let n = self.n;
         let h1 = self.p.h1;
         let half = R::splat(0.5) * h1;
         let (mut th, mut om) = (q[2], qd[2]);
+        let mut base = [qd[0], qd[1]];
         for i in 0..self.links {
             if i > 0 {
                 th += q[2 + i];
@@ -296,31 +298,11 @@ impl<R: Real> Dynamics<R> {
             }
             self.theta[i] = th;
             self.omega[i] = om;
-            self.trig[i] = th.sin_cos();
-        }
-        // ∂c_i/∂(angle a) = Σ_{k=a}^{i−1} h1 u'(θk) + (h1/2) u'(θi) for a ≤ i,
-        // with u'(θ) = (−cos θ, −sin θ); filled from a = i down to 0.
-        let (z, one) = (R::zero(), R::splat(1.0));
-        for i in 0..self.links {
-            let row = &mut self.jac[i * n..(i + 1) * n];
-            row.fill([z; 2]);
-            row[0] = [one, z];
-            row[1] = [z, one];
-            let (s, c) = self.trig[i];
-            let mut acc = [-(half * c), -(half * s)];
-            for a in (0..=i).rev() {
-                row[2 + a] = acc;
-                if a > 0 {
-                    let (s, c) = self.trig[a - 1];
-                    acc = [acc[0] - h1 * c, acc[1] - h1 * s];
-                }
-            }
-            let mut v = [z; 2];
-            for (col, &qdc) in row[..3 + i].iter().zip(qd) {
-                v[0] += col[0] * qdc;
-                v[1] += col[1] * qdc;
-            }
-            self.cdot[i] = v;
+            let (s, c) = th.sin_cos();
+            self.trig[i] = (s, c);
+            let r = right(s, c);
+            self.cdot[i] = [base[0] - half * om * r[0], base[1] - half * om * r[1]];
+            base = [base[0] - h1 * om * r[0], base[1] - h1 * om * r[1]];
         }
     }
 
@@ -370,33 +352,54 @@ impl<R: Real> Dynamics<R> {
         self.mass[n + 1] = total;
     }
 
-    /// `b = Σ_i m J_iᵀ (J̇_i q̇)`, with
-    /// `J̇_i q̇ = −Σ_{k<i} h1 u(θk) θ̇k² − (h1/2) u(θi) θ̇i²`, into `rhs`.
+    /// The bias `b = Σ_i m J_iᵀ (J̇_i q̇)` as link forces `−m J̇_i q̇`, with
+    /// `J̇_i q̇ = −Σ_{k<i} h1 u(θk) θ̇k² − (h1/2) u(θi) θ̇i²`, into
+    /// `link_force` (which it resets).
     #[inline(always)]
-    fn assemble_bias(&mut self) {
-        let (n, m, h1) = (self.n, self.p.m, self.p.h1);
+    fn bias_forces(&mut self) {
+        let (m, h1) = (self.p.m, self.p.h1);
         let half = R::splat(0.5) * h1;
-        self.rhs.fill(R::zero());
         let mut acc = [R::zero(); 2];
         for i in 0..self.links {
             let (s, c) = self.trig[i];
             let u = along(s, c);
             let w2 = self.omega[i] * self.omega[i];
             let a = [acc[0] - half * u[0] * w2, acc[1] - half * u[1] * w2];
-            let row = &self.jac[i * n..(i + 1) * n];
-            for (r, col) in self.rhs.iter_mut().zip(&row[..3 + i]) {
-                *r += m * (col[0] * a[0] + col[1] * a[1]);
-            }
+            self.link_force[i] = [-(m * a[0]), -(m * a[1])];
             acc = [acc[0] - h1 * u[0] * w2, acc[1] - h1 * u[1] * w2];
         }
     }
 
-    /// Friction (22)–(24) at each centre: `Q += J_iᵀ R(θi) (f_n, f_t)`;
+    /// `rhs = Σ_i J_iᵀ F_i` for the link forces F_i, in O(N): x and y take
+    /// `Σ_i F_i`; since `∂c_i/∂(angle a) = −d_ia` with `d_ia = Σ_{k=a}^{i}
+    /// ℓ_k r_k` (ℓ_k = h1, and h1/2 for k = i), angle a takes
+    /// `−Σ_{i≥a} d_ia · F_i`, summed from the last link back by
+    /// `d_ia = d_i,a+1 + h1 r_a`.
+    #[inline(always)]
+    fn apply_link_forces(&mut self) {
+        let h1 = self.p.h1;
+        let half = R::splat(0.5) * h1;
+        let (mut sum, mut moment) = ([R::zero(); 2], R::zero());
+        for a in (0..self.links).rev() {
+            let (s, c) = self.trig[a];
+            let r = right(s, c);
+            let f = self.link_force[a];
+            moment =
+                moment + h1 * (r[0] * sum[0] + r[1] * sum[1]) + half * (r[0] * f[0] + r[1] * f[1]);
+            sum = [sum[0] + f[0], sum[1] + f[1]];
+            self.rhs[2 + a] = -moment;
+        }
+        self.rhs[0] = sum[0];
+        self.rhs[1] = sum[1];
+    }
+
+    /// Friction (22)–(24) at each centre: the link force `R(θi) (f_n, f_t)`
+    /// (added to `link_force`, which [`Dynamics::apply_link_forces`] maps
+    /// to Q);
     /// with `linearise`, its share of K and P in O(N²)
     /// ([`linearisation::add_friction`]).
     #[inline(always)]
     fn add_friction(&mut self, linearise: bool) {
-        let n = self.n;
         for i in 0..self.links {
             let (s, c) = self.trig[i];
             let (r, u, v) = (right(s, c), along(s, c), self.cdot[i]);
@@ -404,11 +407,9 @@ impl<R: Real> Dynamics<R> {
             let vt = v[0] * u[0] + v[1] * u[1];
             self.probe.link_velocity[i] = [vn, vt];
             let (f, slope) = friction::body_force(&self.p, vn, vt);
-            let world = [f[0] * r[0] + f[1] * u[0], f[0] * r[1] + f[1] * u[1]];
-            let row = &self.jac[i * n..(i + 1) * n];
-            for (q, col) in self.rhs.iter_mut().zip(&row[..3 + i]) {
-                *q += col[0] * world[0] + col[1] * world[1];
-            }
+            let lf = &mut self.link_force[i];
+            lf[0] += f[0] * r[0] + f[1] * u[0];
+            lf[1] += f[0] * r[1] + f[1] * u[1];
             if linearise {
                 self.friction[i] = LinkFriction {
                     right: r,
@@ -534,17 +535,36 @@ impl Dynamics<f64> {
 
     /// The centre Jacobians `J_i = ∂c_i/∂q` at `q`, one column `[∂c_x, ∂c_y]`
     /// per coordinate, for every link.
+    /// Column a ≤ i of angle a is `−Σ_{k=a}^{i} ℓ_k (cos θk, sin θk)`.
     pub fn centre_jacobians(&mut self, q: &[f64]) -> Vec<Vec<[f64; 2]>> {
         let zeros = vec![0.0; self.n];
         self.kinematics(q, &zeros);
-        self.jac.chunks(self.n).map(<[_]>::to_vec).collect()
+        let (n, h1) = (self.n, self.p.h1);
+        (0..self.links)
+            .map(|i| {
+                let mut row = vec![[0.0; 2]; n];
+                row[0] = [1.0, 0.0];
+                row[1] = [0.0, 1.0];
+                let (s, c) = self.trig[i];
+                let mut acc = [-(0.5 * h1 * c), -(0.5 * h1 * s)];
+                for a in (0..=i).rev() {
+                    row[2 + a] = acc;
+                    if a > 0 {
+                        let (s, c) = self.trig[a - 1];
+                        acc = [acc[0] - h1 * c, acc[1] - h1 * s];
+                    }
+                }
+                row
+            })
+            .collect()
     }
 
     /// The velocity-dependent bias b(q, q̇) of (31).
     pub fn bias(&mut self, q: &[f64], qd: &[f64]) -> Vec<f64> {
         self.kinematics(q, qd);
-        self.assemble_bias();
-        self.rhs.clone()
+        self.bias_forces();
+        self.apply_link_forces();
+        self.rhs.iter().map(|r| -r).collect()
     }
 
     /// The generalised force Q(t, q, q̇) alone (friction and chains), for
