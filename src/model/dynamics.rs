@@ -393,10 +393,9 @@ impl<R: Real> Dynamics<R> {
         self.rhs[1] = sum[1];
     }
 
-    /// Friction (22)–(24) at each centre: the link force `R(θi) (f_n, f_t)`
-    /// (added to `link_force`, which [`Dynamics::apply_link_forces`] maps
-    /// to Q);
-    /// with `linearise`, its share of K and P in O(N²)
+    /// Friction (22)–(24) at each centre: the link force `R(θi) (f_n, f_t)`,
+    /// added to `link_force` (which [`Dynamics::apply_link_forces`] maps to
+    /// Q); with `linearise`, its share of K and P in O(N²)
     /// ([`linearisation::add_friction`]).
     #[inline(always)]
     fn add_friction(&mut self, linearise: bool) {
@@ -534,8 +533,9 @@ impl Dynamics<f64> {
     }
 
     /// The centre Jacobians `J_i = ∂c_i/∂q` at `q`, one column `[∂c_x, ∂c_y]`
-    /// per coordinate, for every link.
-    /// Column a ≤ i of angle a is `−Σ_{k=a}^{i} ℓ_k (cos θk, sin θk)`.
+    /// per coordinate, for every link: the identity for x and y, and
+    /// `−Σ_{k=a}^{i} ℓ_k (cos θk, sin θk)` for angle a ≤ i (the evaluations
+    /// never form them).
     pub fn centre_jacobians(&mut self, q: &[f64]) -> Vec<Vec<[f64; 2]>> {
         let zeros = vec![0.0; self.n];
         self.kinematics(q, &zeros);
