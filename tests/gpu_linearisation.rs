@@ -2,10 +2,13 @@
 //! derivative f, the mass matrix M, the damping K and the position
 //! Jacobian P from `linearise` in shaders/simulate.wgsl against
 //! `Dynamics::linearise`, and the net force Q − b that each Newton
-//! iteration evaluates (`MODE_NET_FORCE`) against `Dynamics::net_force`. The agreement tests cannot see a wrong Jacobian:
-//! simplified Newton converges with an approximate one (it costs
-//! iterations, and moves the converged stages only within Newton's own
-//! tolerance), so this compares the matrices themselves.
+//! iteration evaluates (`MODE_NET_FORCE`) against `Dynamics::net_force`.
+//! The agreement tests cannot see a wrong Jacobian: simplified Newton
+//! converges with an approximate one (it costs iterations, and moves the
+//! converged stages only within Newton's own tolerance), so this compares
+//! the matrices themselves. The kernel sums link by link what the CPU
+//! sums by recursions over the links, so this also checks the two forms
+//! against each other.
 
 mod common;
 mod kernel;

@@ -8,7 +8,7 @@
 //! the functions it calls in shaders/simulate.wgsl, in the same order.
 
 use super::chain::{self, ChainSide, SIDES};
-use super::kinematics::{along, right};
+use super::kinematics::{along, right, to_world};
 use super::linearisation::{self, LinkFriction, Suffix};
 use super::{control, friction, Model, Params};
 use crate::linalg::{cholesky_factor, cholesky_solve_factored};
@@ -371,10 +371,11 @@ impl<R: Real> Dynamics<R> {
     }
 
     /// `rhs = Σ_i J_iᵀ F_i` for the link forces F_i, in O(N): x and y take
-    /// `Σ_i F_i`; since `∂c_i/∂(angle a) = −d_ia` with `d_ia = Σ_{k=a}^{i}
-    /// ℓ_k r_k` (ℓ_k = h1, and h1/2 for k = i), angle a takes
-    /// `−Σ_{i≥a} d_ia · F_i`, summed from the last link back by
-    /// `d_ia = d_i,a+1 + h1 r_a`.
+    /// `Σ_i F_i`; since `∂c_i/∂(angle a) = −d'_ia` with `d'_ia = Σ_{k=a}^{i}
+    /// ℓ_k r_k` (ℓ_k = h1, and h1/2 for k = i; `−d'_ia` is the `ẑ × d_ia`
+    /// of `assemble_mass`), angle a takes
+    /// `−Σ_{i≥a} d'_ia · F_i`, summed from the last link back by
+    /// `d'_ia = d'_i,a+1 + h1 r_a`.
     #[inline(always)]
     fn apply_link_forces(&mut self) {
         let h1 = self.p.h1;
@@ -406,24 +407,23 @@ impl<R: Real> Dynamics<R> {
             let vt = v[0] * u[0] + v[1] * u[1];
             self.probe.link_velocity[i] = [vn, vt];
             let (f, slope) = friction::body_force(&self.p, vn, vt);
+            let w = to_world(s, c, f);
             let lf = &mut self.link_force[i];
-            lf[0] += f[0] * r[0] + f[1] * u[0];
-            lf[1] += f[0] * r[1] + f[1] * u[1];
+            lf[0] += w[0];
+            lf[1] += w[1];
             if linearise {
                 self.friction[i] = LinkFriction {
-                    right: r,
-                    along: u,
-                    rate: self.omega[i],
                     velocity: [vn, vt],
                     force: f,
                     slope,
-                    damping: friction::damping_slope(slope),
                 };
             }
         }
         if linearise {
             linearisation::add_friction(
                 &self.friction,
+                &self.trig,
+                &self.omega,
                 self.p.h1,
                 &mut self.suffix,
                 &mut self.lin.damping,

@@ -21,7 +21,8 @@ pub fn right<R: Real>(sin: R, cos: R) -> [R; 2] {
 
 /// Body-frame vector `(bx, by)` of a link at angle θ, in world coordinates:
 /// `R(θ) (bx, by) = bx r(θ) + by u(θ)`.
-pub fn to_world(sin: f64, cos: f64, body: [f64; 2]) -> [f64; 2] {
+#[inline(always)]
+pub fn to_world<R: Real>(sin: R, cos: R, body: [R; 2]) -> [R; 2] {
     [body[0] * cos - body[1] * sin, body[0] * sin + body[1] * cos]
 }
 

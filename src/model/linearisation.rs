@@ -33,38 +33,20 @@
 //! own term. Twin (the O(N³) form, summed link by link): the linearisation
 //! in `evaluate` of shaders/simulate.wgsl.
 
+use super::friction::damping_slope;
+use super::kinematics::{along, right, to_world};
 use crate::real::Real;
 
-/// One link's friction at the linearisation point.
-#[derive(Clone, Copy, Debug)]
+/// One link's friction at the linearisation point (its angle and rate are
+/// the dynamics' own).
+#[derive(Clone, Copy, Debug, Default)]
 pub struct LinkFriction<R> {
-    /// `r_i` and `u_i`.
-    pub right: [R; 2],
-    pub along: [R; 2],
-    /// The link's angular rate θ̇i.
-    pub rate: R,
     /// Body-frame velocity `(v_n, v_t)` and force `(f_n, f_t)`.
     pub velocity: [R; 2],
     pub force: [R; 2],
-    /// The force's slopes `(−∂f_n/∂v_n, −∂f_t/∂v_t)` as P takes them, and
-    /// as K takes them (clipped at 0).
+    /// The force's slopes `(−∂f_n/∂v_n, −∂f_t/∂v_t)` as P takes them (K
+    /// takes them through [`damping_slope`]).
     pub slope: [R; 2],
-    pub damping: [R; 2],
-}
-
-impl<R: Real> Default for LinkFriction<R> {
-    fn default() -> Self {
-        let z = R::zero();
-        Self {
-            right: [z; 2],
-            along: [z; 2],
-            rate: z,
-            velocity: [z; 2],
-            force: [z; 2],
-            slope: [z; 2],
-            damping: [z; 2],
-        }
-    }
 }
 
 /// A symmetric 2×2 matrix `[xx, xy, yy]`.
@@ -99,8 +81,10 @@ fn scaled<R: Real>(k: R, v: [R; 2]) -> [R; 2] {
     [k * v[0], k * v[1]]
 }
 
-/// The suffix sums at angle a (see the module's notes).
-#[derive(Clone, Copy)]
+/// The suffix sums at angle a (see the module's notes), and the shifts
+/// that move the links after a from a + 1 to a: `h1 r_a` in d and
+/// `−h1 θ̇a u_a` in A (the fills below walk the same steps).
+#[derive(Clone, Copy, Default)]
 pub struct Suffix<R> {
     e: R,
     m: [R; 2],
@@ -108,28 +92,19 @@ pub struct Suffix<R> {
     y: [R; 2],
     z: [R; 2],
     t: R,
+    step: [R; 2],
+    turn: [R; 2],
 }
 
-impl<R: Real> Default for Suffix<R> {
-    fn default() -> Self {
-        let z = R::zero();
-        Self {
-            e: z,
-            m: [z; 2],
-            x: z,
-            y: [z; 2],
-            z: [z; 2],
-            t: z,
-        }
-    }
-}
-
-/// Adds friction's K (lower triangle) and P (full) of the links `links`
-/// to `damping` and `stiffness` (row-major n×n, n = links + 2), with
-/// `sums` as scratch (one per link). O(N²).
+/// Adds friction's K (lower triangle) and P (full) of the links `links`,
+/// at angles with sines and cosines `trig` turning at `rate`, to `damping`
+/// and `stiffness` (row-major n×n, n = links + 2), with `sums` as scratch
+/// (one per link). O(N²).
 #[inline(always)]
 pub fn add_friction<R: Real>(
     links: &[LinkFriction<R>],
+    trig: &[(R, R)],
+    rate: &[R],
     h1: R,
     sums: &mut [Suffix<R>],
     damping: &mut [R],
@@ -147,10 +122,11 @@ pub fn add_friction<R: Real>(
     let (mut t, mut w_sum) = (z, [z; 2]);
     for a in (0..count).rev() {
         let l = &links[a];
-        let (r, u) = (l.right, l.along);
+        let (sin, cos) = trig[a];
+        let (r, u, rate) = (right(sin, cos), along(sin, cos), rate[a]);
         // The shifts from a + 1 to a of the links after a.
         let dd = scaled(h1, r);
-        let da = scaled(-(h1 * l.rate), u);
+        let da = scaled(-(h1 * rate), u);
         let sa_dd = apply(sa, dd);
         e = e + R::splat(2.0) * dot(dd, m) + dot(dd, sa_dd);
         m = add(m, sa_dd);
@@ -162,8 +138,9 @@ pub fn add_friction<R: Real>(
         t -= h1 * dot(u, w_sum);
         // Link a's own term: d_aa = (h1/2) r_a, A_a(a) = −(h1/2) θ̇a u_a.
         let d_own = scaled(half, r);
-        let turn_own = scaled(-(half * l.rate), u);
-        let a_own = outer(l.damping[0], r, l.damping[1], u);
+        let turn_own = scaled(-(half * rate), u);
+        let k = damping_slope(l.slope);
+        let a_own = outer(k[0], r, k[1], u);
         let b_own = outer(l.slope[0], r, l.slope[1], u);
         let [vn, vt] = l.velocity;
         let [fn_, ft] = l.force;
@@ -171,7 +148,7 @@ pub fn add_friction<R: Real>(
             scaled(fn_ + l.slope[1] * vn, u),
             scaled(-(l.slope[0] * vt) - ft, r),
         );
-        let w = add(scaled(fn_, r), scaled(ft, u));
+        let w = to_world(sin, cos, l.force);
         let a_d = apply(a_own, d_own);
         e += dot(d_own, a_d);
         m = add(m, a_d);
@@ -196,6 +173,8 @@ pub fn add_friction<R: Real>(
             y,
             z: [omega[0] - c[0], omega[1] - c[1]],
             t,
+            step: dd,
+            turn: da,
         };
     }
     // K: the translational block, then row a = 2 + angle.
@@ -209,7 +188,7 @@ pub fn add_friction<R: Real>(
         let mut g = [z; 2];
         for b in (0..=a).rev() {
             if b < a {
-                g = add(g, scaled(h1, links[b].right));
+                g = add(g, sums[b].step);
             }
             damping[row + 2 + b] += s.e + dot(s.m, g);
         }
@@ -225,15 +204,14 @@ pub fn add_friction<R: Real>(
         let mut alpha = [z; 2];
         for a in (0..=b).rev() {
             if a < b {
-                let l = &links[a];
-                alpha = add(alpha, scaled(-(h1 * l.rate), l.along));
+                alpha = add(alpha, sums[a].turn);
             }
             stiffness[row + a] += s.x - dot(s.y, alpha) - s.t;
         }
         // a > b, from b + 1 up: g_ab grows by h1 r_(a−1).
         let mut g = [z; 2];
         for a in b + 1..count {
-            g = add(g, scaled(h1, links[a - 1].right));
+            g = add(g, sums[a - 1].step);
             let sa = &sums[a];
             stiffness[row + a] += sa.x + dot(sa.z, g) - sa.t;
         }

@@ -18,6 +18,13 @@ use super::{math, pow2i_f64, Mask, Real};
 #[repr(transparent)]
 pub struct Lanes<const W: usize>(pub [f64; W]);
 
+/// Zero in every lane, as for `f64`.
+impl<const W: usize> Default for Lanes<W> {
+    fn default() -> Self {
+        Self([0.0; W])
+    }
+}
+
 /// A comparison's result: all ones or all zeros per lane (the layout of a
 /// vector compare, so selects are bitwise blends).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

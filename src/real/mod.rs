@@ -62,6 +62,7 @@ impl Mask for bool {
 /// A real number, or a pack of them evaluated lane by lane.
 pub trait Real:
     Copy
+    + Default
     + std::fmt::Debug
     + Add<Output = Self>
     + Sub<Output = Self>
