@@ -92,16 +92,31 @@ var<private> u: array<array<Real, MAX_STATE>, 4>;  // stage derivatives F_i
 var<private> sin_t: array<Real, MAX_LINKS>;
 var<private> cos_t: array<Real, MAX_LINKS>;
 var<private> omega_t: array<Real, MAX_LINKS>;  // θ̇i
-// While link i's friction enters P, per angle a ≤ i: ∂ċ_i/∂q_a and
-// (∂J_i[a]/∂q_a)·w_i (twin: `model::linearisation::add_friction`, which
-// sums the same terms in O(N²) from suffix sums instead of link by link).
-var<private> turn: array<vec2<Real>, MAX_LINKS>;
-var<private> turn_force: array<Real, MAX_LINKS>;
+var<private> cdot: array<vec2<Real>, MAX_LINKS>;        // centre velocities ċ_i
+var<private> link_force: array<vec2<Real>, MAX_LINKS>;  // world force at each centre
+// Each link's friction at a linearisation, and the suffix sums that turn
+// it into K and P (twins: `model::linearisation::{LinkFriction, Suffix}`).
+struct LinkFriction {
+    velocity: vec2<Real>,
+    force: vec2<Real>,
+    slope: vec2<Real>,
+}
+struct Suffix {
+    e: Real,
+    m: vec2<Real>,
+    x: Real,
+    y: vec2<Real>,
+    z: vec2<Real>,
+    t: Real,
+    step: vec2<Real>,
+    turn: vec2<Real>,
+}
+var<private> link_friction: array<LinkFriction, MAX_LINKS>;
+var<private> suffix: array<Suffix, MAX_LINKS>;
 var<private> off_s: array<Real, MAX_LINKS>;  // sin (j−1)β
 var<private> harm_c: array<Real, MAX_HARMONICS>;  // cos kθ of the recorded series
 var<private> harm_s: array<Real, MAX_HARMONICS>;  // sin kθ
 var<private> off_c: array<Real, MAX_LINKS>;  // cos (j−1)β
-var<private> col: array<vec2<Real>, MAX_DOFS>; // columns of J_i: x, y, then angles
 var<private> mass: array<Real, MAX_PACKED>;  // M of the last evaluation, packed lower
 var<private> schur: array<Real, MAX_SCHUR>;
 var<private> rhs: array<Real, MAX_DOFS>;     // Q − b, then q̈ (or Q alone)
@@ -209,119 +224,259 @@ fn friction(vn: Real, vt: Real) -> vec4<Real> {
 }
 
 // ---- §1–§4: the equations of motion ----
-// twin: `Dynamics::evaluate` (kinematics, assemble_mass, bias_forces,
-// add_friction with model::linearisation, apply_link_forces, add_chains,
-// observe_body, solve_accelerations), on `ys`; the kernel sums link by link
-// with the Jacobians' columns what the CPU sums by recursions over the
-// links. Returns false if M cannot be factorised; MODE_NET_FORCE stops
-// before observe_body and solves nothing.
+// twins: the `Dynamics` functions of the same names (src/model/dynamics.rs)
+// and `model::linearisation::add_friction`: the same recursions over the
+// links, in the same order of operations.
+
+fn dot2(a: vec2<Real>, b: vec2<Real>) -> Real { return a.x * b.x + a.y * b.y; }
+
+// A symmetric 2×2 matrix as (xx, xy, yy): kr r rᵀ + ku u uᵀ, and its product with v.
+fn sym_outer(kr: Real, r: vec2<Real>, ku: Real, ua: vec2<Real>) -> vec3<Real> {
+    return vec3<Real>(kr * r.x * r.x + ku * ua.x * ua.x, kr * r.x * r.y + ku * ua.x * ua.y, kr * r.y * r.y + ku * ua.y * ua.y);
+}
+
+fn sym_apply(s: vec3<Real>, v: vec2<Real>) -> vec2<Real> {
+    return vec2<Real>(s.x * v.x + s.y * v.y, s.y * v.x + s.z * v.y);
+}
+
+// kinematics: link angles and rates (2), (14), their trigonometry and the
+// centre velocities ċ_i = (ẋ, ẏ) − Σ_{k<i} h1 θ̇k r_k − (h1/2) θ̇i r_i, in
+// O(N). Returns Σ θi.
+fn kinematics() -> Real {
+    let nl = d.links;
+    let n = nl + 2u;
+    let half = 0.5 * d.h1;
+    var th = ys[2];
+    var om = ys[n + 2u];
+    var heading: Real = 0.0;
+    var moving = vec2<Real>(ys[n], ys[n + 1u]);
+    for (var i = 0u; i < nl; i++) {
+        if (i > 0u) {
+            th += ys[2u + i];
+            om += ys[n + 2u + i];
+        }
+        omega_t[i] = om;
+        heading += th;
+        let s = r_sin(th);
+        let c = r_cos(th);
+        sin_t[i] = s;
+        cos_t[i] = c;
+        let r = vec2<Real>(c, s);
+        cdot[i] = moving - half * om * r;
+        moving = moving - d.h1 * om * r;
+    }
+    return heading;
+}
+
+// assemble_mass: M = Σ_i (m J_iᵀ J_i + I j_iᵀ j_i) (31), packed lower, in
+// O(N²) from the suffix sums D_a = Σ_{i≥a} d_ia and E_a = Σ_{i≥a} |d_ia|²
+// (a composite-rigid-body recursion; d_ia = c_i − p_a): for a ≥ b,
+// M_ab = m (E_a + D_a · g_ab) + (N − a) I with g_ab = h1 Σ_{b≤k<a} u_k, and
+// M_a,(x, y) = m ẑ × D_a.
+fn assemble_mass() {
+    let nl = d.links;
+    let h1 = d.h1;
+    let half = 0.5 * h1;
+    var dsum = vec2<Real>(0.0, 0.0);
+    var e: Real = 0.0;
+    for (var back = 0u; back < nl; back++) {
+        let a = nl - 1u - back;
+        let ua = vec2<Real>(-sin_t[a], cos_t[a]);
+        let behind = Real(back);
+        // Links after a move by h1 u_a; link a's own centre is (h1/2) u_a away.
+        e = e + 2.0 * h1 * (ua.x * dsum.x + ua.y * dsum.y) + behind * h1 * h1 + half * half;
+        dsum = dsum + behind * h1 * ua + half * ua;
+        let count = Real(nl - a);
+        let ra = 2u + a;
+        mass[packed(ra, 0u)] = -(d.m * dsum.y);
+        mass[packed(ra, 1u)] = d.m * dsum.x;
+        // Row a: M_ab for b = a, a−1, …, 0 with g_ab growing by h1 u_b.
+        var g = vec2<Real>(0.0, 0.0);
+        for (var k = 0u; k <= a; k++) {
+            let b = a - k;
+            if (b < a) { g += h1 * vec2<Real>(-sin_t[b], cos_t[b]); }
+            mass[packed(ra, 2u + b)] = d.m * (e + dsum.x * g.x + dsum.y * g.y) + count * d.inertia;
+        }
+    }
+    let total = Real(nl) * d.m;
+    mass[packed(0u, 0u)] = total;
+    mass[packed(1u, 0u)] = 0.0;
+    mass[packed(1u, 1u)] = total;
+}
+
+// bias_forces: the bias b = Σ_i m J_iᵀ (J̇_i q̇) as link forces −m J̇_i q̇,
+// J̇_i q̇ = −Σ_{k<i} h1 u(θk) θ̇k² − (h1/2) u(θi) θ̇i², into `link_force`.
+fn bias_forces() {
+    let half = 0.5 * d.h1;
+    var acc = vec2<Real>(0.0, 0.0);
+    for (var i = 0u; i < d.links; i++) {
+        let ua = vec2<Real>(-sin_t[i], cos_t[i]);
+        let w2 = omega_t[i] * omega_t[i];
+        link_force[i] = -(d.m * (acc - half * ua * w2));
+        acc = acc - d.h1 * ua * w2;
+    }
+}
+
+// add_friction: friction (22)–(24) at each centre, added to `link_force`;
+// with `linearise`, its share of K and P (friction_linearisation).
+fn add_friction(linearise: bool) {
+    for (var i = 0u; i < d.links; i++) {
+        let r = vec2<Real>(cos_t[i], sin_t[i]);
+        let ua = vec2<Real>(-sin_t[i], cos_t[i]);
+        let v = cdot[i];
+        let vn = dot2(v, r);
+        let vt = dot2(v, ua);
+        p_vn2 += vn * vn;
+        let fr = friction(vn, vt);
+        link_force[i] += fr.x * r + fr.y * ua;
+        if (linearise) {
+            link_friction[i] = LinkFriction(vec2<Real>(vn, vt), fr.xy, fr.zw);
+        }
+    }
+    if (linearise) { friction_linearisation(); }
+}
+
+// twin: `model::linearisation::add_friction` — friction's K (packed lower)
+// and P (full) in O(N²) from suffix sums over the links, from the last
+// link back (docs/model.md §5 gives the sums and their shifts).
+fn friction_linearisation() {
+    let nl = d.links;
+    let n = nl + 2u;
+    let h1 = d.h1;
+    let half = 0.5 * h1;
+    let none = vec2<Real>(0.0, 0.0);
+    var sa = vec3<Real>(0.0, 0.0, 0.0);
+    var sb = vec3<Real>(0.0, 0.0, 0.0);
+    var m = none;
+    var e: Real = 0.0;
+    var x: Real = 0.0;
+    var yy = none;
+    var c = none;
+    var omega = none;
+    var t: Real = 0.0;
+    var w_sum = none;
+    for (var back = 0u; back < nl; back++) {
+        let a = nl - 1u - back;
+        let l = link_friction[a];
+        let r = vec2<Real>(cos_t[a], sin_t[a]);
+        let ua = vec2<Real>(-sin_t[a], cos_t[a]);
+        let rate = omega_t[a];
+        // The shifts from a + 1 to a of the links after a.
+        let dd = h1 * r;
+        let da = -(h1 * rate) * ua;
+        let sa_dd = sym_apply(sa, dd);
+        e = e + 2.0 * dot2(dd, m) + dot2(dd, sa_dd);
+        m = m + sa_dd;
+        let sb_dd = sym_apply(sb, dd);
+        let z_after = omega - c;
+        x = x + dot2(z_after, dd) - dot2(da, yy) - dot2(da, sb_dd);
+        yy = yy + sb_dd;
+        c = c + sym_apply(sb, da);
+        t -= h1 * dot2(ua, w_sum);
+        // Link a's own term: d_aa = (h1/2) r_a, A_a(a) = −(h1/2) θ̇a u_a.
+        let d_own = half * r;
+        let turn_own = -(half * rate) * ua;
+        let a_own = sym_outer(l.slope.x, r, max(l.slope.y, 0.0), ua);
+        let b_own = sym_outer(l.slope.x, r, l.slope.y, ua);
+        let om = (l.force.x + l.slope.y * l.velocity.x) * ua + (-(l.slope.x * l.velocity.y) - l.force.y) * r;
+        let world = l.force.x * r + l.force.y * ua;
+        let a_d = sym_apply(a_own, d_own);
+        e += dot2(d_own, a_d);
+        m = m + a_d;
+        let b_turn = sym_apply(b_own, turn_own);
+        x += dot2(om - b_turn, d_own);
+        yy = yy + sym_apply(b_own, d_own);
+        c = c + b_turn;
+        omega = omega + om;
+        t -= half * dot2(ua, world);
+        w_sum = w_sum + world;
+        sa = sa + a_own;
+        sb = sb + b_own;
+        suffix[a] = Suffix(e, m, x, yy, omega - c, t, dd, da);
+    }
+    // K: the translational block, then row 2 + a.
+    damping[packed(0u, 0u)] += sa.x;
+    damping[packed(1u, 0u)] += sa.y;
+    damping[packed(1u, 1u)] += sa.z;
+    for (var a = 0u; a < nl; a++) {
+        let s = suffix[a];
+        damping[packed(2u + a, 0u)] -= s.m.x;
+        damping[packed(2u + a, 1u)] -= s.m.y;
+        var g = none;
+        for (var k = 0u; k <= a; k++) {
+            let b = a - k;
+            if (b < a) { g = g + suffix[b].step; }
+            damping[packed(2u + a, 2u + b)] += s.e + dot2(s.m, g);
+        }
+    }
+    // P: the x and y rows, then row 2 + b, column 2 + a.
+    for (var a = 0u; a < nl; a++) {
+        stiffness[2u + a] -= suffix[a].z.x;
+        stiffness[n + 2u + a] -= suffix[a].z.y;
+    }
+    for (var b = 0u; b < nl; b++) {
+        let s = suffix[b];
+        let row = (2u + b) * n + 2u;
+        // a ≤ b, from b down: α_ab grows by −h1 θ̇a u_a.
+        var alpha = none;
+        for (var k = 0u; k <= b; k++) {
+            let a = b - k;
+            if (a < b) { alpha = alpha + suffix[a].turn; }
+            stiffness[row + a] += s.x - dot2(s.y, alpha) - s.t;
+        }
+        // a > b, from b + 1 up: g_ab grows by h1 r_(a−1).
+        var g = none;
+        for (var a = b + 1u; a < nl; a++) {
+            g = g + suffix[a - 1u].step;
+            let sa2 = suffix[a];
+            stiffness[row + a] += sa2.x + dot2(sa2.z, g) - sa2.t;
+        }
+    }
+}
+
+// apply_link_forces: Q = Σ_i J_iᵀ F_i for the link forces, in O(N): x and
+// y take Σ_i F_i, angle a takes −Σ_{i≥a} d'_ia · F_i (d'_ia = Σ_{k=a}^{i}
+// ℓ_k r_k), summed from the last link back by d'_ia = d'_i,a+1 + h1 r_a.
+fn apply_link_forces() {
+    let nl = d.links;
+    let half = 0.5 * d.h1;
+    var sum = vec2<Real>(0.0, 0.0);
+    var moment: Real = 0.0;
+    for (var back = 0u; back < nl; back++) {
+        let a = nl - 1u - back;
+        let r = vec2<Real>(cos_t[a], sin_t[a]);
+        let fa = link_force[a];
+        moment = moment + d.h1 * (r.x * sum.x + r.y * sum.y) + half * (r.x * fa.x + r.y * fa.y);
+        sum = sum + fa;
+        rhs[2u + a] = -moment;
+    }
+    rhs[0] = sum.x;
+    rhs[1] = sum.y;
+}
+
+// twin: `Dynamics::evaluate` — kinematics, assemble_mass, bias_forces,
+// add_friction (with its linearisation), apply_link_forces, add_chains,
+// observe_body, solve_accelerations, on `ys`. Returns false if M cannot be
+// factorised; MODE_NET_FORCE stops before observe_body and solves nothing.
 fn evaluate(t: Real, mode: u32) -> bool {
     let nl = d.links;
     let n = nl + 2u;
     let half = 0.5 * d.h1;
     let linearise = mode == MODE_LINEARISE;
-    // kinematics: link angles (2) and their trigonometry.
-    var th = ys[2];
-    var heading: Real = 0.0;
-    for (var i = 0u; i < nl; i++) {
-        if (i > 0u) { th += ys[2u + i]; }
-        sin_t[i] = r_sin(th);
-        cos_t[i] = r_cos(th);
-        heading += th;
-    }
-    for (var c = 0u; c < n * (n + 1u) / 2u; c++) { mass[c] = 0.0; }
     if (linearise) {
         for (var c = 0u; c < n * (n + 1u) / 2u; c++) { damping[c] = 0.0; }
         for (var c = 0u; c < n * n; c++) { stiffness[c] = 0.0; }
     }
-    for (var c = 0u; c < n; c++) { rhs[c] = 0.0; }
     p_vn2 = 0.0;
     p_power = 0.0;
     p_saturated = 0.0;
     p_max_tension = 0.0;
     p_max_contraction = 0.0;
-
-    // Link by link: J_i, ċ_i, M, the bias and friction. col[c] is ∂c_i/∂q_c:
-    // the identity for x and y; for angle a (c = 2 + a), from link i−1:
-    // col[2+a] += (h1/2)(u'(θ(i−1)) + u'(θi)) for a < i, col[2+i] =
-    // (h1/2) u'(θi), u' = (−cos, −sin).
-    col[0] = vec2<Real>(1.0, 0.0);
-    col[1] = vec2<Real>(0.0, 1.0);
-    var acc_b = vec2<Real>(0.0, 0.0);  // Σ_{k<i} −h1 u(θk) θ̇k²
-    var vsum = vec2<Real>(0.0, 0.0);   // Σ ċ_i
-    var csum = vec2<Real>(0.0, 0.0);   // Σ c_i
-    var joint = vec2<Real>(ys[0], ys[1]);
-    var omega: Real = ys[n + 2u];
-    var e_prev = vec2<Real>(0.0, 0.0);
-    for (var i = 0u; i < nl; i++) {
-        if (i > 0u) { omega += ys[n + 2u + i]; }
-        omega_t[i] = omega;
-        let s = sin_t[i];
-        let c = cos_t[i];
-        let e_half = vec2<Real>(-half * c, -half * s);
-        for (var a = 0u; a < i; a++) { col[2u + a] += e_prev + e_half; }
-        col[2u + i] = e_half;
-        e_prev = e_half;
-        let cols = 3u + i;
-        var v = vec2<Real>(ys[n], ys[n + 1u]);
-        for (var a = 0u; a <= i; a++) { v += col[2u + a] * ys[n + 2u + a]; }
-        let uu = vec2<Real>(-s, c);
-        let r = vec2<Real>(c, s);
-        // assemble_mass: M += m J_iᵀ J_i + I j_iᵀ j_i (31).
-        for (var a = 0u; a < cols; a++) {
-            for (var b = 0u; b <= a; b++) {
-                let inertia = select(0.0, d.inertia, b >= 2u);
-                mass[packed(a, b)] += d.m * dot(col[a], col[b]) + inertia;
-            }
-        }
-        // bias_forces: J̇_i q̇ = acc_b − (h1/2) u(θi) θ̇i².
-        let w2 = omega * omega;
-        var net = -d.m * (acc_b - half * w2 * uu);
-        acc_b -= d.h1 * w2 * uu;
-        // add_friction (22)–(24) in the body frame, applied at c_i.
-        let vn = dot(v, r);
-        let vt = dot(v, uu);
-        let fr = friction(vn, vt);
-        let world = fr.x * r + fr.y * uu;
-        net += world;
-        for (var a = 0u; a < cols; a++) { rhs[a] += dot(col[a], net); }
-        if (linearise) {
-            // K += k_n g_nᵀ g_n + k_t g_tᵀ g_t, g_n = rᵀ J_i, g_t = uᵀ J_i.
-            let k_t = max(fr.w, 0.0);
-            for (var a = 0u; a < cols; a++) {
-                for (var b = 0u; b <= a; b++) {
-                    damping[packed(a, b)] += fr.z * dot(col[a], r) * dot(col[b], r) + k_t * dot(col[a], uu) * dot(col[b], uu);
-                }
-            }
-            // Friction turning with the links: P[·, a] −= ∂(J_iᵀ w_i)/∂q_a for a ≤ i, from
-            // G(m) = −Σ_{k≥m} ℓ_k u_k and A(a) = −Σ_{k≥a} ℓ_k θ̇k u_k.
-            var g = vec2<Real>(0.0, 0.0);
-            var da = vec2<Real>(0.0, 0.0);
-            for (var back = 0u; back <= i; back++) {
-                let a = i - back;
-                let ua = vec2<Real>(-sin_t[a], cos_t[a]);
-                let l = select(d.h1, half, a == i);
-                g -= l * ua;
-                da -= (l * omega_t[a]) * ua;
-                turn_force[a] = dot(g, world);
-                turn[a] = da;
-            }
-            for (var a = 0u; a <= i; a++) {
-                let dvn = vt + dot(r, turn[a]);
-                let dvt = -vn + dot(uu, turn[a]);
-                let dw = (fr.x - fr.w * dvt) * uu + (-(fr.z * dvn) - fr.y) * r;
-                for (var c = 0u; c < cols; c++) {
-                    var dq = dot(col[c], dw);
-                    if (c >= 2u) { dq += turn_force[max(c - 2u, a)]; }
-                    stiffness[c * n + 2u + a] -= dq;
-                }
-            }
-        }
-        p_vn2 += vn * vn;
-        vsum += v;
-        csum += joint + half * uu;
-        joint += d.h1 * uu;
-    }
+    let heading = kinematics();
+    assemble_mass();
+    bias_forces();
+    add_friction(linearise);
+    apply_link_forces();
 
     // add_chains: §3 control and §2 chains, joint by joint.
     let wt = d.omega * t;
@@ -396,6 +551,15 @@ fn evaluate(t: Real, mode: u32) -> bool {
     if (mode == MODE_NET_FORCE) { return true; }
 
     // observe_body: heading, centre of mass and forward speed (16)–(18).
+    var vsum = vec2<Real>(0.0, 0.0);
+    var csum = vec2<Real>(0.0, 0.0);
+    var joint = vec2<Real>(ys[0], ys[1]);
+    for (var i = 0u; i < nl; i++) {
+        vsum += cdot[i];
+        let ua = vec2<Real>(-sin_t[i], cos_t[i]);
+        csum += joint + half * ua;
+        joint += d.h1 * ua;
+    }
     let mean_heading = heading / Real(nl);
     let pv = vsum / Real(nl);
     p_com = csum / Real(nl);

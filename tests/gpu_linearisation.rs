@@ -6,9 +6,11 @@
 //! The agreement tests cannot see a wrong Jacobian: simplified Newton
 //! converges with an approximate one (it costs iterations, and moves the
 //! converged stages only within Newton's own tolerance), so this compares
-//! the matrices themselves. The kernel sums link by link what the CPU
-//! sums by recursions over the links, so this also checks the two forms
-//! against each other.
+//! the matrices themselves. Both sum by the same recursions over the
+//! links (M, K and P from suffix sums, Q through the link forces); that
+//! those are the model's M, K and P is checked on the CPU against the
+//! kinetic energy, Lagrange's equations and finite differences
+//! (tests/dynamics.rs, tests/jacobian.rs).
 
 mod common;
 mod kernel;
@@ -149,12 +151,14 @@ fn the_kernels_linearisation_is_the_references() {
             }
             let names = ["f", "M", "K", "P", "P off the diagonal", "Q − b"];
             for (k, d) in diffs.iter().enumerate() {
-                // Rounding alone, 15–100× what was measured on lavapipe
-                // (6.4e-12, 6.8e-16, 1.2e-14, 2.3e-10, 1.2e-15, 1.9e-15 at N = 2–16,
-                // K and P against the kernel's link-by-link form): f passes
-                // through the solve with M; P's joint diagonal is a forward
-                // difference over 1e-7 rad, which divides the rounding of
-                // the chains' forces by the step.
+                // Rounding alone: on lavapipe 7.9e-15, 0, 3.5e-16, 2.3e-10,
+                // 3.3e-16 and 3.6e-16 at N = 2–16 (and 6.4e-12, 6.8e-16,
+                // 1.2e-14, 2.3e-10, 1.2e-15, 1.9e-15 when the kernel summed
+                // link by link); the bounds leave room for a GPU compiler
+                // that fuses multiply–adds. f passes through the solve with
+                // M; P's joint diagonal is a forward difference over 1e-7
+                // rad, which divides the rounding of the chains' forces by
+                // the step.
                 let bound = [1e-10, 1e-13, 1e-12, 1e-8, 1e-13, 1e-13][k];
                 assert!(
                     *d <= bound,

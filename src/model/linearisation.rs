@@ -30,8 +30,7 @@
 //!
 //! Every suffix sum moves from a + 1 to a by the shifts `d_ia = d_i,a+1 +
 //! h1 r_a` and `A_i(a) = A_i(a+1) − h1 θ̇a u_a` (i > a), then takes link a's
-//! own term. Twin (the O(N³) form, summed link by link): the linearisation
-//! in `evaluate` of shaders/simulate.wgsl.
+//! own term. Twin: `friction_linearisation` in shaders/simulate.wgsl.
 
 use super::friction::damping_slope;
 use super::kinematics::{along, right, to_world};

@@ -31,12 +31,13 @@ struct SliceGpu {
 /// Step attempts per dispatch on llvmpipe, by link bucket. llvmpipe
 /// silently stops executing a shader's loops after about 65 535 iterations
 /// per invocation (gallivm's loop limiter); measured with `cargo run
-/// --release --example llvmpipe_loop_limit`, a dispatch finishes at most 34,
-/// 13 and 3 stiff step attempts at N = 2, 4, 8, so these stay near 40% of
-/// that. At N = 16 not even one step fits: such designs fault on llvmpipe
-/// (the canary turns that into an error, and `auto` reruns them on the CPU)
-/// and run on a hardware GPU or the CPU.
-pub const LLVMPIPE_SLICE_ATTEMPTS: [(usize, u32); 4] = [(2, 13), (4, 5), (8, 1), (16, 1)];
+/// --release --example llvmpipe_loop_limit`, a dispatch finishes at most 58,
+/// 28, 10 and 2 stiff step attempts at N = 2, 4, 8, 16 (34, 13, 3 and none
+/// while the kernel summed M, K and P link by link), so these stay near 40%
+/// of that, and at one attempt at N = 16. A dispatch cut short anyway is
+/// caught by the canary: an error, which `auto` turns into a rerun on the
+/// CPU.
+pub const LLVMPIPE_SLICE_ATTEMPTS: [(usize, u32); 4] = [(2, 23), (4, 11), (8, 4), (16, 1)];
 
 /// Step attempts per dispatch on hardware GPUs.
 pub const SLICE_ATTEMPTS: u32 = 64;
