@@ -69,3 +69,24 @@ fn f32_kernel_matches_the_reference_within_measured_tolerances() {
     let failures = a.failures(Precision::F32);
     assert!(failures.is_empty(), "{failures:#?}");
 }
+
+#[test]
+fn f64_kernel_matches_the_reference_at_twelve_and_sixteen_links() {
+    // The 16-link kernel variant (N = 9…16); on llvmpipe one step attempt
+    // per dispatch, which its loop limit allows since the kernel sums M, K
+    // and P by recursions over the links.
+    let Some(mut gpu) = common::gpu_or_skip(Precision::F64, "gpu_agreement_16") else {
+        return;
+    };
+    let batch = random_batch(7, 4, &[12, 16], 0.2);
+    let reference = CpuEvaluator::new(None, Isa::Scalar)
+        .evaluate(&batch, &mut |_| {})
+        .unwrap();
+    let out = gpu.evaluate(&batch, &mut |_| {}).unwrap();
+    let a = compare(&out, &reference);
+    eprintln!("{}: {a:#?}", gpu.describe());
+    assert!(a.status_mismatches.is_empty(), "{a:?}");
+    assert!(a.failed_both < a.designs, "no design ran to the end: {a:?}");
+    let failures = a.failures(Precision::F64);
+    assert!(failures.is_empty(), "{failures:#?}");
+}
