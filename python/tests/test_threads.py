@@ -53,7 +53,9 @@ def test_ctrl_c_interrupts_a_batch():
     except KeyboardInterrupt:
         pass
     else:
-        raise AssertionError("not interrupted")
+        # Seen once in CI (the batch ran to its end, about 10 s); not
+        # reproduced in 150 runs at random delays, under load or not.
+        raise AssertionError(f"not interrupted: the batch ran {time.perf_counter() - t0:.1f} s")
     finally:
         timer.cancel()
     assert time.perf_counter() - t0 < 2.0
