@@ -161,3 +161,40 @@ fn bench_prints_design_steps_per_second_per_backend() {
     let o = pamsnake(&["bench", "--links", "1"], &[]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn the_f32_kernel_refuses_more_than_eight_links() {
+    if common::gpu_or_skip(pamsnake::backends::Precision::F32, "f32 links").is_none() {
+        return;
+    }
+    let run = |links: &str| {
+        pamsnake(
+            &[
+                "simulate",
+                "--backend",
+                "gpu",
+                "--precision",
+                "f32",
+                "--set",
+                &format!("robot.links={links}"),
+                "--set",
+                "ground.eps_mm_s=0.01",
+                "--set",
+                "sim.duration_s=0.1",
+                "--set",
+                "sim.settle_s=0.05",
+                "--json",
+            ],
+            &[],
+        )
+    };
+    let o = run("12");
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("serves at most 8 links, not 12"),
+        "{}",
+        text(&o.stderr)
+    );
+    let o = run("8");
+    assert!(o.status.success(), "{}", text(&o.stderr));
+}

@@ -54,7 +54,8 @@ fn backend_error(py: Python<'_>, e: &BackendError) -> PyErr {
         BackendError::CpuIsF64
         | BackendError::TooManyLinks { .. }
         | BackendError::Rk4OnGpu
-        | BackendError::F32Eps { .. } => raise_config(py, &e.to_string(), None, None),
+        | BackendError::F32Eps { .. }
+        | BackendError::F32Links { .. } => raise_config(py, &e.to_string(), None, None),
         other => PyRuntimeError::new_err(other.to_string()),
     }
 }

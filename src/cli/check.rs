@@ -13,7 +13,7 @@ const MIN_DURATION_S: f64 = 0.05;
 pub struct Args {
     #[command(flatten)]
     pub backend: BackendArgs,
-    /// Designs in the batch (cycling through N = 2, 4, 8).
+    /// Designs in the batch (cycling through N = 2, 4, 8, 16; 2, 4, 8 in f32).
     #[arg(long, default_value_t = 256, allow_hyphen_values = true, value_parser = super::count_usize("--designs"))]
     pub designs: usize,
     /// Simulated seconds per design (at least 0.05).
@@ -37,10 +37,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ))
         .into());
     }
-    crate::limits::check_batch_memory("--designs", args.designs as u64, 8)
+    crate::limits::check_batch_memory("--designs", args.designs as u64, 16)
         .map_err(super::BadInput)?;
     // Bad input fails before a GPU is opened (which can take seconds).
-    let mut batch = random_batch(args.seed, args.designs, &[2, 4, 8], args.duration_s);
+    let mut batch = random_batch(args.seed, args.designs, &[2, 4, 8, 16], args.duration_s);
     if let Some((_, why)) = batch.iter().find_map(|s| s.validate().err()) {
         return Err(super::BadInput(format!(
             "--duration-s {} does not make valid designs: {why}",
@@ -57,12 +57,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .into());
     }
     if candidate.precision() == crate::backends::Precision::F32 {
-        // The f32 kernel serves ε ≥ F32_MIN_EPS only: check it there.
+        // The f32 kernel serves ε ≥ F32_MIN_EPS and N ≤ F32_MAX_LINKS only:
+        // check it there.
         let eps = crate::backends::gpu::F32_MIN_EPS;
         eprintln!(
-            "f32: the batch uses ε = {} mm/s, the smallest the f32 kernel serves",
+            "f32: the batch uses ε = {} mm/s and N = 2, 4, 8, what the f32 kernel serves",
             eps * 1e3
         );
+        batch = random_batch(args.seed, args.designs, &[2, 4, 8], args.duration_s);
         for s in &mut batch {
             s.model.ground.eps = s.model.ground.eps.max(eps);
         }

@@ -81,6 +81,7 @@ pub fn run(cli: Cli) -> ExitCode {
                             | BackendError::TooManyLinks { .. }
                             | BackendError::Rk4OnGpu
                             | BackendError::F32Eps { .. }
+                            | BackendError::F32Links { .. }
                     )
                 );
             eprintln!("error: {e:#}");

@@ -55,6 +55,12 @@ pub const F32_TOLERANCE_FLOOR: f64 = 1e-5;
 /// 700× too large; at 1e-5 m/s it takes the reference's 419 steps.
 pub const F32_MIN_EPS: f64 = 1e-5;
 
+/// The most links the f32 kernel serves: `pamsnake check --backend gpu
+/// --precision f32` (seeds 2026 and 7, 0.1 and 0.3 s, on lavapipe) found
+/// net_speed up to 6.6e-3 from the reference at N = 16, beyond the f32
+/// tolerance (2e-3), and every metric within it at N ≤ 8.
+pub const F32_MAX_LINKS: usize = 8;
+
 /// The GPU backend.
 pub struct GpuEvaluator {
     ctx: GpuContext,
@@ -406,6 +412,12 @@ impl Evaluator for GpuEvaluator {
                 return Err(BackendError::F32Eps {
                     eps: s.model.ground.eps,
                     min: F32_MIN_EPS,
+                });
+            }
+            if let Some(s) = batch.iter().find(|s| s.model.robot.links > F32_MAX_LINKS) {
+                return Err(BackendError::F32Links {
+                    links: s.model.robot.links,
+                    max: F32_MAX_LINKS,
                 });
             }
         }

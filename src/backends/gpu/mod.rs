@@ -8,7 +8,7 @@ pub mod layout;
 pub mod shader;
 
 pub use context::{adapters, AdapterSummary, GpuContext};
-pub use evaluator::{GpuEvaluator, F32_MIN_EPS, F32_TOLERANCE_FLOOR};
+pub use evaluator::{GpuEvaluator, F32_MAX_LINKS, F32_MIN_EPS, F32_TOLERANCE_FLOOR};
 
 /// Largest link count the kernels serve (pipeline variants for 2, 4, 8, 16).
 pub const MAX_LINKS: usize = 16;
