@@ -1,6 +1,7 @@
 """The GIL is released while a batch runs, and Ctrl-C interrupts it."""
 
 import _thread
+import signal
 import threading
 import time
 
@@ -45,6 +46,11 @@ def test_gil_released_during_a_batch():
 
 def test_ctrl_c_interrupts_a_batch():
     designs = {"h1_mm": np.linspace(90.0, 140.0, 4000)}
+    # Python raises KeyboardInterrupt only where it handles SIGINT: a process
+    # started with SIGINT ignored (a background job of a non-interactive
+    # shell, `cmd &`) keeps ignoring it, and interrupt_main then does nothing.
+    # Handle it as an interactive Python does, for this test.
+    handler = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.3, _thread.interrupt_main)
     t0 = time.perf_counter()
     timer.start()
@@ -53,11 +59,10 @@ def test_ctrl_c_interrupts_a_batch():
     except KeyboardInterrupt:
         pass
     else:
-        # Seen once in CI (the batch ran to its end, about 10 s); not
-        # reproduced in 150 runs at random delays, under load or not.
         raise AssertionError(f"not interrupted: the batch ran {time.perf_counter() - t0:.1f} s")
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, handler)
     assert time.perf_counter() - t0 < 2.0
     # The evaluator still works afterwards.
     out = pamsnake.evaluate({"h1_mm": [100.0]}, LONG, backend="cpu")

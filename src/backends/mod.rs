@@ -67,7 +67,7 @@ pub enum BackendError {
     Rk4OnGpu,
     #[error("the f32 kernel serves ε ≥ {min:e} m/s (ground.eps_mm_s ≥ {}), not ε = {eps:e} m/s: f32 cannot resolve velocities that small beside the links' own; use --precision f64", min * 1000.0)]
     F32Eps { eps: f64, min: f64 },
-    #[error("the f32 kernel serves at most {max} links, not {links}: from 9 links on its roundoff moves net_speed by up to 7e-3 of the f64 reference's (measured on lavapipe), beyond its tolerance; use --precision f64")]
+    #[error("the f32 kernel serves at most {max} links, not {links}: its roundoff grows with the links, and at 16 it moved net_speed by up to 6.6e-3 of the f64 reference's (measured on lavapipe), beyond its tolerance; use --precision f64")]
     F32Links { links: usize, max: usize },
     #[error(
         "the CPU backend is the f64 reference; it has no f32 mode (use --backend gpu for f32)"

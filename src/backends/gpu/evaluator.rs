@@ -34,7 +34,7 @@ struct SliceGpu {
 /// --release --example llvmpipe_loop_limit`, a dispatch finishes at most 58,
 /// 28, 10 and 2 stiff step attempts at N = 2, 4, 8, 16 (34, 13, 3 and none
 /// while the kernel summed M, K and P link by link), so these stay near 40%
-/// of that, and at one attempt at N = 16. A dispatch cut short anyway is
+/// of that (one attempt at N = 16). A dispatch cut short anyway is
 /// caught by the canary: an error, which `auto` turns into a rerun on the
 /// CPU.
 pub const LLVMPIPE_SLICE_ATTEMPTS: [(usize, u32); 4] = [(2, 23), (4, 11), (8, 4), (16, 1)];
@@ -58,7 +58,8 @@ pub const F32_MIN_EPS: f64 = 1e-5;
 /// The most links the f32 kernel serves: `pamsnake check --backend gpu
 /// --precision f32` (seeds 2026 and 7, 0.1 and 0.3 s, on lavapipe) found
 /// net_speed up to 6.6e-3 from the reference at N = 16, beyond the f32
-/// tolerance (2e-3), and every metric within it at N ≤ 8.
+/// tolerance (2e-3), and every metric within it at N ≤ 8. Four designs of
+/// 12 links passed, too few to serve the 16-link variant (9–16 links).
 pub const F32_MAX_LINKS: usize = 8;
 
 /// The GPU backend.
