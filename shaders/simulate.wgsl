@@ -223,6 +223,9 @@ fn friction(vn: Real, vt: Real) -> vec4<Real> {
     return vec4<Real>(-d.mu_n * weight_n * s_n, -mu_t * weight_n * s_t, slope_n, slope_t);
 }
 
+// twin: `friction::damping_slope` — the slopes as K takes them.
+fn damping_slope(slope: vec2<Real>) -> vec2<Real> { return vec2<Real>(slope.x, max(slope.y, 0.0)); }
+
 // ---- §1–§4: the equations of motion ----
 // twins: the `Dynamics` functions of the same names (src/model/dynamics.rs)
 // and `model::linearisation::add_friction`: the same recursions over the
@@ -376,7 +379,8 @@ fn friction_linearisation() {
         // Link a's own term: d_aa = (h1/2) r_a, A_a(a) = −(h1/2) θ̇a u_a.
         let d_own = half * r;
         let turn_own = -(half * rate) * ua;
-        let a_own = sym_outer(l.slope.x, r, max(l.slope.y, 0.0), ua);
+        let k = damping_slope(l.slope);
+        let a_own = sym_outer(k.x, r, k.y, ua);
         let b_own = sym_outer(l.slope.x, r, l.slope.y, ua);
         let om = (l.force.x + l.slope.y * l.velocity.x) * ua + (-(l.slope.x * l.velocity.y) - l.force.y) * r;
         let world = l.force.x * r + l.force.y * ua;

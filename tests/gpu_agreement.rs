@@ -10,8 +10,27 @@ mod common;
 
 use pamsnake::backends::check::{compare, random_batch, Agreement};
 use pamsnake::backends::cpu::{CpuEvaluator, Isa};
-use pamsnake::backends::gpu::F32_MIN_EPS;
+use pamsnake::backends::gpu::{GpuEvaluator, F32_MIN_EPS};
 use pamsnake::backends::{Evaluator, Precision};
+use pamsnake::integration::Outcome;
+use pamsnake::scenario::Scenario;
+
+/// `batch` on the GPU and on the scalar reference, compared; the statuses
+/// must be the same.
+fn compared(gpu: &mut GpuEvaluator, batch: &[Scenario]) -> (Agreement, Vec<Outcome>) {
+    let reference = CpuEvaluator::new(None, Isa::Scalar)
+        .evaluate(batch, &mut |_| {})
+        .unwrap();
+    let out = gpu.evaluate(batch, &mut |_| {}).unwrap();
+    let a = compare(&out, &reference);
+    eprintln!("{}: {a:#?}", gpu.describe());
+    assert!(
+        a.status_mismatches.is_empty(),
+        "status differs for designs {:?}",
+        a.status_mismatches
+    );
+    (a, reference)
+}
 
 fn agreement(precision: Precision) -> Option<Agreement> {
     let mut gpu = common::gpu_or_skip(precision, "gpu_agreement")?;
@@ -21,17 +40,7 @@ fn agreement(precision: Precision) -> Option<Agreement> {
             s.model.ground.eps = F32_MIN_EPS;
         }
     }
-    let reference = CpuEvaluator::new(None, Isa::Scalar)
-        .evaluate(&batch, &mut |_| {})
-        .unwrap();
-    let out = gpu.evaluate(&batch, &mut |_| {}).unwrap();
-    let a = compare(&out, &reference);
-    eprintln!("{}: {a:#?}", gpu.describe());
-    assert!(
-        a.status_mismatches.is_empty(),
-        "status differs for designs {:?}",
-        a.status_mismatches
-    );
+    let (a, reference) = compared(&mut gpu, &batch);
     assert!(
         a.failed_both >= 4,
         "the batch must hold designs that end early: {a:?}"
@@ -78,14 +87,7 @@ fn f64_kernel_matches_the_reference_at_twelve_and_sixteen_links() {
     let Some(mut gpu) = common::gpu_or_skip(Precision::F64, "gpu_agreement_16") else {
         return;
     };
-    let batch = random_batch(7, 4, &[12, 16], 0.2);
-    let reference = CpuEvaluator::new(None, Isa::Scalar)
-        .evaluate(&batch, &mut |_| {})
-        .unwrap();
-    let out = gpu.evaluate(&batch, &mut |_| {}).unwrap();
-    let a = compare(&out, &reference);
-    eprintln!("{}: {a:#?}", gpu.describe());
-    assert!(a.status_mismatches.is_empty(), "{a:?}");
+    let (a, _) = compared(&mut gpu, &random_batch(7, 4, &[12, 16], 0.2));
     assert!(a.failed_both < a.designs, "no design ran to the end: {a:?}");
     let failures = a.failures(Precision::F64);
     assert!(failures.is_empty(), "{failures:#?}");

@@ -4,7 +4,18 @@
 use super::backend_args::BackendArgs;
 use crate::backends::check::{compare, random_batch, tolerance};
 use crate::backends::cpu::{CpuEvaluator, Isa};
-use crate::backends::{BackendKind, Evaluator};
+use crate::backends::gpu::{F32_MAX_LINKS, F32_MIN_EPS, MAX_LINKS};
+use crate::backends::{BackendKind, Evaluator, Precision};
+
+/// The link counts the batch cycles through: one per kernel variant, in f32
+/// those the f32 kernel serves.
+fn link_counts(precision: Option<Precision>) -> Vec<usize> {
+    let most = match precision {
+        Some(Precision::F32) => F32_MAX_LINKS,
+        _ => MAX_LINKS,
+    };
+    [2, 4, 8, 16].into_iter().filter(|&n| n <= most).collect()
+}
 
 /// Shortest `--duration-s`: a few hundred samples after the settling fifth.
 const MIN_DURATION_S: f64 = 0.05;
@@ -37,10 +48,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ))
         .into());
     }
-    crate::limits::check_batch_memory("--designs", args.designs as u64, 16)
+    let links = link_counts(args.backend.precision);
+    let widest = links.iter().copied().max().unwrap_or(2);
+    crate::limits::check_batch_memory("--designs", args.designs as u64, widest)
         .map_err(super::BadInput)?;
     // Bad input fails before a GPU is opened (which can take seconds).
-    let mut batch = random_batch(args.seed, args.designs, &[2, 4, 8, 16], args.duration_s);
+    let mut batch = random_batch(args.seed, args.designs, &links, args.duration_s);
     if let Some((_, why)) = batch.iter().find_map(|s| s.validate().err()) {
         return Err(super::BadInput(format!(
             "--duration-s {} does not make valid designs: {why}",
@@ -56,17 +69,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ))
         .into());
     }
-    if candidate.precision() == crate::backends::Precision::F32 {
-        // The f32 kernel serves ε ≥ F32_MIN_EPS and N ≤ F32_MAX_LINKS only:
-        // check it there.
-        let eps = crate::backends::gpu::F32_MIN_EPS;
+    if candidate.precision() == Precision::F32 {
+        // The f32 kernel serves ε ≥ F32_MIN_EPS only: check it there.
         eprintln!(
-            "f32: the batch uses ε = {} mm/s and N = 2, 4, 8, what the f32 kernel serves",
-            eps * 1e3
+            "f32: the batch uses ε = {} mm/s and N ≤ {F32_MAX_LINKS}, what the f32 kernel serves",
+            F32_MIN_EPS * 1e3
         );
-        batch = random_batch(args.seed, args.designs, &[2, 4, 8], args.duration_s);
         for s in &mut batch {
-            s.model.ground.eps = s.model.ground.eps.max(eps);
+            s.model.ground.eps = s.model.ground.eps.max(F32_MIN_EPS);
         }
     }
     eprintln!(
