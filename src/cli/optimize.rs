@@ -12,7 +12,7 @@ use crate::search::study::Study;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Study file (TOML: a scenario plus [search]); the built-in paper study
+    /// Study file (TOML: a scenario plus a search table); the built-in paper study
     /// (sweeps/paper-table1.toml) without one.
     pub study: Option<PathBuf>,
     /// Override a key, e.g. `--set robot.links=4` or `--set search.generations=10`.

@@ -15,7 +15,7 @@ use crate::sweep::spec::SweepSpec;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Sweep file (TOML: a scenario plus [sweep]).
+    /// Sweep file (TOML: a scenario plus a sweep table).
     pub study: PathBuf,
     /// Override a scenario key, e.g. `--set sim.duration_s=4`.
     #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]

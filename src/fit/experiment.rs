@@ -70,7 +70,7 @@ const KEYS: [&str; 8] = [
     "joints",
 ];
 
-/// Refuses a key of `table` ([`section`]) not in `keys`, naming the nearest.
+/// Refuses a key of `table` (named `section`) not in `keys`, naming the nearest.
 pub fn known_keys(
     source: &Source,
     table: &toml_edit::Table,

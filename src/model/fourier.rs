@@ -31,7 +31,7 @@ pub struct Fourier {
 }
 
 impl Fourier {
-    /// Fits K harmonics to samples `phi[j][i]` at times `t[i]` (t[0] = 0,
+    /// Fits K harmonics to samples `phi[j][i]` at times `t[i]` (`t[0] = 0`,
     /// increasing). `period` sets P with `repeat` (default: the span).
     pub fn fit(
         t: &[f64],

@@ -66,8 +66,8 @@ pub const F32_MAX_LINKS: usize = 8;
 pub struct GpuEvaluator {
     ctx: GpuContext,
     precision: Precision,
-    /// Step attempts per design per dispatch (default [`SLICE_ATTEMPTS`];
-    /// on llvmpipe see [`LLVMPIPE_SLICE_ATTEMPTS`]).
+    /// Step attempts per design per dispatch (default `SLICE_ATTEMPTS`;
+    /// on llvmpipe `LLVMPIPE_SLICE_ATTEMPTS`).
     pub slice_attempts: u32,
     /// Dispatches encoded per submission (default 8, 64 on llvmpipe);
     /// progress is reported per submission.
