@@ -44,6 +44,8 @@ __all__ = [
 __version__ = _native.VERSION
 
 PathLike = Union[str, "os.PathLike[str]"]
+#: A CPU lane width: "auto", 1, 2, 4 or 8, or None for auto.
+LaneWidth = Union[int, str, None]
 
 
 def keys() -> list:
@@ -59,11 +61,16 @@ def outcome_columns() -> list:
     return list(_native.outcome_columns())
 
 
-def describe_backend(backend: str = "auto", precision: Optional[str] = None, threads: Optional[int] = None) -> str:
+def describe_backend(
+    backend: str = "auto",
+    precision: Optional[str] = None,
+    threads: Optional[int] = None,
+    lanes: LaneWidth = None,
+) -> str:
     """Opens (or reuses) the backend :func:`evaluate` would use with these
-    arguments and returns its one-line description, e.g. ``"cpu f64
-    reference on 2 thread(s)"``."""
-    return _native.describe_backend(backend, precision, threads)
+    arguments and returns its one-line description, e.g. ``"cpu f64 on 2
+    thread(s), AVX2+FMA × 4 lanes"``."""
+    return _native.describe_backend(backend, precision, threads, _lanes(lanes))
 
 
 def _scenario(scenario: Any) -> Scenario:
@@ -136,6 +143,7 @@ def evaluate(
     precision: Optional[str] = None,
     threads: Optional[int] = None,
     *,
+    lanes: LaneWidth = None,
     derive_h2: bool = False,
     invalid: str = "raise",
     chunk: Optional[int] = None,
@@ -163,6 +171,12 @@ def evaluate(
         ``"f64"`` (default) or ``"f32"`` for the GPU kernels, as ``--precision``.
     threads:
         CPU worker threads (default: all cores), as ``--threads``.
+    lanes:
+        The CPU's lane width, as ``--lanes``: ``"auto"`` or None (the
+        widest the CPU runs: 8 with AVX-512F, 4 with AVX2+FMA, 2 with
+        NEON), or 1, 2, 4 or 8. Every width gives the same results to the
+        bit; a width the CPU lacks raises :class:`ConfigError` naming the
+        ones it has.
     derive_h2:
         Set ``robot.h2_mm = (lm0_mm + ls0_mm)/2`` in every design, computed
         as ``optimize`` and ``sweep`` do, so the paper's equality
@@ -204,7 +218,17 @@ def evaluate(
     base = _scenario(scenario)
     names, cols, rows = _columns(designs)
     raw = _native.evaluate(
-        base, names, cols, rows, backend, precision, threads, bool(derive_h2), invalid, chunk
+        base,
+        names,
+        cols,
+        rows,
+        backend,
+        precision,
+        threads,
+        _lanes(lanes),
+        bool(derive_h2),
+        invalid,
+        chunk,
     )
     out: Dict[str, np.ndarray] = {}
     for k, v in raw.items():
@@ -249,12 +273,20 @@ def _overrides(overrides: Any) -> list:
     return [str(o) for o in overrides]
 
 
-def _backend_words(backend: str, precision: Optional[str], threads: Optional[int]) -> list:
+def _lanes(lanes: LaneWidth) -> Optional[str]:
+    return None if lanes is None else str(lanes)
+
+
+def _backend_words(
+    backend: str, precision: Optional[str], threads: Optional[int], lanes: LaneWidth
+) -> list:
     words = ["--backend", str(backend)]
     if precision is not None:
         words += ["--precision", str(precision)]
     if threads is not None:
         words += ["--threads", str(threads)]
+    if lanes is not None:
+        words += ["--lanes", str(lanes)]
     return words
 
 
@@ -280,6 +312,7 @@ def optimize(
     backend: str = "auto",
     precision: Optional[str] = None,
     threads: Optional[int] = None,
+    lanes: LaneWidth = None,
     quiet: bool = False,
 ) -> Dict[str, Any]:
     """Runs ``pamsnake optimize [STUDY] --out OUT --set K=V … [--resume]
@@ -310,7 +343,7 @@ def optimize(
         argv.append("--force")
     if seed is not None:
         argv += ["--seed", str(seed)]
-    argv += _backend_words(backend, precision, threads)
+    argv += _backend_words(backend, precision, threads, lanes)
     if quiet:
         argv.append("--quiet")
     r = dict(_native.run_command(argv))
@@ -334,6 +367,7 @@ def sweep(
     backend: str = "auto",
     precision: Optional[str] = None,
     threads: Optional[int] = None,
+    lanes: LaneWidth = None,
 ) -> Dict[str, Any]:
     """Runs ``pamsnake sweep STUDY --out OUT --set K=V … [--resume]
     [--force] [--shard I/N] --backend …``: the same code and files
@@ -354,7 +388,7 @@ def sweep(
         argv.append("--force")
     if shard is not None:
         argv += ["--shard", str(shard)]
-    argv += _backend_words(backend, precision, threads)
+    argv += _backend_words(backend, precision, threads, lanes)
     r = dict(_native.run_command(argv))
     r["out"] = Path(r["out"])
     r["results"] = r["out"] / "results.csv"

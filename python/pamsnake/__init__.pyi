@@ -46,7 +46,12 @@ class Scenario:
 
 def keys() -> List[str]: ...
 def outcome_columns() -> List[str]: ...
-def describe_backend(backend: str = "auto", precision: Optional[str] = None, threads: Optional[int] = None) -> str: ...
+def describe_backend(
+    backend: str = "auto",
+    precision: Optional[str] = None,
+    threads: Optional[int] = None,
+    lanes: Union[int, str, None] = None,
+) -> str: ...
 def evaluate(
     designs: Mapping[str, Union[Sequence[Any], npt.ArrayLike]] | Any,
     scenario: Union[Scenario, _Path, Mapping[str, _Value], None] = None,
@@ -54,6 +59,7 @@ def evaluate(
     precision: Optional[str] = None,
     threads: Optional[int] = None,
     *,
+    lanes: Union[int, str, None] = None,
     derive_h2: bool = False,
     invalid: str = "raise",
     chunk: Optional[int] = None,
@@ -70,6 +76,7 @@ def optimize(
     backend: str = "auto",
     precision: Optional[str] = None,
     threads: Optional[int] = None,
+    lanes: Union[int, str, None] = None,
     quiet: bool = False,
 ) -> Dict[str, Any]: ...
 def sweep(
@@ -83,4 +90,5 @@ def sweep(
     backend: str = "auto",
     precision: Optional[str] = None,
     threads: Optional[int] = None,
+    lanes: Union[int, str, None] = None,
 ) -> Dict[str, Any]: ...

@@ -22,6 +22,7 @@ use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyList, PyString};
 
+use pamsnake::backends::cpu::{isa, Isa};
 use pamsnake::backends::{self, BackendError, BackendKind, Precision, Request};
 use pamsnake::cli::{BadInput, Cli, Command};
 use pamsnake::integration::Outcome;
@@ -384,7 +385,7 @@ impl PyScenario {
 
 // ---------------------------------------------------------------- the evaluator thread
 
-type RequestKey = (BackendKind, Option<Precision>, Option<usize>);
+type RequestKey = (BackendKind, Option<Precision>, Option<usize>, Option<Isa>);
 
 struct Job {
     batch: Vec<Scenario>,
@@ -416,7 +417,7 @@ fn start_worker(py: Python<'_>, request: RequestKey) -> PyResult<Worker> {
                     backend: request.0,
                     precision: request.1,
                     threads: request.2,
-                    lanes: None,
+                    lanes: request.3,
                 })
             });
             let mut evaluator = match opened {
@@ -477,6 +478,7 @@ fn parse_request(
     backend: &str,
     precision: Option<&str>,
     threads: Option<i64>,
+    lanes: Option<&str>,
 ) -> PyResult<RequestKey> {
     let backend = match backend {
         "auto" => BackendKind::Auto,
@@ -520,7 +522,11 @@ fn parse_request(
             ))
         }
     };
-    Ok((backend, precision, threads))
+    let lanes = match lanes {
+        None => None,
+        Some(w) => Some(isa::parse_lanes(w).map_err(|m| raise_config(py, &m, None, None))?),
+    };
+    Ok((backend, precision, threads, lanes))
 }
 
 /// Evaluates `batch` in chunks on the worker for `request`; Ctrl-C raises
@@ -619,7 +625,7 @@ enum Row {
 
 #[allow(clippy::too_many_arguments)]
 #[pyfunction]
-#[pyo3(signature = (scenario, keys, columns, rows, backend, precision, threads, derive_h2, invalid, chunk))]
+#[pyo3(signature = (scenario, keys, columns, rows, backend, precision, threads, lanes, derive_h2, invalid, chunk))]
 fn evaluate<'py>(
     py: Python<'py>,
     scenario: &PyScenario,
@@ -629,12 +635,13 @@ fn evaluate<'py>(
     backend: &str,
     precision: Option<&str>,
     threads: Option<i64>,
+    lanes: Option<&str>,
     derive_h2: bool,
     invalid: &str,
     chunk: Option<usize>,
 ) -> PyResult<Bound<'py, PyDict>> {
     guard(|| {
-        let request = parse_request(py, backend, precision, threads)?;
+        let request = parse_request(py, backend, precision, threads, lanes)?;
         let skip = match invalid {
             "raise" => false,
             "skip" => true,
@@ -807,15 +814,16 @@ fn evaluate<'py>(
 
 /// The one-line description of the backend `evaluate` would use.
 #[pyfunction]
-#[pyo3(signature = (backend="auto", precision=None, threads=None))]
+#[pyo3(signature = (backend="auto", precision=None, threads=None, lanes=None))]
 fn describe_backend(
     py: Python<'_>,
     backend: &str,
     precision: Option<&str>,
     threads: Option<i64>,
+    lanes: Option<&str>,
 ) -> PyResult<String> {
     guard(|| {
-        let request = parse_request(py, backend, precision, threads)?;
+        let request = parse_request(py, backend, precision, threads, lanes)?;
         Ok(worker(py, request, false)?.describe)
     })
 }

@@ -132,6 +132,16 @@ def test_sweep_writes_what_the_command_writes(cli, tmp_path):
     assert r["results"].read_bytes() == (tmp_path / "cli" / "results.csv").read_bytes()
 
 
+def test_sweep_at_one_lane_writes_the_same_results(tmp_path):
+    study = tmp_path / "s.toml"
+    study.write_text(SWEEP)
+    wide = pamsnake.sweep(study, out=tmp_path / "wide", backend="cpu")
+    one = pamsnake.sweep(study, out=tmp_path / "one", backend="cpu", lanes=1)
+    assert one["results"].read_bytes() == wide["results"].read_bytes()
+    run = json.loads((tmp_path / "one" / "run.json").read_text())
+    assert "scalar × 1 lanes" in json.dumps(run, ensure_ascii=False), run
+
+
 def test_command_errors_are_config_errors(tmp_path):
     with pytest.raises(pamsnake.ConfigError, match="unknown key `generatoins` in \\[search\\]"):
         pamsnake.optimize(out=tmp_path / "x", overrides={"search.generatoins": 2}, backend="cpu")

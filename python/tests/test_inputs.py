@@ -141,6 +141,23 @@ def test_bad_arguments(cli):
         pamsnake.simulate(BASE, every=0)
 
 
+def test_lane_widths(cli):
+    """Every lane width gives the same bits; a width the CPU lacks, or no
+    width at all, is refused with the command line's message."""
+    designs = {"h1_mm": np.linspace(90.0, 140.0, 7), "links": [2, 3, 2, 5, 2, 3, 2]}
+    one = pamsnake.evaluate(designs, BASE, backend="cpu", lanes=1)
+    widest = pamsnake.evaluate(designs, BASE, backend="cpu", lanes="auto")
+    for col in pamsnake.outcome_columns():
+        np.testing.assert_array_equal(one[col], widest[col])
+    assert "scalar × 1 lanes" in pamsnake.describe_backend("cpu", lanes=1)
+    assert pamsnake.describe_backend("cpu", lanes="auto") == pamsnake.describe_backend("cpu")
+    with pytest.raises(pamsnake.ConfigError, match="3 is not a lane width") as e:
+        pamsnake.evaluate(designs, BASE, backend="cpu", lanes=3)
+    assert e.value.message in cli_message(cli, "simulate", "--lanes", "3")
+    with pytest.raises(pamsnake.ConfigError, match="auto, 1, 2, 4 or 8"):
+        pamsnake.describe_backend("cpu", lanes="wide")
+
+
 def test_scenario_files_and_round_trip(cli, tmp_path):
     s = pamsnake.Scenario.from_toml(ROOT / "sweeps" / "paper-module.toml", **{"sim.duration_s": 4.0})
     assert s.get("robot.h1_mm") == s.get("h1_mm") == 111.4
