@@ -9,6 +9,30 @@ pub const MAX_LINKS: usize = 256;
 /// `--threads` is capped at this multiple of the machine's cores.
 pub const THREADS_PER_CORE: usize = 4;
 
+/// Most bytes an input file (scenario, study, sweep, recorded gait or
+/// experiment) may hold: far above any real one, and a bound on what a
+/// mistaken path (a device such as /dev/zero, a video) can take of memory.
+pub const MAX_INPUT_BYTES: u64 = 256 << 20;
+
+/// Reads the text file `path`, refusing one over [`MAX_INPUT_BYTES`].
+pub fn read_input(path: &std::path::Path) -> std::io::Result<String> {
+    use std::io::Read;
+    let mut text = String::new();
+    std::fs::File::open(path)?
+        .take(MAX_INPUT_BYTES + 1)
+        .read_to_string(&mut text)?;
+    if text.len() as u64 > MAX_INPUT_BYTES {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!(
+                "it holds more than {} MiB, the most an input file may",
+                MAX_INPUT_BYTES >> 20
+            ),
+        ));
+    }
+    Ok(text)
+}
+
 /// The machine's cores (1 when unknown).
 pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())

@@ -23,6 +23,31 @@ impl Variable {
         }
     }
 
+    /// Why `[lo, hi]` (ordered, finite) cannot be `key`'s range in a study
+    /// or sweep on `base`, if it cannot: a count's bounds that are not whole
+    /// (a sweep would round them outside the range), a width that overflows
+    /// (every value in between would come out NaN or infinite), or a sine
+    /// gait key when the base's gait is recorded (it would change nothing).
+    pub fn range_error(key: &KeySpec, lo: f64, hi: f64, base: &Scenario) -> Option<String> {
+        let name = key.name;
+        if key.kind == crate::scenario::Kind::Count && (lo.fract() != 0.0 || hi.fract() != 0.0) {
+            return Some(format!(
+                "`{name}` is a whole number: its bounds must be whole, not [{lo}, {hi}]"
+            ));
+        }
+        if !(hi - lo).is_finite() {
+            return Some(format!(
+                "`{name}`'s range [{lo:e}, {hi:e}] is too wide: its width overflows, so the values inside it cannot be computed"
+            ));
+        }
+        if key.section == "gait" && base.model.gait.recorded.is_some() {
+            return Some(format!(
+                "`{name}` belongs to the sine gait, and the scenario's gait is recorded: varying it would change nothing"
+            ));
+        }
+        None
+    }
+
     /// The unit coordinate of `value` (clamped).
     pub fn unit(&self, value: f64) -> f64 {
         ((value - self.lo) / (self.hi - self.lo)).clamp(0.0, 1.0)

@@ -247,6 +247,28 @@ fn config_errors_name_the_problem_and_exit_2() {
 }
 
 #[test]
+fn a_plot_that_is_not_a_png_is_refused_before_anything_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("q.svg");
+    std::fs::write(&svg, "an earlier figure").unwrap();
+    for target in [
+        svg.clone(),
+        dir.path().join("p.txt"),
+        dir.path().join("noext"),
+    ] {
+        let o = pamsnake(&with_short(&[
+            "simulate",
+            "--plot",
+            target.to_str().unwrap(),
+        ]));
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains("name a .png file"), "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read_to_string(&svg).unwrap(), "an earlier figure");
+    assert!(!dir.path().join("p.txt").exists() && !dir.path().join("noext").exists());
+}
+
+#[test]
 fn a_broken_equality_is_simulated_with_a_warning() {
     let o = pamsnake(&with_short(&[
         "simulate",

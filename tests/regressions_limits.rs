@@ -499,3 +499,161 @@ fn bench_and_check_durations_must_make_valid_designs() {
         &["whole numbers of samples"],
     );
 }
+
+/// A recorded gait in `dir` (a 0.8-s sine of one joint) and its scenario.
+fn recorded_scenario(dir: &std::path::Path, extra: &str) -> String {
+    let mut csv = String::from("t,phi\n");
+    for i in 0..=16 {
+        let t = i as f64 * 0.05;
+        csv.push_str(&format!(
+            "{t},{}\n",
+            15.0 * (2.5 * std::f64::consts::PI * t).sin()
+        ));
+    }
+    std::fs::write(dir.join("g.csv"), csv).unwrap();
+    let p = dir.join("rec.toml");
+    std::fs::write(
+        &p,
+        format!("[sim]\nduration_s = 0.2\nsettle_s = 0.05\n\n[gait]\nkind = \"recorded\"\nfile = \"g.csv\"\ncolumns = {{ t_s = \"t\", phi1_deg = \"phi\" }}\nrepeat = true\nperiod_s = 0.8\nharmonics = 2\n{extra}"),
+    )
+    .unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+#[test]
+fn an_endless_input_file_is_refused_not_read_into_memory() {
+    refused(
+        &["simulate", "/dev/zero"],
+        &["/dev/zero", "more than 256 MiB"],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let f = recorded_scenario(dir.path(), "");
+    let text = std::fs::read_to_string(&f)
+        .unwrap()
+        .replace("file = \"g.csv\"", "file = \"/dev/zero\"");
+    std::fs::write(&f, text).unwrap();
+    refused(&["simulate", &f], &["/dev/zero", "more than 256 MiB"]);
+}
+
+#[test]
+fn sine_gait_values_that_overflow_or_make_no_sense_are_refused() {
+    let short = ["--set", "sim.duration_s=0.2", "--set", "sim.settle_s=0.05"];
+    for (set, wanted) in [
+        (
+            "gait.wave_phase_deg=1e308",
+            "`gait.wave_phase_deg` must lie within ±360",
+        ),
+        (
+            "gait.amplitude_deg=1e308",
+            "`gait.amplitude_deg` must lie within ±180",
+        ),
+        (
+            "gait.amplitude_deg=-200",
+            "`gait.amplitude_deg` must lie within ±180, not -200",
+        ),
+        (
+            "gait.frequency_hz=1e200",
+            "`gait.frequency_hz` must lie within ±1000, not 1e200",
+        ),
+    ] {
+        let mut args = vec!["simulate", "--set", set];
+        args.extend(short);
+        refused(&args, &[wanted]);
+    }
+    // The bounds themselves run.
+    let o = pamsnake(&[
+        "simulate",
+        "--set",
+        "gait.amplitude_deg=180",
+        "--set",
+        "gait.wave_phase_deg=-360",
+        "--set",
+        "sim.duration_s=0.2",
+        "--set",
+        "sim.settle_s=0.05",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+}
+
+#[test]
+fn a_sine_key_on_a_recorded_gait_is_refused_not_ignored() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = recorded_scenario(dir.path(), "");
+    refused(
+        &["simulate", &f, "--set", "gait.frequency_hz=3"],
+        &["`gait.frequency_hz` belongs to the sine gait", "recorded"],
+    );
+    let study = recorded_scenario(
+        dir.path(),
+        "\n[search]\ngenerations = 2\n[search.variables]\namplitude_deg = [5.0, 40.0]\nh1_mm = [90.0, 120.0]\n",
+    );
+    refused(
+        &[
+            "optimize",
+            &study,
+            "--backend",
+            "cpu",
+            "--out",
+            dir.path().join("o").to_str().unwrap(),
+        ],
+        &[
+            "`amplitude_deg` belongs to the sine gait",
+            "would change nothing",
+        ],
+    );
+}
+
+#[test]
+fn swept_ranges_that_cannot_be_sampled_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r");
+    let out = out.to_str().unwrap();
+    let f = sweep_file(
+        dir.path(),
+        "points = 3\n[sweep.variables]\nlinks = [2.5, 3.5]\n",
+    );
+    refused(
+        &["sweep", &f, "--backend", "cpu", "--out", out],
+        &["`links` is a whole number", "[2.5, 3.5]"],
+    );
+    let f = sweep_file(
+        dir.path(),
+        "points = 3\n[sweep.variables]\namplitude_deg = [-1e308, 1e308]\n",
+    );
+    refused(
+        &["sweep", &f, "--backend", "cpu", "--out", out],
+        &["`amplitude_deg`'s range", "too wide"],
+    );
+    assert!(
+        !dir.path().join("r").exists(),
+        "nothing is written for a refused sweep"
+    );
+}
+
+#[test]
+fn an_optimisation_with_no_feasible_design_exits_3() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    // Ten steps end every design with step_limit: nothing is feasible.
+    let o = pamsnake(&[
+        "optimize",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "sim.max_steps=10",
+        "--set",
+        "search.generations=2",
+        "--set",
+        "search.population=6",
+        "--set",
+        "search.polish=false",
+    ]);
+    let e = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{e}");
+    assert!(e.contains("no feasible design in"), "{e}");
+    // The outputs are written, to look at.
+    assert!(out.join("evaluations.csv").exists() && out.join("table.md").exists());
+}

@@ -52,7 +52,7 @@ pub struct BadInput(pub String);
 
 /// A command that ran and wrote its outputs, but whose result is not what
 /// was asked for: `pamsnake fit` found nothing better than the starting
-/// design (exit code 3).
+/// design, `pamsnake optimize` no feasible design (exit code 3).
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct NotImproved(pub String);

@@ -278,6 +278,14 @@ pub fn execute(
     }
     println!("{table}");
     println!("outputs in {}", dir.display());
+    if !summary.interrupted && !summary.best.fitness.feasible() {
+        return Err(super::NotImproved(format!(
+            "no feasible design in {} evaluations: every one broke a constraint or failed to simulate (evaluations.csv's status and constraint columns say which); {} holds the outputs; widen the bounds, relax the constraints or check the simulation settings (sim.max_steps, sim.duration_s)",
+            summary.evaluations,
+            dir.display()
+        ))
+        .into());
+    }
     Ok(Finished {
         dir,
         interrupted: summary.interrupted,

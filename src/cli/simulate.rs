@@ -26,8 +26,9 @@ pub struct Args {
     /// Record a trajectory row every K samples (stiff) or K steps (rk4) (default 100).
     #[arg(long, value_name = "K", default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
     pub every: u64,
-    /// Draw a figure like the paper's Figure 5 to this PNG file.
-    #[arg(long, value_name = "FILE.png")]
+    /// Draw a figure like the paper's Figure 5 to this PNG file (and an
+    /// SVG of the same name beside it).
+    #[arg(long, value_name = "FILE.png", value_parser = png_path)]
     pub plot: Option<PathBuf>,
     /// Print the metrics as one JSON object on stdout.
     #[arg(long)]
@@ -47,6 +48,18 @@ pub struct Args {
     /// 8) instead of the scalar reference; the metrics are the same bits.
     #[arg(long, value_parser = crate::backends::cpu::isa::parse_lanes)]
     pub lanes: Option<crate::backends::cpu::Isa>,
+}
+
+/// `--plot`'s file: a PNG (the SVG beside it takes the same name), refused
+/// before anything is simulated or written.
+fn png_path(s: &str) -> Result<PathBuf, String> {
+    let p = PathBuf::from(s);
+    match p.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("png") => Ok(p),
+        _ => Err(format!(
+            "--plot draws a PNG (and an SVG of the same name beside it): name a .png file, not {s:?}"
+        )),
+    }
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {

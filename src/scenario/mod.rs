@@ -310,6 +310,22 @@ impl Scenario {
     /// Builds and validates a scenario from the defaults and `settings`, in order.
     pub fn build(settings: &[Setting]) -> Result<Loaded, ConfigError> {
         let s = Scenario::assemble(settings);
+        if s.model.gait.recorded.is_some() {
+            // A recorded gait replaces the sine: its keys would be ignored.
+            if let Some(st) = settings
+                .iter()
+                .find(|st| st.key.section == "gait" && !std::ptr::eq(st.key, &schema::GAIT_KIND))
+            {
+                return Err(ConfigError::at(
+                    st.origin.clone(),
+                    st.line,
+                    format!(
+                        "`{}` belongs to the sine gait, and this scenario's gait is recorded (kind = \"recorded\"): it would be ignored",
+                        st.key.path()
+                    ),
+                ));
+            }
+        }
         let origin_of = |path: &str| {
             settings
                 .iter()
@@ -454,7 +470,38 @@ impl Scenario {
         if sim.integrator == Integrator::Stiff {
             sample_grid_rule(sim)?;
         }
-        if let Some(rec) = self.model.gait.recorded {
+        let gait = &self.model.gait;
+        if gait.recorded.is_none() {
+            let sine = [
+                (
+                    "gait.amplitude_deg",
+                    gait.amplitude.to_degrees(),
+                    MAX_AMPLITUDE_DEG,
+                ),
+                (
+                    "gait.wave_phase_deg",
+                    gait.phase.to_degrees(),
+                    MAX_WAVE_PHASE_DEG,
+                ),
+                (
+                    "gait.frequency_hz",
+                    gait.omega / std::f64::consts::TAU,
+                    MAX_FREQUENCY_HZ,
+                ),
+            ];
+            for (path, x, most) in sine {
+                if !(x.abs() <= most) {
+                    return Err((
+                        path,
+                        format!(
+                            "`{path}` must lie within ±{most}, not {}",
+                            display(path, self)
+                        ),
+                    ));
+                }
+            }
+        }
+        if let Some(rec) = gait.recorded {
             if rec.joints() != r.links - 1 {
                 return Err((
                     "gait.kind",
@@ -565,6 +612,15 @@ impl Scenario {
     }
 }
 
+/// The sine gait's bounds (file units): a joint target beyond a half turn,
+/// a lag between neighbours beyond a whole turn (the same wave as its
+/// remainder) or a wave faster than 1 kHz (far beyond any muscle's
+/// bandwidth) is a mistake, and huge values would overflow the
+/// conversions to radians or the sine's argument reduction.
+pub const MAX_AMPLITUDE_DEG: f64 = 180.0;
+pub const MAX_WAVE_PHASE_DEG: f64 = 360.0;
+pub const MAX_FREQUENCY_HZ: f64 = 1000.0;
+
 /// Tolerances above this are warned about as loose.
 pub const LOOSE_TOLERANCE: f64 = 1e-3;
 
@@ -616,6 +672,8 @@ fn sample_grid_rule(sim: &SimSettings) -> Result<(), (&'static str, String)> {
 fn display(path: &str, s: &Scenario) -> String {
     let (section, name) = path.split_once('.').unwrap_or((path, ""));
     match schema::find(section, name).map(|k| (k.read)(s)) {
+        // Huge and tiny values in exponent form, not 300 digits.
+        Some(Value::Number(x)) if x != 0.0 && !(1e-4..1e6).contains(&x.abs()) => format!("{x:e}"),
         Some(Value::Number(x)) => format!("{x}"),
         Some(Value::Auto) => "auto".into(),
         Some(Value::Name(n)) => n.into(),

@@ -28,7 +28,7 @@ impl Source {
     /// Reads and parses a file.
     pub fn read(path: &std::path::Path) -> Result<Self, ConfigError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path)
+        let text = crate::limits::read_input(path)
             .map_err(|e| ConfigError::at(&origin, None, format!("cannot read the file: {e}")))?;
         Self::parse(&origin, &text)
     }

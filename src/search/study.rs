@@ -240,6 +240,9 @@ impl Study {
                 if !(lo < hi) {
                     return Err(verr(format!("variable `{name}` has inverted or empty bounds [{lo}, {hi}]: the lower bound must be below the upper")));
                 }
+                if let Some(why) = Variable::range_error(key, lo, hi, &loaded.scenario) {
+                    return Err(verr(why));
+                }
                 if key.section == "sim" || key.name == "links" {
                     return Err(verr(format!("`{name}` cannot be a design variable (the link count and the simulation settings are fixed per study)")));
                 }

@@ -87,7 +87,7 @@ impl SweepSpec {
     /// seed, points, chunk, sampler, …); other overrides go to the scenario.
     pub fn load(path: &Path, overrides: &[String]) -> Result<SweepSpec, ConfigError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path)
+        let text = crate::limits::read_input(path)
             .map_err(|e| ConfigError::at(&origin, None, format!("cannot read the file: {e}")))?;
         let source = Source::parse(&origin, &text)?;
         let mut base = Scenario::settings(&source, &["sweep"])?;
@@ -186,6 +186,9 @@ impl SweepSpec {
                 .ok_or_else(|| verr(format!("`{name}` needs two finite bounds")))?;
             if !(lo <= hi) {
                 return Err(verr(format!("`{name}` has inverted bounds [{lo}, {hi}]")));
+            }
+            if let Some(why) = Variable::range_error(key, lo, hi, &loaded.scenario) {
+                return Err(verr(why));
             }
             if key.kind == crate::scenario::Kind::RealOrAuto && lo <= 0.0 {
                 return Err(verr(format!("`{name}` must stay positive")));

@@ -30,7 +30,7 @@ impl Table {
     /// Reads `path`; `origin` is how messages name it.
     pub fn read(path: &std::path::Path) -> Result<Self, ConfigError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path)
+        let text = crate::limits::read_input(path)
             .map_err(|e| ConfigError::at(&origin, None, format!("cannot read: {e}")))?;
         Self::parse(&origin, &text)
     }
