@@ -163,7 +163,7 @@ fn bench_prints_design_steps_per_second_per_backend() {
 }
 
 #[test]
-fn the_f32_kernel_refuses_more_than_eight_links() {
+fn the_f32_kernel_refuses_more_than_ten_links() {
     if common::gpu_or_skip(pamsnake::backends::Precision::F32, "f32 links").is_none() {
         return;
     }
@@ -188,13 +188,13 @@ fn the_f32_kernel_refuses_more_than_eight_links() {
             &[],
         )
     };
-    let o = run("12");
+    let o = run("11");
     assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
     assert!(
-        text(&o.stderr).contains("serves at most 8 links, not 12"),
+        text(&o.stderr).contains("serves at most 10 links, not 11"),
         "{}",
         text(&o.stderr)
     );
-    let o = run("8");
+    let o = run("10");
     assert!(o.status.success(), "{}", text(&o.stderr));
 }

@@ -7,14 +7,13 @@ use crate::backends::cpu::{CpuEvaluator, Isa};
 use crate::backends::gpu::{F32_MAX_LINKS, F32_MIN_EPS, MAX_LINKS};
 use crate::backends::{BackendKind, Evaluator, Precision};
 
-/// The link counts the batch cycles through: one per kernel variant, in f32
-/// those the f32 kernel serves.
+/// The link counts the batch cycles through: one per kernel variant, and
+/// in f32 those up to the most the f32 kernel serves.
 fn link_counts(precision: Option<Precision>) -> Vec<usize> {
-    let most = match precision {
-        Some(Precision::F32) => F32_MAX_LINKS,
-        _ => MAX_LINKS,
-    };
-    [2, 4, 8, 16].into_iter().filter(|&n| n <= most).collect()
+    match precision {
+        Some(Precision::F32) => vec![2, 4, 8, F32_MAX_LINKS],
+        _ => vec![2, 4, 8, MAX_LINKS],
+    }
 }
 
 /// Shortest `--duration-s`: a few hundred samples after the settling fifth.
@@ -24,7 +23,7 @@ const MIN_DURATION_S: f64 = 0.05;
 pub struct Args {
     #[command(flatten)]
     pub backend: BackendArgs,
-    /// Designs in the batch (cycling through N = 2, 4, 8, 16; 2, 4, 8 in f32).
+    /// Designs in the batch (cycling through N = 2, 4, 8, 16; 2, 4, 8, 10 in f32).
     #[arg(long, default_value_t = 256, allow_hyphen_values = true, value_parser = super::count_usize("--designs"))]
     pub designs: usize,
     /// Simulated seconds per design (at least 0.05).

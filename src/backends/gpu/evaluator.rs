@@ -55,12 +55,14 @@ pub const F32_TOLERANCE_FLOOR: f64 = 1e-5;
 /// 700× too large; at 1e-5 m/s it takes the reference's 419 steps.
 pub const F32_MIN_EPS: f64 = 1e-5;
 
-/// The most links the f32 kernel serves: `pamsnake check --backend gpu
-/// --precision f32` (seeds 2026 and 7, 0.1 and 0.3 s, on lavapipe) found
-/// net_speed up to 6.6e-3 from the reference at N = 16, beyond the f32
-/// tolerance (2e-3), and every metric within it at N ≤ 8. Four designs of
-/// 12 links passed, too few to serve the 16-link variant (9–16 links).
-pub const F32_MAX_LINKS: usize = 8;
+/// The most links the f32 kernel serves. `cargo run --release --example
+/// f32_link_limit 16 SEED` (on lavapipe, 0.3 s, seeds 2026 and 7) found the
+/// metric furthest from the reference at 0.20, 0.32, 0.47, 0.62, 0.95 and
+/// 2.17 of its f32 tolerance at N = 8, 9, 10, 12, 14 and 16, with up to
+/// 1.1, 1.0, 1.8, 5.4, 9.4 and 13× the reference's steps: the roundoff
+/// grows with N, and from 12 links on it costs steps and most of the
+/// tolerance. So the f32 kernel serves N ≤ 10.
+pub const F32_MAX_LINKS: usize = 10;
 
 /// The GPU backend.
 pub struct GpuEvaluator {
@@ -77,6 +79,9 @@ pub struct GpuEvaluator {
     pub llvmpipe: bool,
     /// Most designs per chunk (default 2^18, further bounded by the device).
     pub max_chunk: usize,
+    /// The most links the f32 kernel takes (default [`F32_MAX_LINKS`];
+    /// raised only to measure that limit: `examples/f32_link_limit.rs`).
+    pub f32_max_links: usize,
 }
 
 impl GpuEvaluator {
@@ -92,6 +97,7 @@ impl GpuEvaluator {
             dispatches_per_submit: if llvmpipe { 64 } else { 8 },
             max_chunk: 1 << 18,
             llvmpipe,
+            f32_max_links: F32_MAX_LINKS,
         })
     }
 
@@ -415,10 +421,11 @@ impl Evaluator for GpuEvaluator {
                     min: F32_MIN_EPS,
                 });
             }
-            if let Some(s) = batch.iter().find(|s| s.model.robot.links > F32_MAX_LINKS) {
+            let most = self.f32_max_links;
+            if let Some(s) = batch.iter().find(|s| s.model.robot.links > most) {
                 return Err(BackendError::F32Links {
                     links: s.model.robot.links,
-                    max: F32_MAX_LINKS,
+                    max: most,
                 });
             }
         }
