@@ -262,6 +262,16 @@ fn bad_studies_exit_2_with_the_reason() {
             "the window [0.5, 9] s lies outside the data, which spans [0, 1.48] s",
         ),
         (
+            "\"ground.mu_f\" = [0.01, 0.2]",
+            "\"sim.rtol\" = [1e-8, 1e-4]",
+            "`sim.rtol` is a simulation setting",
+        ),
+        (
+            "\"ground.mu_f\" = [0.01, 0.2]",
+            "\"ground.mu_n\" = [-1.0, 1.2]",
+            "the bounds allow invalid designs: `ground.mu_n` must not be negative",
+        ),
+        (
             "signals = { phi1 = 1.0 }",
             "signals = { phi9 = 1.0 }",
             "unknown signal `phi9`",
@@ -274,7 +284,7 @@ fn bad_studies_exit_2_with_the_reason() {
     ];
     for (i, (from, to, want)) in cases.iter().enumerate() {
         let mut t = text.replace(from, to);
-        if i == 4 {
+        if i == 6 {
             t = t.replace("signals = { phi1 = 1.0 }", "signals = { com = 1.0 }");
         }
         assert_ne!(t, text, "case {i} changed nothing");

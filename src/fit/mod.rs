@@ -266,6 +266,17 @@ impl FitStudy {
                     format!("the bounds of `{name}` are inverted or empty: [{lo}, {hi}] (want low < high)"),
                 ));
             }
+            if let Some(k) = key {
+                if k.section == "sim" {
+                    return Err(at(
+                        name,
+                        format!("`{}` is a simulation setting, not a property of the robot or the ground: set it in the scenario (the fit's own tolerance is `fit.tolerance`)", k.path()),
+                    ));
+                }
+                if let Some(why) = crate::space::Variable::range_error(k, lo, hi, &start) {
+                    return Err(at(name, why));
+                }
+            }
             let path = key
                 .map(|k| k.path())
                 .unwrap_or_else(|| OFFSET_KEY.to_string());
@@ -281,6 +292,26 @@ impl FitStudy {
         }
         if variables.is_empty() {
             return Err(at("", "[fit.variables] names no variable".into()));
+        }
+        // Bounds that reach invalid scenarios (a negative friction
+        // coefficient, say) are refused now, not met as failed simulations.
+        for corner in [0.0, 1.0] {
+            let mut settings = base.clone();
+            for v in &variables {
+                if let Some(k) = v.key {
+                    settings.push(Setting::new(k, v.lo + corner * (v.hi - v.lo), "fit"));
+                }
+            }
+            if let Err((path, message)) = Scenario::assemble(&settings).validate() {
+                let name = variables
+                    .iter()
+                    .find(|v| v.name == path)
+                    .map_or("", |v| v.name.as_str());
+                return Err(at(
+                    name,
+                    format!("the bounds allow invalid designs: {message}"),
+                ));
+            }
         }
         // Every simulated sample must lie inside the simulated span.
         let (olo, ohi) = variables
