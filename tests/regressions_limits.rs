@@ -124,6 +124,20 @@ fn bench_with_an_infinite_or_negative_duration_is_refused() {
         &["bench", "--links", "2", "--duration-s", "-1"],
         &["--duration-s must be positive"],
     );
+    // RK4's own duration is named as such, and refused before the stiff
+    // rows are measured (they printed first, and it blamed --duration-s).
+    let o = pamsnake(&[
+        "bench",
+        "--links",
+        "2",
+        "--batch",
+        "2",
+        "--rk4-duration-s",
+        "inf",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("--rk4-duration-s must be a finite number of seconds"));
+    assert!(text(&o.stdout).is_empty(), "{}", text(&o.stdout));
 }
 
 #[test]

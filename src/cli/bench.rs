@@ -104,17 +104,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )
         .into());
     }
-    if !args.duration_s.is_finite() {
-        return Err(super::BadInput(format!(
-            "--duration-s must be a finite number of seconds, not {}",
-            args.duration_s
-        ))
-        .into());
-    }
     for &n in &args.links {
         crate::limits::check_links("--links", n as u64).map_err(super::BadInput)?;
         crate::limits::check_batch_memory("--batch", args.batch as u64, n)
             .map_err(super::BadInput)?;
+    }
+    // Every batch must make valid designs (whole samples in the window, …),
+    // checked before anything is measured.
+    for &links in &args.links {
+        for (integrator, flag, duration) in [
+            (Integrator::Stiff, "--duration-s", args.duration_s),
+            (Integrator::Rk4, "--rk4-duration-s", args.rk4_duration_s),
+        ] {
+            if integrator == Integrator::Rk4 && duration == 0.0 {
+                continue;
+            }
+            if !duration.is_finite() {
+                return Err(super::BadInput(format!(
+                    "{flag} must be a finite number of seconds, not {duration}"
+                ))
+                .into());
+            }
+            if let Err((_, why)) = batch(links, 1, duration, integrator)[0].validate() {
+                return Err(super::BadInput(format!(
+                    "{flag} {duration} does not make a valid design: {why}"
+                ))
+                .into());
+            }
+        }
     }
     // Rough cost: the CPU passes (one thread, then all) dominate.
     let design_steps: f64 = args
@@ -161,14 +178,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 Integrator::Rk4 => continue,
             };
             let mut designs = batch(links, args.batch, duration, integrator);
-            // The designs must be valid scenarios (whole samples in the window, …).
-            if let Err((_, why)) = designs[0].validate() {
-                return Err(super::BadInput(format!(
-                    "--duration-s {duration} (for {}) does not make a valid design: {why}",
-                    integrator.name()
-                ))
-                .into());
-            }
             // RK4's steps for one whole design of --duration-s.
             let whole = batch(links, 1, args.duration_s, integrator);
             let whole_steps = Schedule::new(&whole[0].model, &whole[0].sim).n_steps as f64;
