@@ -110,3 +110,102 @@ pub fn prefix_hash(file: &mut File, bytes: u64) -> std::io::Result<Option<Fnv>> 
 pub fn sync_dir(dir: &Path) -> std::io::Result<()> {
     OpenOptions::new().read(true).open(dir)?.sync_all()
 }
+
+/// A reader that computes the FNV-1a 64 of what passes through it.
+struct Hashing<R> {
+    inner: R,
+    fnv: Fnv,
+    last: Option<u8>,
+}
+
+impl<R: std::io::Read> std::io::Read for Hashing<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.fnv.update(&buf[..n]);
+        if n > 0 {
+            self.last = Some(buf[n - 1]);
+        }
+        Ok(n)
+    }
+}
+
+/// What [`scan_csv_prefix`] found in the first bytes of a CSV file.
+#[derive(Debug)]
+pub struct CsvPrefix {
+    /// FNV-1a 64 of those bytes (all of them, whatever else was found).
+    pub fnv: Fnv,
+    /// Records after the header that parsed and that the row check accepted.
+    pub rows: u64,
+    /// Whether the bytes end with a newline, so the last record is whole.
+    pub whole_lines: bool,
+    /// Why the header was refused (then no record was read).
+    pub header_problem: Option<String>,
+    /// The first record that did not parse or that the row check refused
+    /// (then no record after it was read).
+    pub row_problem: Option<String>,
+}
+
+/// Reads the first `bytes` bytes of the CSV `file` once: the header goes
+/// to `start`, which returns the check of each record after it (handed the
+/// record's number from 0), while the bytes' checksum is computed. None
+/// when the file is shorter. The caller decides what comes first: a
+/// checksum that differs from the recorded one makes the records
+/// meaningless.
+pub fn scan_csv_prefix<F>(
+    file: &mut File,
+    bytes: u64,
+    start: impl FnOnce(&csv::StringRecord) -> Result<F, String>,
+) -> std::io::Result<Option<CsvPrefix>>
+where
+    F: FnMut(u64, &csv::StringRecord) -> Result<(), String>,
+{
+    use std::io::{Read, Seek, SeekFrom};
+    if file.metadata()?.len() < bytes {
+        return Ok(None);
+    }
+    file.seek(SeekFrom::Start(0))?;
+    let hashing = Hashing {
+        inner: Read::by_ref(file).take(bytes),
+        fnv: Fnv::default(),
+        last: None,
+    };
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .from_reader(hashing);
+    let mut rows = 0u64;
+    let (mut header_problem, mut row_problem) = (None, None);
+    match reader.headers().cloned() {
+        Err(e) => header_problem = Some(format!("the header does not parse ({e})")),
+        Ok(header) => match start(&header) {
+            Err(why) => header_problem = Some(why),
+            Ok(mut check) => {
+                let mut record = csv::StringRecord::new();
+                loop {
+                    match reader.read_record(&mut record) {
+                        Ok(false) => break,
+                        Ok(true) => {}
+                        Err(e) => {
+                            row_problem = Some(format!("line {} does not parse ({e})", rows + 2));
+                            break;
+                        }
+                    }
+                    if let Err(why) = check(rows, &record) {
+                        row_problem = Some(why);
+                        break;
+                    }
+                    rows += 1;
+                }
+            }
+        },
+    }
+    // Whatever stopped the reading, the checksum covers every byte.
+    let mut hashing = reader.into_inner();
+    std::io::copy(&mut hashing, &mut std::io::sink())?;
+    Ok(Some(CsvPrefix {
+        fnv: hashing.fnv,
+        rows,
+        whole_lines: bytes == 0 || hashing.last == Some(b'\n'),
+        header_problem,
+        row_problem,
+    }))
+}

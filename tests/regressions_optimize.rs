@@ -365,3 +365,85 @@ fn optimize_resume_refuses_an_altered_evaluations_csv() {
     refused(&o, "have changed since");
     assert_eq!(std::fs::read(&p).unwrap(), t, "the file was changed");
 }
+
+fn edit_checkpoint(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
+    let p = dir.join("checkpoint.json");
+    let mut cp: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    edit(&mut cp);
+    std::fs::write(&p, cp.to_string()).unwrap();
+}
+
+#[test]
+fn optimize_resume_refuses_a_checkpoint_with_other_generations_than_its_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    assert!(optimize(&out, &SMALL).status.success());
+    let files: Vec<Vec<u8>> = ["evaluations.csv", "progress.csv"]
+        .iter()
+        .map(|f| std::fs::read(out.join(f)).unwrap())
+        .collect();
+    let good = std::fs::read_to_string(out.join("checkpoint.json")).unwrap();
+    let cp: serde_json::Value = serde_json::from_str(&good).unwrap();
+    let generations = cp["generations"].as_array().unwrap().len();
+    assert!(generations >= 4, "{generations} generations");
+    // Fewer generations than the files hold (the bytes and checksums still
+    // valid) would run the rest again and write their indices twice; more
+    // would replay evaluations that are not in the files.
+    for edit in ["fewer", "more"] {
+        std::fs::write(out.join("checkpoint.json"), &good).unwrap();
+        edit_checkpoint(&out, |cp| {
+            let g = cp["generations"].as_array_mut().unwrap();
+            if edit == "fewer" {
+                g.truncate(2);
+            } else {
+                let last = g.last().unwrap().clone();
+                g.push(last);
+            }
+        });
+        let o = optimize(&out, &[&SMALL[..], &["--resume"]].concat());
+        refused(&o, "checkpoint.json is damaged");
+        assert!(
+            text(&o.stderr).contains("evaluations.csv, but those bytes hold"),
+            "{}",
+            text(&o.stderr)
+        );
+        for (f, before) in ["evaluations.csv", "progress.csv"].iter().zip(&files) {
+            assert_eq!(
+                &std::fs::read(out.join(f)).unwrap(),
+                before,
+                "{f} changed ({edit})"
+            );
+        }
+    }
+    // A generation moved between two recorded ones keeps the count but not
+    // the generations the rows say.
+    std::fs::write(out.join("checkpoint.json"), &good).unwrap();
+    edit_checkpoint(&out, |cp| {
+        let g = cp["generations"].as_array_mut().unwrap();
+        let moved = g[0].as_array_mut().unwrap().pop().unwrap();
+        g[1].as_array_mut().unwrap().push(moved);
+    });
+    let o = optimize(&out, &[&SMALL[..], &["--resume"]].concat());
+    refused(&o, "where generation 2 belongs");
+    // The true checkpoint resumes and writes nothing twice.
+    std::fs::write(out.join("checkpoint.json"), &good).unwrap();
+    let o = optimize(&out, &[&SMALL[..], &["--resume"]].concat());
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(
+        std::fs::read(out.join("evaluations.csv")).unwrap(),
+        files[0]
+    );
+}
+
+#[test]
+fn optimize_resume_refuses_a_checkpoint_covering_no_bytes_of_its_generations() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    assert!(optimize(&out, &SMALL).status.success());
+    let before = std::fs::read(out.join("evaluations.csv")).unwrap();
+    edit_checkpoint(&out, |cp| cp["evaluations_bytes"] = 0.into());
+    let o = optimize(&out, &[&SMALL[..], &["--resume"]].concat());
+    refused(&o, "checkpoint.json is damaged");
+    assert_eq!(std::fs::read(out.join("evaluations.csv")).unwrap(), before);
+}

@@ -453,3 +453,208 @@ fn a_chunk_outlasting_the_grace_time_after_sigterm_stops() {
         text(&o.stderr)
     );
 }
+
+/// The FNV-1a 64 that checkpoint.json records, as hex.
+fn fnv_hex(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+fn edit_checkpoint(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
+    let p = dir.join("checkpoint.json");
+    let mut cp: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    edit(&mut cp);
+    std::fs::write(&p, cp.to_string()).unwrap();
+}
+
+/// Replaces results.csv with `bytes` and makes checkpoint.json cover them
+/// all (length and checksum), with `rows` rows: a folder whose files agree
+/// on their bytes, whatever the rows are.
+fn cover(dir: &Path, bytes: &[u8], rows: u64) {
+    std::fs::write(dir.join("results.csv"), bytes).unwrap();
+    edit_checkpoint(dir, |cp| {
+        cp["rows"] = rows.into();
+        cp["results_bytes"] = bytes.len().into();
+        cp["results_fnv"] = fnv_hex(bytes).into();
+    });
+}
+
+#[test]
+fn resume_refuses_a_checkpoint_whose_rows_differ_from_the_rows_it_covers() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    assert!(sweep(&run, &["--set", "sweep.chunk=10"]).status.success());
+    stop_after(&run, 40);
+    let results = std::fs::read(run.join("results.csv")).unwrap();
+    let good = std::fs::read_to_string(run.join("checkpoint.json")).unwrap();
+    // Fewer rows than covered would append rows 30..39 again; more would
+    // skip rows 40..49; more than the sweep has would claim it complete.
+    for rows in [30u64, 50, 121, u64::MAX] {
+        std::fs::write(run.join("checkpoint.json"), &good).unwrap();
+        edit_checkpoint(&run, |cp| cp["rows"] = rows.into());
+        let o = sweep(&run, &["--resume"]);
+        refused(&o, "checkpoint.json is damaged");
+        let e = text(&o.stderr);
+        if rows > 121 {
+            assert!(e.contains("has only 121 designs"), "{e}");
+        } else {
+            assert!(e.contains("those bytes hold 40 rows"), "{e}");
+        }
+        assert_eq!(
+            std::fs::read(run.join("results.csv")).unwrap(),
+            results,
+            "results.csv changed (rows {rows})"
+        );
+    }
+    // The true checkpoint resumes to every row once.
+    std::fs::write(run.join("checkpoint.json"), &good).unwrap();
+    let o = sweep(&run, &["--resume"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(indices(&run), (0..121).collect::<Vec<u64>>());
+    // 11 designs of h1 = 75 mm are skipped (h2 > h1/2), counted from the
+    // rows rather than from what the edited checkpoint said.
+    assert!(
+        text(&o.stdout).contains("121 designs: 110 simulated"),
+        "{}",
+        text(&o.stdout)
+    );
+}
+
+#[test]
+fn resume_refuses_covered_rows_that_are_duplicated_or_missing() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    assert!(sweep(&run, &["--set", "sweep.chunk=10"]).status.success());
+    stop_after(&run, 40);
+    let t = std::fs::read_to_string(run.join("results.csv")).unwrap();
+    let lines: Vec<&str> = t.lines().collect();
+    // Header, rows 0..29, rows 20..29 again: 40 rows, checksum matching.
+    let dup = lines[..31]
+        .iter()
+        .chain(&lines[21..31])
+        .map(|l| format!("{l}\n"))
+        .collect::<String>();
+    cover(&run, dup.as_bytes(), 40);
+    let o = sweep(&run, &["--resume"]);
+    refused(&o, "index 20 is duplicated");
+    assert_eq!(
+        std::fs::read_to_string(run.join("results.csv")).unwrap(),
+        dup
+    );
+    // Header, rows 0..9, 11..39: row 10 is missing.
+    let gap = lines[..11]
+        .iter()
+        .chain(&lines[12..41])
+        .map(|l| format!("{l}\n"))
+        .collect::<String>();
+    cover(&run, gap.as_bytes(), 39);
+    refused(&sweep(&run, &["--resume"]), "index 10 is missing");
+}
+
+fn merge(dirs: &[&Path], out: &Path) -> Output {
+    bin()
+        .arg("merge")
+        .args(dirs)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn merge_refuses_an_index_duplicated_within_one_folder() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    assert!(sweep(&run, &[]).status.success());
+    // What a resume that trusted a too-small `rows` left: every row, then
+    // rows 100..120 again, with a checkpoint whose length and checksum
+    // cover them all.
+    let t = std::fs::read_to_string(run.join("results.csv")).unwrap();
+    let lines: Vec<&str> = t.lines().collect();
+    assert_eq!(lines.len(), 122);
+    let dup = lines
+        .iter()
+        .chain(&lines[101..])
+        .map(|l| format!("{l}\n"))
+        .collect::<String>();
+    cover(&run, dup.as_bytes(), 121);
+    let m = work.path().join("m");
+    let o = merge(&[&run], &m);
+    refused(&o, "index 100 is duplicated");
+    assert!(text(&o.stderr).contains(run.to_str().unwrap()));
+    assert!(!m.join("results.csv").exists(), "merged anyway");
+    // Its checkpoint saying 142 rows is refused too.
+    cover(&run, dup.as_bytes(), 142);
+    refused(&merge(&[&run], &m), "has only 121 designs");
+}
+
+#[test]
+fn merge_refuses_a_shard_whose_rows_differ_from_its_checkpoint() {
+    let work = tempfile::tempdir().unwrap();
+    let mut dirs = Vec::new();
+    for i in 0..2 {
+        let d = work.path().join(format!("shard{i}"));
+        let o = sweep(&d, &["--shard", &format!("{i}/2")]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        dirs.push(d);
+    }
+    let ok = merge(&[&dirs[0], &dirs[1]], &work.path().join("ok"));
+    assert!(ok.status.success(), "{}", text(&ok.stderr));
+    edit_checkpoint(&dirs[1], |cp| cp["rows"] = 50.into());
+    let o = merge(&[&dirs[0], &dirs[1]], &work.path().join("m"));
+    refused(&o, "those bytes hold 60 rows");
+    assert!(text(&o.stderr).contains(dirs[1].to_str().unwrap()));
+}
+
+#[test]
+fn merge_refuses_a_shard_whose_results_changed_after_its_checkpoint() {
+    let work = tempfile::tempdir().unwrap();
+    let mut dirs = Vec::new();
+    for i in 0..2 {
+        let d = work.path().join(format!("shard{i}"));
+        assert!(sweep(&d, &["--shard", &format!("{i}/2")]).status.success());
+        dirs.push(d);
+    }
+    // One row's status becomes `nan`; the checkpoint is left as it was.
+    let p = dirs[1].join("results.csv");
+    let t = std::fs::read_to_string(&p).unwrap();
+    let damaged = t.replacen(",ok,", ",nan,", 1);
+    assert_ne!(damaged, t);
+    std::fs::write(&p, &damaged).unwrap();
+    let m = work.path().join("m");
+    let o = merge(&[&dirs[0], &dirs[1]], &m);
+    refused(&o, "have changed since");
+    assert!(text(&o.stderr).contains(dirs[1].to_str().unwrap()));
+    assert!(!m.join("results.csv").exists(), "merged anyway");
+    // A shorter file is refused as well.
+    std::fs::write(&p, &t[..t.len() / 2]).unwrap();
+    refused(&merge(&[&dirs[0], &dirs[1]], &m), "rows were lost");
+}
+
+#[test]
+fn merge_leaves_out_an_unfinished_chunk_and_reports_its_rows_missing() {
+    let work = tempfile::tempdir().unwrap();
+    let run = work.path().join("run");
+    assert!(sweep(&run, &["--set", "sweep.chunk=10"]).status.success());
+    let full = std::fs::read(run.join("results.csv")).unwrap();
+    stop_after(&run, 40);
+    // Ten more rows than the checkpoint covers, the last one torn: what a
+    // kill between writing a chunk and checkpointing it can leave.
+    let t = String::from_utf8(full).unwrap();
+    let cut: usize = t.lines().take(51).map(|l| l.len() + 1).sum::<usize>() - 7;
+    std::fs::write(run.join("results.csv"), &t[..cut]).unwrap();
+    let m = work.path().join("m");
+    let o = merge(&[&run], &m);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("81 missing"),
+        "{}",
+        text(&o.stderr)
+    );
+    assert_eq!(indices(&m), (0..40).collect::<Vec<u64>>());
+}

@@ -251,6 +251,128 @@ fn evaluate(
         .collect())
 }
 
+/// The column of `header` named `name`, or why the header is not one of
+/// the files this search writes.
+fn column(header: &csv::StringRecord, name: &str) -> Result<usize, String> {
+    header
+        .iter()
+        .position(|c| c == name)
+        .ok_or_else(|| format!("their header has no {name:?} column"))
+}
+
+/// Checks that the bytes of evaluations.csv and progress.csv that `cp`
+/// covers hold exactly what it records: the current design and then every
+/// evaluation of its generations, in order (the `index` column counting
+/// from 0, `generation` the generation), and one progress line per
+/// generation. A checkpoint that records fewer or more generations than the
+/// files hold would replay the wrong number and write evaluations again or
+/// leave a gap. Where a file is missing, shorter or changed, this leaves
+/// the refusal to the observer, which reopens the files.
+fn check_covered(dir: &Path, cp: &SearchCheckpoint) -> Result<(), SearchError> {
+    let damaged = |why: String| {
+        SearchError::Refused(format!(
+            "{} is damaged: {why}. Nothing was changed; restore it, or start over with --force or a new --out",
+            dir.join(CHECKPOINT).display()
+        ))
+    };
+    let recorded = cp.generations.len() as u64;
+    // Generation of each evaluation, the current design's (0) first.
+    let generation_of: Vec<u64> = std::iter::once(0)
+        .chain(
+            cp.generations
+                .iter()
+                .enumerate()
+                .flat_map(|(g, rec)| std::iter::repeat_n(g as u64 + 1, rec.len())),
+        )
+        .collect();
+    let evaluations = generation_of.len() as u64;
+    let files: [(&str, u64, &str, u64); 2] = [
+        (
+            "evaluations.csv",
+            cp.evaluations_bytes,
+            &cp.evaluations_fnv,
+            evaluations,
+        ),
+        (
+            "progress.csv",
+            cp.progress_bytes,
+            &cp.progress_fnv,
+            recorded,
+        ),
+    ];
+    for (name, bytes, fnv, expected) in files {
+        let path = dir.join(name);
+        let Ok(mut file) = std::fs::File::open(&path) else {
+            continue;
+        };
+        let progress = name == "progress.csv";
+        let generation_of = &generation_of;
+        let scan = store::scan_csv_prefix(&mut file, bytes, |header| {
+            let index = if progress {
+                None
+            } else {
+                Some(column(header, "index")?)
+            };
+            let generation = column(header, "generation")?;
+            Ok(move |k: u64, row: &csv::StringRecord| {
+                if k >= expected {
+                    // Counted: the total says what is wrong.
+                    return Ok(());
+                }
+                let line = k + 2;
+                if let Some(c) = index {
+                    let v = row.get(c).unwrap_or("");
+                    if v.parse::<u64>().ok() != Some(k) {
+                        return Err(format!(
+                            "line {line} has index {v:?} where evaluation {k} belongs"
+                        ));
+                    }
+                }
+                let want = if progress {
+                    k + 1
+                } else {
+                    generation_of[k as usize]
+                };
+                let v = row.get(generation).unwrap_or("");
+                if v.parse::<u64>().ok() != Some(want) {
+                    return Err(format!(
+                        "line {line} is of generation {v:?} where generation {want} belongs"
+                    ));
+                }
+                Ok(())
+            })
+        })
+        .map_err(io(&path))?;
+        let Some(scan) = scan else { continue };
+        if scan.fnv.hex() != fnv {
+            continue;
+        }
+        let what = format!(
+            "it records {recorded} generations ({} evaluations with the current design) and covers {bytes} bytes of {}",
+            evaluations,
+            path.display()
+        );
+        if let Some(why) = scan.header_problem.or(scan.row_problem) {
+            return Err(damaged(format!("{what}, but in them {why}")));
+        }
+        if !scan.whole_lines {
+            return Err(damaged(format!("{what}, but they end inside a line")));
+        }
+        if scan.rows != expected {
+            return Err(damaged(format!(
+                "{what}, but those bytes hold {} {}",
+                scan.rows,
+                if progress {
+                    "generations"
+                } else {
+                    "evaluations"
+                }
+            )));
+        }
+    }
+    Ok(())
+}
+
 fn optimizer(study: &Study, start: &[f64], start_fitness: &Fitness) -> Box<dyn Optimizer> {
     let d = study.space.dims();
     match study.algorithm {
@@ -281,6 +403,15 @@ pub fn run(
 ) -> Result<Summary, SearchError> {
     let started = Instant::now();
     std::fs::create_dir_all(dir).map_err(io(dir))?;
+    if let Some(cp) = &resume {
+        if cp.evaluations_bytes == 0 && (!cp.generations.is_empty() || cp.progress_bytes > 0) {
+            return Err(SearchError::Refused(format!(
+                "{} is damaged: it records {} generations but no bytes of evaluations.csv covering them. Nothing was changed; restore it, or start over with --force or a new --out",
+                dir.join(CHECKPOINT).display(),
+                cp.generations.len()
+            )));
+        }
+    }
     let resume = resume.filter(|cp| cp.evaluations_bytes > 0);
     let mut checkpoint = SearchCheckpoint {
         study_hash: study.hash(),
@@ -293,6 +424,7 @@ pub fn run(
     };
     let replay = match resume {
         Some(cp) => {
+            check_covered(dir, &cp)?;
             observer.open(study, Some(&cp))?;
             checkpoint = SearchCheckpoint {
                 info: checkpoint.info,

@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use super::checkpoint;
+use super::runner::{check_index, Shard};
 use super::spec::SweepSpec;
 
 /// What a merge found.
@@ -83,45 +84,31 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(MergeReport, SweepSpec), S
     }
     let expected_header = super::runner::header(&spec);
     let mut readers = Vec::new();
-    for d in dirs {
-        let p = d.join("results.csv");
-        let mut r =
-            csv::Reader::from_path(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
-        let h = r
-            .headers()
-            .map_err(|e| format!("cannot read the header of {}: {e}", p.display()))?;
-        if h.iter().ne(expected_header.iter().map(String::as_str)) {
-            return Err(format!(
-                "{} has a damaged or foreign header (expected {} columns starting {:?}, found {} starting {:?}); restore the file or rerun that shard",
-                p.display(),
-                expected_header.len(),
-                expected_header.first().map(String::as_str).unwrap_or(""),
-                h.len(),
-                h.get(0).unwrap_or("")
-            ));
-        }
-        readers.push(r);
+    for (d, c) in dirs.iter().zip(&checkpoints) {
+        readers.push(open_checked(d, c, &spec, &expected_header)?);
     }
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    let header = readers[0].headers().map_err(|e| e.to_string())?.clone();
     let out_path = out.join("results.csv");
     let mut w = csv::Writer::from_path(&out_path)
         .map_err(|e| format!("cannot write {}: {e}", out_path.display()))?;
-    w.write_record(&header).map_err(|e| e.to_string())?;
+    w.write_record(&expected_header)
+        .map_err(|e| e.to_string())?;
     let mut heads: Vec<Option<(u64, csv::StringRecord)>> = Vec::new();
-    let next =
-        |r: &mut csv::Reader<std::fs::File>| -> Result<Option<(u64, csv::StringRecord)>, String> {
-            let mut rec = csv::StringRecord::new();
-            if r.read_record(&mut rec).map_err(|e| e.to_string())? {
-                let first = rec.get(0).unwrap_or("");
-                let i = first
-                    .parse::<u64>()
-                    .map_err(|e| format!("bad index {first:?}: {e}"))?;
-                Ok(Some((i, rec)))
-            } else {
-                Ok(None)
-            }
-        };
+    // Every row was checked by `open_checked`: in order, in its shard, and
+    // covered by the checkpoint's checksum.
+    let next = |r: &mut Option<Rows>| -> Result<Option<(u64, csv::StringRecord)>, String> {
+        let Some(r) = r else { return Ok(None) };
+        let mut rec = csv::StringRecord::new();
+        if r.read_record(&mut rec).map_err(|e| e.to_string())? {
+            let first = rec.get(0).unwrap_or("");
+            let i = first
+                .parse::<u64>()
+                .map_err(|e| format!("bad index {first:?}: {e}"))?;
+            Ok(Some((i, rec)))
+        } else {
+            Ok(None)
+        }
+    };
     for r in readers.iter_mut() {
         heads.push(next(r)?);
     }
@@ -169,4 +156,123 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(MergeReport, SweepSpec), S
             .map_err(|e| format!("cannot copy {f} into {}: {e}", out.display()))?;
     }
     Ok((report, spec))
+}
+
+/// The rows of one shard's results.csv that its checkpoint covers.
+type Rows = csv::Reader<std::io::Take<std::fs::File>>;
+
+/// Opens the results.csv of the run folder `dir` for merging, after checking
+/// it against `cp`, its checkpoint: the header is the sweep's, the bytes the
+/// checkpoint covers match its checksum and hold exactly its rows, each the
+/// index the shard has there (so no row is duplicated, missing or foreign).
+/// Rows after them (an unfinished chunk) are left out. None when the
+/// checkpoint covers no rows yet.
+fn open_checked(
+    dir: &Path,
+    cp: &checkpoint::Checkpoint,
+    spec: &SweepSpec,
+    expected_header: &[String],
+) -> Result<Option<Rows>, String> {
+    let p = dir.join("results.csv");
+    let damaged = |why: String| {
+        format!(
+            "{} is damaged: {why}. Refusing to merge {}: restore its files, or rerun that shard",
+            checkpoint::path(dir).display(),
+            dir.display()
+        )
+    };
+    let [index, count] = cp.shard;
+    if count == 0 || index >= count {
+        return Err(damaged(format!("its shard {index}/{count} is not one")));
+    }
+    let shard = Shard { index, count };
+    let total = shard.len(spec.count());
+    if cp.rows > total {
+        return Err(damaged(format!(
+            "it records {} rows done, but shard {index}/{count} of the sweep has only {total} designs",
+            cp.rows
+        )));
+    }
+    if cp.results_bytes == 0 {
+        if cp.rows > 0 {
+            return Err(damaged(format!(
+                "it records {} rows done but no bytes of {} covering them",
+                cp.rows,
+                p.display()
+            )));
+        }
+        return Ok(None);
+    }
+    let mut file =
+        std::fs::File::open(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+    let len = file
+        .metadata()
+        .map_err(|e| format!("cannot read {}: {e}", p.display()))?
+        .len();
+    let what = format!(
+        "{} covers {} bytes ({} rows) of {}",
+        checkpoint::FILE,
+        cp.results_bytes,
+        cp.rows,
+        p.display()
+    );
+    let scan = crate::store::scan_csv_prefix(&mut file, cp.results_bytes, |h| {
+        if h.iter().ne(expected_header.iter().map(String::as_str)) {
+            return Err(format!(
+                "{} has a damaged or foreign header (expected {} columns starting {:?}, found {} starting {:?}); restore the file or rerun that shard",
+                p.display(),
+                expected_header.len(),
+                expected_header.first().map(String::as_str).unwrap_or(""),
+                h.len(),
+                h.get(0).unwrap_or("")
+            ));
+        }
+        Ok(|k: u64, row: &csv::StringRecord| check_index(shard, k, row))
+    })
+    .map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+    let Some(scan) = scan else {
+        return Err(format!(
+            "{what}, but the file has only {len} bytes: rows were lost or the file was replaced. Refusing to merge {}: restore results.csv, or rerun that shard",
+            dir.display()
+        ));
+    };
+    if let Some(why) = scan.header_problem {
+        return Err(why);
+    }
+    if scan.fnv.hex() != cp.results_fnv {
+        return Err(format!(
+            "{what}, but those bytes have changed since (checksum {} ≠ {} recorded): the file was edited or replaced. Refusing to merge {}: restore results.csv, or rerun that shard",
+            scan.fnv.hex(),
+            cp.results_fnv,
+            dir.display()
+        ));
+    }
+    // The checksum matches: the bytes are the ones written, so what
+    // disagrees with them is the checkpoint.
+    if let Some(why) = scan.row_problem {
+        return Err(damaged(format!("{what}, but in them {why}")));
+    }
+    if !scan.whole_lines {
+        return Err(damaged(format!("{what}, but they end inside a row")));
+    }
+    if scan.rows != cp.rows {
+        return Err(damaged(format!(
+            "{what}, but those bytes hold {} rows",
+            scan.rows
+        )));
+    }
+    if len > cp.results_bytes {
+        eprintln!(
+            "note: leaving out the {} bytes after the checkpointed rows of {} (a chunk that was not finished; resume that shard to complete it)",
+            len - cp.results_bytes,
+            p.display()
+        );
+    }
+    use std::io::{Read, Seek, SeekFrom};
+    file.seek(SeekFrom::Start(0))
+        .map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+    let mut r = csv::Reader::from_reader(file.take(cp.results_bytes));
+    r.headers()
+        .map_err(|e| format!("cannot read the header of {}: {e}", p.display()))?;
+    Ok(Some(r))
 }

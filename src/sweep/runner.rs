@@ -136,9 +136,45 @@ pub fn lock(dir: &Path) -> Result<std::fs::File, SweepError> {
     Ok(f)
 }
 
+/// Checks that the `k`-th row (from 0) of a shard's results.csv has the
+/// index the runner writes there, `shard.nth(k)`: rows are written in order,
+/// so any other index is a duplicated, missing or foreign row.
+pub(crate) fn check_index(shard: Shard, k: u64, row: &csv::StringRecord) -> Result<(), String> {
+    let want = shard.nth(k);
+    let text = row.get(0).unwrap_or("");
+    let line = k + 2;
+    match text.parse::<u64>() {
+        Ok(i) if i == want => Ok(()),
+        Ok(i) if i % shard.count != shard.index => Err(format!(
+            "line {line} has index {i}, which is not in shard {}/{}",
+            shard.index, shard.count
+        )),
+        Ok(i) if i < want => Err(format!(
+            "index {i} is duplicated (line {line} has it again, where index {want} belongs)"
+        )),
+        Ok(i) => Err(format!(
+            "index {want} is missing (line {line} has index {i} in its place)"
+        )),
+        Err(_) => Err(format!(
+            "line {line} has index {text:?}, not a whole number"
+        )),
+    }
+}
+
 /// Checks that results.csv is exactly what `cp` covers (plus at most the
 /// rows of one unfinished chunk, which are dropped); never cuts covered rows.
-fn verify(dir: &Path, cp: &Checkpoint, file: &mut std::fs::File) -> Result<(), SweepError> {
+/// The covered bytes must match the checksum and hold exactly `cp.rows`
+/// whole rows, the shard's first ones in order (row k is index
+/// `shard.nth(k)`): a checkpoint that says otherwise was damaged or edited,
+/// and trusting it would duplicate or lose rows. Returns the skipped and
+/// diverged designs of those rows, counted from the verified bytes.
+fn verify(
+    dir: &Path,
+    cp: &Checkpoint,
+    file: &mut std::fs::File,
+    shard: Shard,
+    total: u64,
+) -> Result<(u64, u64), SweepError> {
     let results = dir.join("results.csv");
     let len = file.metadata().map_err(io("read", &results))?.len();
     let what = format!(
@@ -147,32 +183,64 @@ fn verify(dir: &Path, cp: &Checkpoint, file: &mut std::fs::File) -> Result<(), S
         cp.rows,
         results.display()
     );
-    if len < cp.results_bytes {
+    let damaged = |why: String| {
+        SweepError::Refused(format!(
+            "{} is damaged: {why}. Nothing was changed; restore checkpoint.json, or start over in a new --out",
+            checkpoint::path(dir).display()
+        ))
+    };
+    if cp.rows > total {
+        return Err(damaged(format!(
+            "it records {} rows done, but this shard of the sweep has only {total} designs",
+            cp.rows
+        )));
+    }
+    let (mut skipped, mut diverged) = (0u64, 0u64);
+    let counts = (&mut skipped, &mut diverged);
+    let scan = crate::store::scan_csv_prefix(file, cp.results_bytes, |header| {
+        let status = header.iter().position(|c| c == "status");
+        let (skipped, diverged) = counts;
+        Ok(move |k: u64, row: &csv::StringRecord| {
+            check_index(shard, k, row)?;
+            match status.and_then(|c| row.get(c)) {
+                Some("skipped" | "invalid") => *skipped += 1,
+                Some("ok") | None => {}
+                Some(_) => *diverged += 1,
+            }
+            Ok(())
+        })
+    })
+    .map_err(io("read", &results))?;
+    let Some(scan) = scan else {
         return Err(SweepError::Refused(format!(
             "{what}, but the file has only {len} bytes: rows were lost or the file was replaced. Nothing was changed; restore results.csv, or start over in a new --out"
         )));
-    }
-    let mut hash = Fnv::default();
-    let mut left = cp.results_bytes;
-    let mut buf = vec![0u8; 1 << 16];
-    file.seek(SeekFrom::Start(0))
-        .map_err(io("seek", &results))?;
-    while left > 0 {
-        let n = (left as usize).min(buf.len());
-        file.read_exact(&mut buf[..n])
-            .map_err(io("read", &results))?;
-        hash.update(&buf[..n]);
-        left -= n as u64;
-    }
-    if hash.hex() != cp.results_fnv {
+    };
+    if scan.fnv.hex() != cp.results_fnv {
         return Err(SweepError::Refused(format!(
             "{what}, but those bytes have changed since (checksum {} ≠ {} recorded): the file was edited or replaced. Nothing was changed; restore results.csv, or start over in a new --out",
-            hash.hex(),
+            scan.fnv.hex(),
             cp.results_fnv
+        )));
+    }
+    // The checksum matches: the bytes are the ones written, so what
+    // disagrees with them is the checkpoint.
+    if let Some(why) = scan.header_problem.or(scan.row_problem) {
+        return Err(damaged(format!("{what}, but in them {why}")));
+    }
+    if !scan.whole_lines {
+        return Err(damaged(format!("{what}, but they end inside a row")));
+    }
+    if scan.rows != cp.rows {
+        return Err(damaged(format!(
+            "{what}, but those bytes hold {} rows",
+            scan.rows
         )));
     }
     if len > cp.results_bytes {
         let mut tail = Vec::new();
+        file.seek(SeekFrom::Start(cp.results_bytes))
+            .map_err(io("seek", &results))?;
         file.read_to_end(&mut tail).map_err(io("read", &results))?;
         let lines = tail.iter().filter(|&&b| b == b'\n').count() as u64;
         if lines > cp.chunk.max(1) {
@@ -189,7 +257,7 @@ fn verify(dir: &Path, cp: &Checkpoint, file: &mut std::fs::File) -> Result<(), S
         file.set_len(cp.results_bytes)
             .map_err(io("truncate", &results))?;
     }
-    Ok(())
+    Ok((skipped, diverged))
 }
 
 /// Checks run.json of a resumed run against this one.
@@ -249,6 +317,7 @@ pub fn run(
     let hash = spec.hash();
     let info = RunInfo::new(evaluator);
     let existing = checkpoint::read(dir).map_err(|e| SweepError::Refused(e.to_string()))?;
+    let resumed = existing.is_some();
     let mut cp = match (existing, mode.resume) {
         (Some(c), true) => {
             if !spec.is_hash(&c.study_hash) || c.shard != [shard.index, shard.count] {
@@ -300,6 +369,13 @@ pub fn run(
             fresh
         }
     };
+    if cp.results_bytes == 0 && (cp.rows, cp.skipped, cp.diverged) != (0, 0, 0) {
+        return Err(SweepError::Refused(format!(
+            "{} is damaged: it records {} rows done but no bytes of results.csv covering them. Nothing was changed; restore checkpoint.json, or start over in a new --out",
+            checkpoint::path(dir).display(),
+            cp.rows
+        )));
+    }
     std::fs::write(dir.join("study.toml"), &spec.canonical)
         .map_err(io("write", &dir.join("study.toml")))?;
     let mut file = OpenOptions::new()
@@ -310,13 +386,33 @@ pub fn run(
         .open(&results)
         .map_err(io("open", &results))?;
     let mut fnv = Fnv::default();
+    let total = shard.len(spec.count());
     if cp.results_bytes == 0 {
         // A fresh run: the header, durably, before any row.
-        file.set_len(0).map_err(io("truncate", &results))?;
         let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record(header(spec))
             .map_err(|e| SweepError::Io(e.to_string()))?;
         let bytes = w.into_inner().map_err(|e| SweepError::Io(e.to_string()))?;
+        if resumed {
+            // A run killed before its header was checkpointed left at
+            // most (part of) the header; rows there were never covered by
+            // this checkpoint, and are not silently discarded.
+            let mut there = Vec::new();
+            (&mut file)
+                .take(bytes.len() as u64 + 1)
+                .read_to_end(&mut there)
+                .map_err(io("read", &results))?;
+            if !bytes.starts_with(&there) {
+                return Err(SweepError::Refused(format!(
+                    "{} covers no bytes of {}, but the file holds more than its header: something else wrote to it, or the checkpoint was damaged. Nothing was changed; move results.csv away, or start over in a new --out",
+                    checkpoint::path(dir).display(),
+                    results.display()
+                )));
+            }
+        }
+        file.set_len(0).map_err(io("truncate", &results))?;
+        file.seek(SeekFrom::Start(0))
+            .map_err(io("seek", &results))?;
         file.write_all(&bytes).map_err(io("write", &results))?;
         file.sync_all().map_err(io("sync", &results))?;
         fnv.update(&bytes);
@@ -324,12 +420,12 @@ pub fn run(
         cp.results_fnv = fnv.hex();
         checkpoint::write(dir, &cp).map_err(io("write the checkpoint in", dir))?;
     } else {
-        verify(dir, &cp, &mut file)?;
+        // The summary counts what the rows say.
+        (cp.skipped, cp.diverged) = verify(dir, &cp, &mut file, shard, total)?;
         fnv = Fnv(u64::from_str_radix(&cp.results_fnv, 16).expect("verified"));
     }
     file.seek(SeekFrom::End(0)).map_err(io("seek", &results))?;
 
-    let total = shard.len(spec.count());
     let chunk = spec.chunk as u64;
     progress(cp.rows.min(total), total);
     let mut warned_invalid = false;
