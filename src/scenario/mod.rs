@@ -490,7 +490,8 @@ impl Scenario {
                 ),
             ];
             for (path, x, most) in sine {
-                if !(x.abs() <= most) {
+                // (The slack covers the round trip through radians.)
+                if !(x.abs() <= most * (1.0 + 1e-12)) {
                     return Err((
                         path,
                         format!(
