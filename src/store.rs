@@ -145,6 +145,24 @@ pub struct CsvPrefix {
     pub row_problem: Option<String>,
 }
 
+impl CsvPrefix {
+    /// How these bytes, whose checksum matched, disagree with a checkpoint
+    /// that says they hold `rows` whole records (`unit` names them), as the
+    /// clause after "but": a header or record refused, a last record cut
+    /// short, or another count. None when they agree.
+    pub fn disagreement(self, rows: u64, unit: &str) -> Option<String> {
+        if let Some(why) = self.header_problem.or(self.row_problem) {
+            Some(format!("in them {why}"))
+        } else if !self.whole_lines {
+            Some("they end in the middle of a line".to_string())
+        } else if self.rows != rows {
+            Some(format!("those bytes hold {} {unit}", self.rows))
+        } else {
+            None
+        }
+    }
+}
+
 /// Reads the first `bytes` bytes of the CSV `file` once: the header goes
 /// to `start`, which returns the check of each record after it (handed the
 /// record's number from 0), while the bytes' checksum is computed. None

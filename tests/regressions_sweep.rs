@@ -456,12 +456,9 @@ fn a_chunk_outlasting_the_grace_time_after_sigterm_stops() {
 
 /// The FNV-1a 64 that checkpoint.json records, as hex.
 fn fnv_hex(bytes: &[u8]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    format!("{h:016x}")
+    let mut h = pamsnake::store::Fnv::default();
+    h.update(bytes);
+    h.hex()
 }
 
 fn edit_checkpoint(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) {

@@ -352,22 +352,13 @@ fn check_covered(dir: &Path, cp: &SearchCheckpoint) -> Result<(), SearchError> {
             evaluations,
             path.display()
         );
-        if let Some(why) = scan.header_problem.or(scan.row_problem) {
-            return Err(damaged(format!("{what}, but in them {why}")));
-        }
-        if !scan.whole_lines {
-            return Err(damaged(format!("{what}, but they end inside a line")));
-        }
-        if scan.rows != expected {
-            return Err(damaged(format!(
-                "{what}, but those bytes hold {} {}",
-                scan.rows,
-                if progress {
-                    "generations"
-                } else {
-                    "evaluations"
-                }
-            )));
+        let unit = if progress {
+            "generations"
+        } else {
+            "evaluations"
+        };
+        if let Some(why) = scan.disagreement(expected, unit) {
+            return Err(damaged(format!("{what}, but {why}")));
         }
     }
     Ok(())

@@ -236,8 +236,8 @@ fn open_checked(
             dir.display()
         ));
     };
-    if let Some(why) = scan.header_problem {
-        return Err(why);
+    if let Some(why) = &scan.header_problem {
+        return Err(why.clone());
     }
     if scan.fnv.hex() != cp.results_fnv {
         return Err(format!(
@@ -249,17 +249,8 @@ fn open_checked(
     }
     // The checksum matches: the bytes are the ones written, so what
     // disagrees with them is the checkpoint.
-    if let Some(why) = scan.row_problem {
-        return Err(damaged(format!("{what}, but in them {why}")));
-    }
-    if !scan.whole_lines {
-        return Err(damaged(format!("{what}, but they end inside a row")));
-    }
-    if scan.rows != cp.rows {
-        return Err(damaged(format!(
-            "{what}, but those bytes hold {} rows",
-            scan.rows
-        )));
+    if let Some(why) = scan.disagreement(cp.rows, "rows") {
+        return Err(damaged(format!("{what}, but {why}")));
     }
     if len > cp.results_bytes {
         eprintln!(

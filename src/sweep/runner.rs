@@ -225,17 +225,8 @@ fn verify(
     }
     // The checksum matches: the bytes are the ones written, so what
     // disagrees with them is the checkpoint.
-    if let Some(why) = scan.header_problem.or(scan.row_problem) {
-        return Err(damaged(format!("{what}, but in them {why}")));
-    }
-    if !scan.whole_lines {
-        return Err(damaged(format!("{what}, but they end inside a row")));
-    }
-    if scan.rows != cp.rows {
-        return Err(damaged(format!(
-            "{what}, but those bytes hold {} rows",
-            scan.rows
-        )));
+    if let Some(why) = scan.disagreement(cp.rows, "rows") {
+        return Err(damaged(format!("{what}, but {why}")));
     }
     if len > cp.results_bytes {
         let mut tail = Vec::new();
