@@ -14,23 +14,101 @@ pub const THREADS_PER_CORE: usize = 4;
 /// mistaken path (a device such as /dev/zero, a video) can take of memory.
 pub const MAX_INPUT_BYTES: u64 = 256 << 20;
 
-/// Reads the text file `path`, refusing one over [`MAX_INPUT_BYTES`].
+/// Reads the user's input file `path` (scenario, study, sweep, recorded gait,
+/// experiment) through [`read_capped`], and remembers it, so that no output
+/// of the run may replace it ([`inputs_read`]).
 pub fn read_input(path: &std::path::Path) -> std::io::Result<String> {
-    use std::io::Read;
-    let mut text = String::new();
+    let text = read_capped(path)?;
+    if let Ok(mut seen) = INPUTS.lock() {
+        seen.push(path.to_path_buf());
+    }
+    Ok(text)
+}
+
+/// The input files [`read_input`] has read in this process.
+pub fn inputs_read() -> Vec<std::path::PathBuf> {
+    INPUTS.lock().map(|s| s.clone()).unwrap_or_default()
+}
+
+static INPUTS: std::sync::Mutex<Vec<std::path::PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Reads the text file `path`: a regular file (a named pipe would block for
+/// ever, a device such as /dev/zero never ends, a folder is no file), at most
+/// [`MAX_INPUT_BYTES`], valid UTF-8. Every file pamsnake reads, inputs and
+/// its own run-folder files alike, goes through here; the error says what
+/// is wrong with the file, and callers name it.
+pub fn read_capped(path: &std::path::Path) -> std::io::Result<String> {
+    use std::io::{Error, ErrorKind, Read};
+    let kind = std::fs::metadata(path)?.file_type();
+    if !kind.is_file() {
+        return Err(Error::new(
+            ErrorKind::InvalidInput,
+            format!("it is {}, not a regular file", file_kind(kind)),
+        ));
+    }
+    let mut bytes = Vec::new();
     std::fs::File::open(path)?
         .take(MAX_INPUT_BYTES + 1)
-        .read_to_string(&mut text)?;
-    if text.len() as u64 > MAX_INPUT_BYTES {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::InvalidData,
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(Error::new(
+            ErrorKind::InvalidData,
             format!(
                 "it holds more than {} MiB, the most an input file may",
                 MAX_INPUT_BYTES >> 20
             ),
         ));
     }
-    Ok(text)
+    String::from_utf8(bytes).map_err(|e| {
+        Error::new(
+            ErrorKind::InvalidData,
+            format!(
+                "it is not UTF-8 text (byte {} is not valid)",
+                e.utf8_error().valid_up_to() + 1
+            ),
+        )
+    })
+}
+
+/// Opens `path` for reading when it is a regular file (see [`read_capped`]);
+/// for files read by streaming (results.csv, evaluations.csv).
+pub fn open_regular(path: &std::path::Path) -> std::io::Result<std::fs::File> {
+    let kind = std::fs::metadata(path)?.file_type();
+    if !kind.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("it is {}, not a regular file", file_kind(kind)),
+        ));
+    }
+    std::fs::File::open(path)
+}
+
+/// [`read_capped`] with an error that names the file and says it was being
+/// read: "cannot read PATH: REASON".
+pub fn read_named(path: &std::path::Path) -> Result<String, String> {
+    read_capped(path).map_err(|e| format!("cannot read {}: {e}", path.display()))
+}
+
+/// What a file that is not a regular file is, in words.
+fn file_kind(kind: std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if kind.is_fifo() {
+            return "a named pipe";
+        }
+        if kind.is_char_device() || kind.is_block_device() {
+            return "a device";
+        }
+        if kind.is_socket() {
+            return "a socket";
+        }
+    }
+    if kind.is_dir() {
+        "a folder"
+    } else {
+        "not a regular file"
+    }
 }
 
 /// The machine's cores (1 when unknown).

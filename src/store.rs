@@ -227,3 +227,116 @@ where
         row_problem,
     }))
 }
+
+/// The one rule for a run's output folder, checked before anything runs:
+/// it holds none of the run's inputs (whatever [`crate::limits::read_input`]
+/// read: scenario, study, sweep file, recorded gait, experiment), and it is
+/// new, empty, or a run folder pamsnake made ([`is_run_folder`]); a folder
+/// holding anything else is written into only with `--force`. What a
+/// command then does with its own earlier run (resume, refuse) is its own.
+pub fn check_out_dir(dir: &Path, force: bool) -> Result<(), String> {
+    for input in crate::limits::inputs_read() {
+        if inside(&input, dir) {
+            return Err(format!(
+                "--out {} holds {}, an input of this run, which the run's outputs could replace; choose another --out, or move the input out of it",
+                dir.display(),
+                input.display()
+            ));
+        }
+    }
+    let entries = match fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(_) if dir.exists() && !dir.is_dir() => {
+            return Err(format!("--out {} is not a folder", dir.display()))
+        }
+        Err(e) => return Err(format!("cannot read the folder {}: {e}", dir.display())),
+    };
+    let names: Vec<String> = entries
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    if names.is_empty() || force || is_run_folder(dir) {
+        return Ok(());
+    }
+    let mut shown: Vec<&str> = names.iter().map(|s| s.as_str()).collect();
+    shown.sort_unstable();
+    let more = shown.len().saturating_sub(3);
+    shown.truncate(3);
+    Err(format!(
+        "--out {} holds files pamsnake did not write ({}{}); choose a new or empty folder, or add --force to write into it (files of the same names are replaced)",
+        dir.display(),
+        shown.join(", "),
+        if more > 0 { format!(" and {more} more") } else { String::new() }
+    ))
+}
+
+/// Whether `dir` is a run folder pamsnake made: its run.json names pamsnake,
+/// its checkpoint.json is a sweep's or a search's, or its merge.json a merge's.
+pub fn is_run_folder(dir: &Path) -> bool {
+    let json = |name: &str| -> Option<serde_json::Value> {
+        let text = crate::limits::read_capped(&dir.join(name)).ok()?;
+        serde_json::from_str(&text).ok()
+    };
+    json("run.json").is_some_and(|v| v["program"] == "pamsnake")
+        || json("checkpoint.json").is_some_and(|v| v.get("study_hash").is_some())
+        || json("merge.json").is_some_and(|v| v.get("expected").is_some())
+}
+
+/// Refuses output files of one run that would replace one of its inputs
+/// or each other: `outputs` are (flag, path) pairs.
+pub fn check_out_files(outputs: &[(&str, &Path)]) -> Result<(), String> {
+    let inputs = crate::limits::inputs_read();
+    for (i, (flag, out)) in outputs.iter().enumerate() {
+        if let Some(input) = inputs.iter().find(|p| same_file(p, out)) {
+            return Err(format!(
+                "{flag} {} is an input of this run ({}); name another file",
+                out.display(),
+                input.display()
+            ));
+        }
+        if let Some((other, _)) = outputs[..i].iter().find(|(_, p)| same_file(p, out)) {
+            return Err(format!(
+                "{flag} and {other} both name {}: one output would replace the other; name two files",
+                out.display()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Whether `a` and `b` are one file: the same device and inode where both
+/// exist, else the same absolute path.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    #[cfg(unix)]
+    if let (Ok(x), Ok(y)) = (fs::metadata(a), fs::metadata(b)) {
+        use std::os::unix::fs::MetadataExt;
+        return x.dev() == y.dev() && x.ino() == y.ino();
+    }
+    absolute(a) == absolute(b)
+}
+
+/// Whether file `path` lies in folder `dir` (at any depth).
+fn inside(path: &Path, dir: &Path) -> bool {
+    absolute(path).starts_with(absolute(dir))
+}
+
+/// `path` made absolute with symbolic links resolved as far as it exists
+/// (the rest appended as written).
+fn absolute(path: &Path) -> std::path::PathBuf {
+    let full = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let mut head = full.clone();
+    let mut tail = Vec::new();
+    loop {
+        if let Ok(real) = fs::canonicalize(&head) {
+            return tail.iter().rev().fold(real, |p, c| p.join(c));
+        }
+        match (head.file_name().map(|n| n.to_owned()), head.parent()) {
+            (Some(name), Some(parent)) => {
+                tail.push(name);
+                head = parent.to_path_buf();
+            }
+            _ => return full,
+        }
+    }
+}

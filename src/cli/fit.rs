@@ -20,25 +20,48 @@ pub struct Args {
     /// Print no progress.
     #[arg(long)]
     pub quiet: bool,
+    /// Write into a folder that holds files pamsnake did not write.
+    #[arg(long)]
+    pub force: bool,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let study = FitStudy::load(&args.study, &args.set)?;
     for w in &study.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
+    crate::store::check_out_dir(&args.out, args.force).map_err(BadInput)?;
     std::fs::create_dir_all(&args.out)
         .map_err(|e| BadInput(format!("cannot create {}: {e}", args.out.display())))?;
+    // Claims the folder as pamsnake's, so a later fit may replace its files.
+    let info = crate::store::RunInfo {
+        program: "pamsnake".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        backend: "cpu".into(),
+        precision: "f64".into(),
+        device: "f64 reference".into(),
+    };
+    crate::store::write_atomic(
+        &args.out,
+        "run.json",
+        (serde_json::to_string_pretty(&info)? + "\n").as_bytes(),
+    )
+    .map_err(|e| {
+        BadInput(format!(
+            "cannot write {}: {e}",
+            args.out.join("run.json").display()
+        ))
+    })?;
     let started = std::time::Instant::now();
     let quiet = args.quiet;
     let result = fit::fit(&study, |line| {
         if !quiet {
-            eprintln!("{line}");
+            errln!("{line}");
         }
     });
     let text = report::summary(&study, &result);
-    print!("{text}");
-    println!("time: {:.1} s", started.elapsed().as_secs_f64());
+    out!("{text}");
+    outln!("time: {:.1} s", started.elapsed().as_secs_f64());
     let out = |name: &str| args.out.join(name);
     std::fs::write(out("summary.txt"), &text).context("writing summary.txt")?;
     std::fs::write(out("fitted.toml"), report::fitted_toml(&study, &result))
@@ -52,7 +75,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("drawing fit.png: {e}"))?;
     report::profile_figure(&out("profiles.png"), &study, &result)
         .map_err(|e| anyhow::anyhow!("drawing profiles.png: {e}"))?;
-    println!(
+    outln!(
         "wrote {}/{{fitted.toml, residuals.csv, summary.txt, fit.png, profiles.png}}",
         args.out.display()
     );

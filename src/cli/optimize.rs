@@ -60,7 +60,7 @@ pub struct Finished {
 pub fn run_cmd(args: Args) -> anyhow::Result<()> {
     let done = execute(args, &|| super::sweep::stop_on_signals())?;
     if done.interrupted {
-        eprintln!(
+        errln!(
             "interrupted after generation {} ({} evaluations); best.csv, table.md and run.json describe what was done; continue with: {}",
             done.generations,
             done.evaluations,
@@ -80,7 +80,7 @@ pub fn execute(
 ) -> anyhow::Result<Finished> {
     let study = Study::load(args.study.as_deref(), &args.set)?.with_seed(args.seed);
     for w in &study.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     let stem = args
         .study
@@ -102,6 +102,7 @@ pub fn execute(
             other => anyhow::Error::new(BadInput(other.to_string())),
         }
     };
+    crate::store::check_out_dir(&dir, args.force).map_err(BadInput)?;
     let existing = match SearchCheckpoint::read(&dir) {
         Ok(c) => c,
         // Starting over: whatever the folder held is replaced.
@@ -164,10 +165,10 @@ pub fn execute(
         _ => None,
     };
     if let Some(w) = budget.and_then(|b| study.scenario.long_run_warning(b)) {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     if !args.quiet {
-        eprintln!(
+        errln!(
             "{}: {} over {} variables ({}), objectives {:?}, seed {}; writing {}",
             study.origin,
             format!("{:?}", study.algorithm).to_lowercase(),
@@ -198,7 +199,7 @@ pub fn execute(
         &mut crate::report::evaluations::Files::new(&dir),
         |p: &Progress| {
             if !quiet {
-                eprintln!(
+                errln!(
                     "  gen {:>3} {:<6} {:>5} evaluations  best {:>12.6}  feasible {:>5.1}%{}",
                     p.generation,
                     p.phase,
@@ -276,8 +277,8 @@ pub fn execute(
             ),
         )?;
     }
-    println!("{table}");
-    println!("outputs in {}", dir.display());
+    outln!("{table}");
+    outln!("outputs in {}", dir.display());
     if !summary.interrupted && !summary.best.fitness.feasible() {
         return Err(super::NotImproved(format!(
             "no feasible design in {} evaluations: every one broke a constraint or failed to simulate (evaluations.csv's status and constraint columns say which); {} holds the outputs; widen the bounds, relax the constraints or check the simulation settings (sim.max_steps, sim.duration_s)",

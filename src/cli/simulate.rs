@@ -65,11 +65,21 @@ fn png_path(s: &str) -> Result<PathBuf, String> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let loaded = Scenario::load(args.scenario.as_deref(), &args.set)?;
     for w in &loaded.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     let scenario = loaded.scenario;
+    let svg = args.plot.as_ref().map(|p| p.with_extension("svg"));
+    let mut outputs: Vec<(&str, &std::path::Path)> = Vec::new();
+    if let Some(p) = &args.trajectory {
+        outputs.push(("--trajectory", p));
+    }
+    if let (Some(p), Some(s)) = (&args.plot, &svg) {
+        outputs.push(("--plot", p));
+        outputs.push(("--plot's SVG", s));
+    }
+    crate::store::check_out_files(&outputs).map_err(BadInput)?;
     for w in cost_warnings(&scenario) {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     if args.converge {
         if args.backend != BackendKind::Cpu || args.trajectory.is_some() || args.plot.is_some() {
@@ -98,13 +108,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         };
         let (mut evaluator, note) = backends::open(request)?;
         if let Some(n) = note {
-            eprintln!("{n}");
+            errln!("{n}");
         }
         let outcome = evaluator
             .evaluate(std::slice::from_ref(&scenario), &mut |_| {})?
             .remove(0);
         if evaluator.precision() == Precision::F32 {
-            eprintln!(
+            errln!(
                 "note: the f32 kernel ran with rtol and atol of at least {:e}",
                 crate::backends::gpu::F32_TOLERANCE_FLOOR
             );
@@ -192,7 +202,7 @@ fn converge(args: &Args, s: &Scenario) -> anyhow::Result<()> {
     }
     let fine = simulate(&tight.model, &tight.sim);
     if !base.status.is_ok() || !fine.status.is_ok() {
-        println!(
+        outln!(
             "status: {} at the settings, {} tightened: no comparison",
             base.status.name(),
             fine.status.name()
@@ -208,7 +218,7 @@ fn converge(args: &Args, s: &Scenario) -> anyhow::Result<()> {
                 "relative_change": json::finite(r.3), "flagged": r.3 > CONVERGED})
             })
             .collect();
-        println!("{}", serde_json::Value::Array(v));
+        outln!("{}", serde_json::Value::Array(v));
     } else {
         let eps = format!(
             "ε {:e} → {:e} mm/s",
@@ -216,11 +226,14 @@ fn converge(args: &Args, s: &Scenario) -> anyhow::Result<()> {
             tight.model.ground.eps * 1e3
         );
         match s.sim.integrator {
-            Integrator::Stiff => println!(
+            Integrator::Stiff => outln!(
                 "convergence: rtol {:e} → {:e}, sample_s {:e} → {:e} s, {eps}",
-                s.sim.rtol, tight.sim.rtol, s.sim.sample_s, tight.sim.sample_s
+                s.sim.rtol,
+                tight.sim.rtol,
+                s.sim.sample_s,
+                tight.sim.sample_s
             ),
-            Integrator::Rk4 => println!(
+            Integrator::Rk4 => outln!(
                 "convergence: rk4's step {}, {eps}",
                 match s.sim.dt {
                     StepRule::Fixed(dt) => format!("{dt:e} → {:e} s", dt / 2.0),
@@ -228,9 +241,12 @@ fn converge(args: &Args, s: &Scenario) -> anyhow::Result<()> {
                 }
             ),
         }
-        println!(
+        outln!(
             "  {:<19} {:>14} {:>14} {:>10}",
-            "metric", "value", "tightened", "change"
+            "metric",
+            "value",
+            "tightened",
+            "change"
         );
         for (name, a, b, rel) in &rows {
             let flag = if *rel > CONVERGED {
@@ -238,11 +254,11 @@ fn converge(args: &Args, s: &Scenario) -> anyhow::Result<()> {
             } else {
                 ""
             };
-            println!("  {name:<19} {a:>14.6e} {b:>14.6e} {rel:>10.2e}{flag}");
+            outln!("  {name:<19} {a:>14.6e} {b:>14.6e} {rel:>10.2e}{flag}");
         }
     }
     if rows.iter().any(|r| r.3 > CONVERGED) {
-        eprintln!("warning: some metrics changed by more than {CONVERGED:e} when the settings were tightened");
+        errln!("warning: some metrics changed by more than {CONVERGED:e} when the settings were tightened");
     }
     Ok(())
 }
@@ -261,7 +277,7 @@ pub fn convergence_rows(base: &Outcome, fine: &Outcome) -> Vec<(&'static str, f6
 
 fn report(args: &Args, scenario: &Scenario, outcome: &Outcome) {
     if args.json {
-        println!("{}", json::outcome(outcome));
+        outln!("{}", json::outcome(outcome));
     } else {
         print_summary(scenario, outcome);
     }
@@ -269,7 +285,7 @@ fn report(args: &Args, scenario: &Scenario, outcome: &Outcome) {
 
 fn print_summary(s: &Scenario, o: &Outcome) {
     let r = &s.model.robot;
-    println!(
+    outln!(
         "{}-link robot: h1 {} mm, h2 {} mm, w {} mm, lm0 {} mm, ls0 {} mm, k {} N/mm, m {} kg",
         r.links,
         r.h1 * 1e3,
@@ -282,7 +298,7 @@ fn print_summary(s: &Scenario, o: &Outcome) {
     );
     let st = &o.stats;
     match st.rk4 {
-        Some(sch) => println!(
+        Some(sch) => outln!(
             "rk4: dt = {:.4e} s ({} steps, dt·λ = {:.3}, λ = {:.0} 1/s), sampled from t = {} s to {} s",
             sch.dt,
             sch.n_steps,
@@ -291,7 +307,7 @@ fn print_summary(s: &Scenario, o: &Outcome) {
             s.sim.settle,
             s.sim.duration
         ),
-        None => println!(
+        None => outln!(
             "stiff (ESDIRK 3(2)): rtol {:e}, atol {:e}: {} steps, {} rejected, {} right-hand sides; \
              samples every {} s from t = {} s to {} s",
             s.sim.rtol,
@@ -305,16 +321,16 @@ fn print_summary(s: &Scenario, o: &Outcome) {
         ),
     }
     if let Some(at) = o.status.at() {
-        println!(
+        outln!(
             "status: {} at t = {at} s (no metrics)",
             o.status.name().to_uppercase()
         );
         return;
     }
-    println!("status: ok");
+    outln!("status: ok");
     for m in &METRICS {
         let (name, v, unit) = (m.name, m.in_file_units(&o.metrics), m.unit);
         let v = m.display(v);
-        println!("  {name:<19} {v:>12} {unit:<5} {}", m.meaning);
+        outln!("  {name:<19} {v:>12} {unit:<5} {}", m.meaning);
     }
 }

@@ -114,11 +114,11 @@ pub(crate) fn stop_on_signals() -> anyhow::Result<Arc<AtomicBool>> {
             std::thread::sleep(std::time::Duration::from_millis(50));
         }
         let grace = grace_s();
-        eprintln!(
+        errln!(
             "stopping: finishing the work in progress (at most {grace} s); signal again to stop at once"
         );
         std::thread::sleep(std::time::Duration::from_secs_f64(grace));
-        eprintln!("the work in progress did not finish within {grace} s; stopped (what was checkpointed is kept)");
+        errln!("the work in progress did not finish within {grace} s; stopped (what was checkpointed is kept)");
         std::process::exit(130);
     });
     Ok(stop)
@@ -137,7 +137,7 @@ pub struct Finished {
 pub fn run_cmd(args: Args) -> anyhow::Result<()> {
     let done = execute(args, &stop_on_signals)?;
     if done.interrupted {
-        eprintln!(
+        errln!(
             "interrupted after {} of {} designs (all written); continue with: {}",
             done.rows,
             done.total,
@@ -177,30 +177,51 @@ pub fn execute(
     // A resume without --set takes the run's own options, so the printed
     // or remembered command needs none.
     let mut overrides = args.set.clone();
+    let recorded = dir.join("overrides.txt");
+    let mut from_file = false;
     if args.resume && overrides.is_empty() {
-        if let Ok(text) = std::fs::read_to_string(dir.join("overrides.txt")) {
-            overrides = text
-                .lines()
-                .filter(|l| !l.is_empty())
-                .map(String::from)
-                .collect();
+        match crate::limits::read_capped(&recorded) {
+            Ok(text) => {
+                from_file = true;
+                overrides = text
+                    .lines()
+                    .filter(|l| !l.is_empty())
+                    .map(String::from)
+                    .collect();
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => {
+                return Err(BadInput(format!("cannot read {}: {e}", recorded.display())).into())
+            }
         }
     }
-    let spec = SweepSpec::load(&args.study, &overrides)?;
+    let spec = SweepSpec::load(&args.study, &overrides).map_err(|e| -> anyhow::Error {
+        if from_file {
+            BadInput(format!(
+                "{} (the run's recorded --set options) does not apply to {}: {e}",
+                recorded.display(),
+                args.study.display()
+            ))
+            .into()
+        } else {
+            e.into()
+        }
+    })?;
     for w in &spec.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     let shard = match &args.shard {
         Some(s) => Shard::parse(s).map_err(BadInput)?,
         None => Shard::ALL,
     };
+    crate::store::check_out_dir(&dir, args.force).map_err(BadInput)?;
     let mut evaluator = args.backend.open()?;
     let stop = stop()?;
     let total = shard.len(spec.count());
     if let Some(w) = spec.scenario.long_run_warning(total as f64) {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
-    eprintln!(
+    errln!(
         "{}: {} designs{} on {}; writing {}",
         spec.origin,
         spec.count(),
@@ -225,8 +246,9 @@ pub fn execute(
     }
     std::fs::create_dir_all(&dir)
         .map_err(|e| BadInput(format!("cannot create {}: {e}", dir.display())))?;
-    let source = std::fs::read(&args.study)
-        .map_err(|e| BadInput(format!("cannot read {}: {e}", args.study.display())))?;
+    let source = crate::limits::read_named(&args.study)
+        .map_err(BadInput)?
+        .into_bytes();
     let overrides_txt = overrides.join("\n") + "\n";
     // What the run was made from, for `merge` and `--resume` (written when
     // the folder is claimed: a killed shard can still be merged).
@@ -265,7 +287,7 @@ pub fn execute(
             } else {
                 Vec::new()
             };
-            println!(
+            outln!(
                 "{} designs: {} simulated ({} ended early: diverged, step limit or underflow), {} not simulated (h2 > h1/2, or invalid); results in {}",
                 cp.rows,
                 cp.rows - cp.skipped,
@@ -274,12 +296,13 @@ pub fn execute(
                 dir.join("results.csv").display()
             );
             for f in files {
-                println!("  {}", f.display());
+                outln!("  {}", f.display());
             }
             if shard.count > 1 {
-                println!(
+                outln!(
                     "shard {}/{} done; combine the shards with `pamsnake merge DIR... --out DIR`",
-                    shard.index, shard.count
+                    shard.index,
+                    shard.count
                 );
             }
             Ok(Finished {
@@ -299,7 +322,7 @@ pub fn merge_cmd(args: MergeArgs) -> anyhow::Result<()> {
         args.out.join("merge.json"),
         serde_json::to_string_pretty(&report)? + "\n",
     )?;
-    println!(
+    outln!(
         "{} rows of {} expected from {} shard folder(s) into {}",
         report.rows,
         report.expected,
@@ -307,7 +330,7 @@ pub fn merge_cmd(args: MergeArgs) -> anyhow::Result<()> {
         args.out.display()
     );
     for f in files {
-        println!("  {}", f.display());
+        outln!("  {}", f.display());
     }
     if !report.duplicates.is_empty() || report.missing_count > 0 {
         anyhow::bail!(

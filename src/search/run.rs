@@ -73,7 +73,7 @@ impl SearchCheckpoint {
     /// The checkpoint in `dir`, if any.
     pub fn read(dir: &Path) -> Result<Option<Self>, SearchError> {
         let p = dir.join(CHECKPOINT);
-        match std::fs::read_to_string(&p) {
+        match crate::limits::read_capped(&p) {
             Ok(t) => serde_json::from_str(&t).map(Some).map_err(|e| {
                 SearchError::Refused(format!(
                     "{} is damaged or not a study's ({e}); start over with --force or use a new --out",
@@ -81,7 +81,7 @@ impl SearchCheckpoint {
                 ))
             }),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(SearchError::Io { path: p, source: e }),
+            Err(e) => Err(SearchError::Refused(format!("cannot read {}: {e}", p.display()))),
         }
     }
 
@@ -302,8 +302,10 @@ fn check_covered(dir: &Path, cp: &SearchCheckpoint) -> Result<(), SearchError> {
     ];
     for (name, bytes, fnv, expected) in files {
         let path = dir.join(name);
-        let Ok(mut file) = std::fs::File::open(&path) else {
-            continue;
+        let mut file = match crate::limits::open_regular(&path) {
+            Ok(f) => f,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+            Err(e) => return Err(damaged(format!("cannot read {}: {e}", path.display()))),
         };
         let progress = name == "progress.csv";
         let generation_of = &generation_of;

@@ -3,7 +3,6 @@
 //! folder), so that after any crash it describes a prefix of results.csv
 //! that is on disk.
 
-use std::fs;
 use std::path::{Path, PathBuf};
 
 use crate::store::write_atomic;
@@ -40,7 +39,7 @@ pub fn path(dir: &Path) -> PathBuf {
 
 /// Reads the checkpoint of `dir`, if there is one.
 pub fn read(dir: &Path) -> std::io::Result<Option<Checkpoint>> {
-    match fs::read_to_string(path(dir)) {
+    match crate::limits::read_capped(&path(dir)) {
         Ok(text) => serde_json::from_str(&text).map(Some).map_err(|e| {
             std::io::Error::other(format!(
                 "{} is damaged or from an older pamsnake ({e})",
@@ -48,7 +47,10 @@ pub fn read(dir: &Path) -> std::io::Result<Option<Checkpoint>> {
             ))
         }),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(e) => Err(e),
+        Err(e) => Err(std::io::Error::new(
+            e.kind(),
+            format!("cannot read {}: {e}", path(dir).display()),
+        )),
     }
 }
 

@@ -22,8 +22,13 @@ pub struct MergeReport {
 
 /// The spec a run folder was made from (its source file and overrides).
 pub fn spec_of(dir: &Path) -> Result<SweepSpec, String> {
-    let overrides: Vec<String> = std::fs::read_to_string(dir.join("overrides.txt"))
-        .unwrap_or_default()
+    let p = dir.join("overrides.txt");
+    let text = match crate::limits::read_capped(&p) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) => return Err(format!("cannot read {}: {e}", p.display())),
+    };
+    let overrides: Vec<String> = text
         .lines()
         .filter(|l| !l.is_empty())
         .map(String::from)
@@ -82,6 +87,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(MergeReport, SweepSpec), S
             }
         }
     }
+    crate::store::check_out_dir(out, false)?;
     let expected_header = super::runner::header(&spec);
     let mut readers = Vec::new();
     for (d, c) in dirs.iter().zip(&checkpoints) {
@@ -204,7 +210,7 @@ fn open_checked(
         return Ok(None);
     }
     let mut file =
-        std::fs::File::open(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+        crate::limits::open_regular(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
     let len = file
         .metadata()
         .map_err(|e| format!("cannot read {}: {e}", p.display()))?
@@ -253,7 +259,7 @@ fn open_checked(
         return Err(damaged(format!("{what}, but {why}")));
     }
     if len > cp.results_bytes {
-        eprintln!(
+        errln!(
             "note: leaving out the {} bytes after the checkpointed rows of {} (a chunk that was not finished; resume that shard to complete it)",
             len - cp.results_bytes,
             p.display()

@@ -121,7 +121,7 @@ pub fn lock(dir: &Path) -> Result<std::fs::File, SweepError> {
     match f.try_lock() {
         Ok(()) => {}
         Err(std::fs::TryLockError::WouldBlock) => {
-            let pid = std::fs::read_to_string(&p).unwrap_or_default();
+            let pid = crate::limits::read_capped(&p).unwrap_or_default();
             return Err(SweepError::Refused(format!(
                 "{} is in use by a running pamsnake (pid {}, holding {}); wait for it to finish or stop it, then resume",
                 dir.display(),
@@ -240,7 +240,7 @@ fn verify(
                 cp.chunk
             )));
         }
-        eprintln!(
+        errln!(
             "note: dropping {} bytes after the checkpointed rows of {} (a chunk that was not finished)",
             len - cp.results_bytes,
             results.display()
@@ -254,7 +254,7 @@ fn verify(
 /// Checks run.json of a resumed run against this one.
 fn check_info(dir: &Path, info: &RunInfo, force: bool) -> Result<(), SweepError> {
     let p = dir.join("run.json");
-    let recorded: RunInfo = match std::fs::read_to_string(&p) {
+    let recorded: RunInfo = match crate::limits::read_capped(&p) {
         Ok(t) => serde_json::from_str(&t).map_err(|e| {
             SweepError::Refused(format!("{} is damaged ({e}); resume with --force to continue anyway", p.display()))
         })?,
@@ -434,7 +434,7 @@ pub fn run(
         let checked: Vec<_> = designs.iter().map(|d| valid_design(&d.scenario)).collect();
         if let Some((i, Err(why))) = checked.iter().enumerate().find(|(_, c)| c.is_err()) {
             if !warned_invalid {
-                eprintln!(
+                errln!(
                     "warning: design {} is invalid and is not simulated (its row says so): {why}",
                     indices[i]
                 );
