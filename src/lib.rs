@@ -12,6 +12,10 @@
 // `!(x > 0.0)` is deliberate throughout: unlike `x <= 0.0` it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+// First, so that its macros (`outln!`, `errln!`) serve every module below.
+#[macro_use]
+pub mod console;
+
 pub mod backends;
 pub mod cli;
 pub mod fit;

@@ -15,6 +15,13 @@ fn main() -> ExitCode {
     pamsnake::cli::run(pamsnake::cli::Cli::parse())
 }
 
+/// Which standard streams were closed, seen before Rust's runtime replaces
+/// them with /dev/null (see `console::note_closed_streams`).
+#[cfg(target_os = "linux")]
+#[used]
+#[link_section = ".init_array"]
+static NOTE_CLOSED_STREAMS: extern "C" fn() = pamsnake::console::note_closed_streams;
+
 /// Mesa's Vulkan drivers print "XDG_RUNTIME_DIR is invalid or not set" on
 /// machines without a desktop session whenever wgpu probes them; the message
 /// is harmless but alarming. Give it a private runtime folder instead (here,

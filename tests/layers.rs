@@ -7,7 +7,8 @@ use std::collections::BTreeSet;
 use std::path::Path;
 
 /// Bottom to top; a module may use only modules before it.
-const LAYERS: [&str; 17] = [
+const LAYERS: [&str; 18] = [
+    "console",
     "rng",
     "real",
     "linalg",

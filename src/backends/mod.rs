@@ -210,7 +210,7 @@ impl Evaluator for Fallback {
             match g.evaluate(batch, progress) {
                 Ok(out) => return Ok(out),
                 Err(e @ (BackendError::DeviceLost(_) | BackendError::Shader(_))) => {
-                    eprintln!(
+                    errln!(
                         "warning: the GPU failed ({e}); backend auto continues on the {}",
                         self.cpu.describe()
                     );

@@ -38,7 +38,7 @@ impl BackendArgs {
     pub fn open(&self) -> Result<Box<dyn Evaluator>, BackendError> {
         let (e, note) = backends::open(self.request())?;
         if let Some(n) = note {
-            eprintln!("{n}");
+            errln!("{n}");
         }
         Ok(e)
     }

@@ -141,7 +141,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .sum();
     let expected_s = design_steps / 2e6 * 2.0;
     if expected_s > 3600.0 {
-        eprintln!(
+        errln!(
             "warning: this bench simulates {:.2e} design-steps and may take about {:.0} hours; Ctrl-C stops it",
             design_steps,
             expected_s / 3600.0
@@ -166,7 +166,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for p in [Precision::F64, Precision::F32] {
         match GpuEvaluator::new(p, false) {
             Ok(g) => evaluators.push(("gpu".into(), Box::new(g), None, None)),
-            Err(e) => eprintln!("skipping gpu {}: {e}", p.name()),
+            Err(e) => errln!("skipping gpu {}: {e}", p.name()),
         }
     }
     let mut rows = Vec::new();
@@ -198,7 +198,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 let out = match e.evaluate(&designs, &mut |_| {}) {
                     Ok(out) => out,
                     Err(err) => {
-                        eprintln!("N={links} {name} {}: skipped: {err}", e.precision().name());
+                        errln!("N={links} {name} {}: skipped: {err}", e.precision().name());
                         continue;
                     }
                 };
@@ -237,7 +237,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         .lane_use
                         .map(|u| format!(", lane use {:.0}%", 100.0 * u))
                         .unwrap_or_default();
-                    println!(
+                    outln!(
                         "N={:<2} {:<5} {:<4} {} {:<40} {:>10.3e} designs/s{per_cpu} {:>10.3e} design-steps/s ({} designs × {} s, {:.2e} steps, {:.2} s{lane_use})",
                         row.links, row.integrator, row.backend, row.precision, row.device, row.designs_per_s, row.design_steps_per_s, row.batch, row.measured_duration_s, row.steps as f64, row.wall_s
                     );
@@ -247,7 +247,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&rows)?);
+        outln!("{}", serde_json::to_string_pretty(&rows)?);
     }
     Ok(())
 }

@@ -70,7 +70,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if candidate.precision() == Precision::F32 {
         // The f32 kernel serves ε ≥ F32_MIN_EPS only: check it there.
-        eprintln!(
+        errln!(
             "f32: the batch uses ε = {} mm/s and N ≤ {F32_MAX_LINKS}, what the f32 kernel serves",
             F32_MIN_EPS * 1e3
         );
@@ -78,7 +78,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.model.ground.eps = s.model.ground.eps.max(F32_MIN_EPS);
         }
     }
-    eprintln!(
+    errln!(
         "simulating {} designs on {} and on the f64 reference …",
         batch.len(),
         candidate.describe()
@@ -100,9 +100,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "wall_s": {"candidate": t_candidate, "reference": t_reference},
             "pass": failures.is_empty(),
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!(
+        outln!(
             "{} vs the f64 CPU reference: {} designs, {} with the same step sequence on both, {} ended early on both",
             candidate.describe(),
             agreement.designs,
@@ -113,12 +113,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ("same step sequence", &agreement.metrics, true),
             ("step sequences parted", &agreement.metrics_other, false),
         ] {
-            println!(
+            outln!(
                 "  {:<20} {:>12} {:>12} {:>10}  worst design   ({title})",
-                "metric", "max rel", "max abs (SI)", "tolerance"
+                "metric",
+                "max rel",
+                "max abs (SI)",
+                "tolerance"
             );
             for m in group {
-                println!(
+                outln!(
                     "  {:<20} {:>12.3e} {:>12.3e} {:>10.0e}  {}",
                     m.metric,
                     m.max_rel,
@@ -128,10 +131,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 );
             }
         }
-        println!(
+        outln!(
             "  wall time: {t_candidate:.2} s on the backend, {t_reference:.2} s on the reference"
         );
-        println!("{}", if failures.is_empty() { "PASS" } else { "FAIL" });
+        outln!("{}", if failures.is_empty() { "PASS" } else { "FAIL" });
     }
     if failures.is_empty() {
         Ok(())

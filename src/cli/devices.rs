@@ -12,17 +12,17 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let list = adapters();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&list)?);
+        outln!("{}", serde_json::to_string_pretty(&list)?);
         return Ok(());
     }
     if list.is_empty() {
-        println!("no GPU adapters found: install a Vulkan driver (for a software one, `apt-get install mesa-vulkan-drivers libvulkan1`); the cpu backend always works");
+        outln!("no GPU adapters found: install a Vulkan driver (for a software one, `apt-get install mesa-vulkan-drivers libvulkan1`); the cpu backend always works");
         return Ok(());
     }
     for (i, a) in list.iter().enumerate() {
-        println!("[{i}] {} ({}, {})", a.name, a.backend, a.device_type);
-        println!("    driver: {}", a.driver);
-        println!(
+        outln!("[{i}] {} ({}, {})", a.name, a.backend, a.device_type);
+        outln!("    driver: {}", a.driver);
+        outln!(
             "    SHADER_F64: {}",
             if a.shader_f64 {
                 "yes (f64 kernel available)"
@@ -30,7 +30,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 "no (f32 only)"
             }
         );
-        println!(
+        outln!(
             "    limits: storage binding {} MiB, buffer {} MiB, {} workgroups/dim, {} invocations/workgroup",
             a.max_storage_buffer_binding_size >> 20,
             a.max_buffer_size >> 20,

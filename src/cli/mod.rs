@@ -84,7 +84,7 @@ pub fn run(cli: Cli) -> ExitCode {
                             | BackendError::F32Links { .. }
                     )
                 );
-            eprintln!("error: {e:#}");
+            errln!("error: {e:#}");
             if e.downcast_ref::<NotImproved>().is_some() {
                 return ExitCode::from(3);
             }
