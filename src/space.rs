@@ -40,6 +40,13 @@ impl Variable {
                 "`{name}`'s range [{lo:e}, {hi:e}] is too wide: its width overflows, so the values inside it cannot be computed"
             ));
         }
+        if matches!(key.path().as_str(), "sim.dt_s" | "sim.max_dt_s")
+            && base.sim.integrator == crate::integration::Integrator::Stiff
+        {
+            return Some(format!(
+                "`{name}` sets the step of `sim.integrator = \"rk4\"`, and the scenario's integrator is \"stiff\": varying it would change nothing"
+            ));
+        }
         if key.section == "gait" && base.model.gait.recorded.is_some() {
             return Some(format!(
                 "`{name}` belongs to the sine gait, and the scenario's gait is recorded: varying it would change nothing"

@@ -136,7 +136,17 @@ impl Experiment {
                     )
                 })?,
         };
-        if !(window[0] < window[1]) || window[0] < first - 1e-9 || window[1] > last + 1e-9 {
+        if !(window[0] < window[1]) {
+            return Err(source.error(
+                table,
+                "window_s",
+                format!(
+                    "the window [{}, {}] s is inverted or empty: write [start, end] with start < end",
+                    window[0], window[1]
+                ),
+            ));
+        }
+        if window[0] < first - 1e-9 || window[1] > last + 1e-9 {
             return Err(source.error(
                 table,
                 "window_s",

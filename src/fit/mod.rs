@@ -207,12 +207,25 @@ impl FitStudy {
                         format!("`fit.{k}` must be a whole number from 0 to 100000"),
                     )
                 })? as usize;
+            let least = match k {
+                "population" => 4,
+                "starts" => 1,
+                "profile_points" => 3,
+                _ => 0,
+            };
+            if n < least {
+                return Err(source.error(
+                    fit,
+                    k,
+                    format!("`fit.{k}` must be at least {least}, not {n}"),
+                ));
+            }
             match k {
-                "population" => settings.population = n.max(4),
+                "population" => settings.population = n,
                 "generations" => settings.generations = n,
                 "polish" => settings.polish = n,
-                "starts" => settings.starts = n.max(1),
-                "profile_points" => settings.profile_points = n.max(3),
+                "starts" => settings.starts = n,
+                "profile_points" => settings.profile_points = n,
                 _ => settings.seed = n as u64,
             }
         }

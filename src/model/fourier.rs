@@ -41,9 +41,19 @@ impl Fourier {
         period: Option<f64>,
     ) -> Result<Self, String> {
         let span = t[t.len() - 1] - t[0];
+        // The highest harmonic, of period P/K, must be resolved by the
+        // samples (Nyquist: P/K ≥ 2 Δt, Δt their mean spacing); a shorter P
+        // fits noise, with every coefficient's σ infinite.
+        let shortest = 2.0 * harmonics.max(1) as f64 * span / (t.len().max(2) - 1) as f64;
         let omega0 = match (repeat, period) {
-            (true, Some(p)) if p > 0.0 => 2.0 * PI / p,
-            (true, Some(p)) => return Err(format!("`period_s` must be positive, not {p}")),
+            (true, Some(p)) if p > 0.0 && p.is_finite() && p < shortest => {
+                return Err(format!(
+                    "`period_s` = {p:e} s is too short for the record: resolving its {harmonics} harmonics needs a period of at least {shortest} s (2 × {harmonics} of its mean sample spacing, {} s: Nyquist)",
+                    span / (t.len().max(2) - 1) as f64
+                ))
+            }
+            (true, Some(p)) if p > 0.0 && p.is_finite() => 2.0 * PI / p,
+            (true, Some(p)) => return Err(format!("`period_s` must be positive and finite, not {p}")),
             (true, None) => 2.0 * PI / span,
             (false, Some(_)) => {
                 return Err("`period_s` applies to a looped record: set `repeat = true`".into())

@@ -160,7 +160,7 @@ fn convert(key: &KeySpec, value: &toml_edit::Value) -> Result<Value, String> {
         toml_edit::Value::Float(f) if key.kind == Kind::Count => {
             return Err(format!(
                 "`{path}` must be a whole number written as an integer (e.g. 4), not {}",
-                f.value()
+                written(value)
             ))
         }
         toml_edit::Value::Float(f) => *f.value(),
@@ -194,10 +194,18 @@ fn convert(key: &KeySpec, value: &toml_edit::Value) -> Result<Value, String> {
                 Kind::RealOrAuto => "a number or \"auto\"",
                 Kind::Name(_) => "a name",
             };
-            return Err(format!(
-                "`{path}` must be {expected}, not {}",
-                other.type_name()
-            ));
+            // `--set` takes what TOML cannot read as text: a number too
+            // large for an integer arrives here as a string.
+            let too_big = matches!(other, toml_edit::Value::String(s) if s.value().trim().parse::<f64>().is_ok());
+            return Err(if too_big && key.kind == Kind::Count {
+                format!(
+                    "`{path}` must be a whole number, not {} (beyond the largest integer, {})",
+                    written(other).trim_matches('"'),
+                    i64::MAX
+                )
+            } else {
+                format!("`{path}` must be {expected}, not {}", written(other))
+            });
         }
     };
     if let Kind::Name(names) = key.kind {
@@ -210,10 +218,35 @@ fn convert(key: &KeySpec, value: &toml_edit::Value) -> Result<Value, String> {
     if !x.is_finite() {
         return Err(format!("`{path}` must be finite, not {x}"));
     }
+    // Converted to SI (mm / 1000, degrees · π/180) such a value becomes 0 or
+    // a subnormal, and the message about it would name another number.
+    if x != 0.0 && x.abs() < TINIEST {
+        return Err(format!(
+            "`{path}` = {} is too small to compute with: a magnitude below {TINIEST:e} underflows once converted to SI",
+            written(value)
+        ));
+    }
     if key.kind == Kind::Count && (x.fract() != 0.0 || x < 0.0) {
         return Err(format!("`{path}` must be a whole number, not {x}"));
     }
     Ok(Value::Number(x))
+}
+
+/// Smallest non-zero magnitude a key takes (far below any physical value).
+const TINIEST: f64 = 1e-250;
+
+/// A TOML value as the user wrote it.
+fn written(value: &toml_edit::Value) -> String {
+    value.to_string().trim().to_string()
+}
+
+/// A number for a message: huge and tiny values in exponent form, not 300 digits.
+fn num(x: f64) -> String {
+    if x != 0.0 && !(1e-4..1e6).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
 }
 
 /// A scenario with the non-fatal findings about it.
@@ -326,6 +359,22 @@ impl Scenario {
                 ));
             }
         }
+        if s.sim.integrator == Integrator::Stiff {
+            // The stiff integrator chooses its own steps: these would be ignored.
+            if let Some(st) = settings
+                .iter()
+                .find(|st| matches!(st.key.path().as_str(), "sim.dt_s" | "sim.max_dt_s"))
+            {
+                return Err(ConfigError::at(
+                    st.origin.clone(),
+                    st.line,
+                    format!(
+                        "`{}` sets the step of `sim.integrator = \"rk4\"`, and this scenario's integrator is \"stiff\" (adaptive, set by `sim.rtol` and `sim.atol`): it would be ignored; add `sim.integrator = \"rk4\"` or leave the key out",
+                        st.key.path()
+                    ),
+                ));
+            }
+        }
         let origin_of = |path: &str| {
             settings
                 .iter()
@@ -402,6 +451,18 @@ impl Scenario {
                 ));
             }
         }
+        // Friction, the cost of transport and ε's regularisation scale with
+        // m g: far from any planet's (Ceres 0.28, Jupiter 24.8 m/s²) they
+        // underflow or overflow instead of describing a robot.
+        if !(1e-3..=1e3).contains(&g.g) {
+            return Err((
+                "ground.g_m_s2",
+                format!(
+                    "`ground.g_m_s2` must lie in [0.001, 1000] m/s², not {}",
+                    num(g.g)
+                ),
+            ));
+        }
         if r.links < 2 {
             return Err((
                 "robot.links",
@@ -425,8 +486,8 @@ impl Scenario {
                 "robot.h2_mm",
                 format!(
                     "h2 = {} mm exceeds h1/2 = {} mm: the anchors must fit on the link (h2 ≤ h1/2)",
-                    r.h2 * 1000.0,
-                    r.h1 * 500.0
+                    num(r.h2 * 1000.0),
+                    num(r.h1 * 500.0)
                 ),
             ));
         }
@@ -673,9 +734,7 @@ fn sample_grid_rule(sim: &SimSettings) -> Result<(), (&'static str, String)> {
 fn display(path: &str, s: &Scenario) -> String {
     let (section, name) = path.split_once('.').unwrap_or((path, ""));
     match schema::find(section, name).map(|k| (k.read)(s)) {
-        // Huge and tiny values in exponent form, not 300 digits.
-        Some(Value::Number(x)) if x != 0.0 && !(1e-4..1e6).contains(&x.abs()) => format!("{x:e}"),
-        Some(Value::Number(x)) => format!("{x}"),
+        Some(Value::Number(x)) => num(x),
         Some(Value::Auto) => "auto".into(),
         Some(Value::Name(n)) => n.into(),
         Some(Value::Recorded(r)) => r.file.display().to_string(),

@@ -166,6 +166,15 @@ impl Study {
                 ))
             }
         };
+        if objectives.len() == 2 && objectives[0].metric == objectives[1].metric {
+            return Err(err(
+                "objectives",
+                format!(
+                    "`search.objectives` names {} twice: a Pareto front needs two different metrics",
+                    objectives[0].metric
+                ),
+            ));
+        }
         if objectives.len() > 2 {
             return Err(err(
                 "objectives",

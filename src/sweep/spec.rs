@@ -196,6 +196,15 @@ impl SweepSpec {
             if derive_h2 && key.name == "h2_mm" {
                 return Err(verr("h2_mm is derived from lm0 and ls0 when `equality = true`; sweep lm0_mm and ls0_mm instead".into()));
             }
+            if variables
+                .iter()
+                .any(|v: &Variable| std::ptr::eq(v.key, key))
+            {
+                return Err(verr(format!(
+                    "`{}` is swept twice (as `{name}` and under another spelling): each variable once",
+                    key.path()
+                )));
+            }
             variables.push(Variable { key, lo, hi });
             points.push(p);
         }
@@ -268,6 +277,13 @@ impl SweepSpec {
                 .ok_or_else(|| err("heatmap", "heatmaps are [[sweep.heatmap]] tables".into()))?;
             for t in tables.iter() {
                 let h = heatmap(&source, t, &variables)?;
+                if let (Sampler::Grid { .. }, Some(_)) = (&sampler, t.get("bins")) {
+                    return Err(source.error(
+                        t,
+                        "bins",
+                        "`bins` is for the lhs and sobol samplers; a grid heatmap has a cell per grid point (its `points`)",
+                    ));
+                }
                 if let Sampler::Grid { points } = &sampler {
                     let at = |name: &str| {
                         variables
@@ -475,10 +491,21 @@ fn heatmap(source: &Source, t: &Table, variables: &[Variable]) -> Result<Heatmap
             ))
         }
     };
-    let bins = match t.get("bins").and_then(Item::as_integer) {
+    let bins = match t.get("bins").map(|b| (b.as_integer(), b)) {
         None => 20,
-        Some(b) if (1..=1000).contains(&b) => b as usize,
-        Some(b) => return Err(e("bins", format!("`bins` must be 1 to 1000, not {b}"))),
+        Some((Some(b), _)) if (1..=1000).contains(&b) => b as usize,
+        Some((_, b)) => {
+            let shown = b
+                .as_value()
+                .map_or("a table".to_string(), |v| v.to_string());
+            return Err(e(
+                "bins",
+                format!(
+                    "`bins` must be a whole number from 1 to 1000, not {}",
+                    shown.trim()
+                ),
+            ));
+        }
     };
     Ok(HeatmapSpec {
         x,

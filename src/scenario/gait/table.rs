@@ -36,28 +36,57 @@ impl Table {
     }
 
     /// Parses file text: the first non-blank line is the header; the
-    /// delimiter is `;` or tab if the header has one, else `,`.
+    /// delimiter is `;` or tab if the header has one, else `,`. Cells are
+    /// read as RFC 4180 says (the `csv` crate: `"1;2"` is one cell), and a
+    /// row whose cell count differs from the header's is refused with its
+    /// line, since its cells would be read under the wrong columns.
     pub fn parse(origin: &str, text: &str) -> Result<Self, ConfigError> {
-        let mut lines = text
+        let text = text.trim_start_matches('\u{feff}');
+        let head = text
             .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l.trim_start_matches('\u{feff}')))
-            .filter(|(_, l)| !l.trim().is_empty());
-        let (_, head) = lines
-            .next()
+            .find(|l| !l.trim().is_empty())
             .ok_or_else(|| ConfigError::at(origin, None, "the file is empty"))?;
         let delim = [';', '\t']
             .into_iter()
             .find(|d| head.contains(*d))
             .unwrap_or(',');
-        let split =
-            |l: &str| -> Vec<String> { l.split(delim).map(|c| c.trim().to_string()).collect() };
-        let headers: Vec<String> = split(head)
-            .into_iter()
-            .map(|h| h.trim_matches('"').to_string())
-            .collect();
+        let mut reader = csv::ReaderBuilder::new()
+            .delimiter(delim as u8)
+            .has_headers(false)
+            .flexible(true)
+            .trim(csv::Trim::All)
+            .from_reader(text.as_bytes());
+        let mut records = Vec::new();
+        for record in reader.records() {
+            let record = record.map_err(|e| {
+                let line = e.position().map(|p| p.line() as usize);
+                ConfigError::at(origin, line, format!("not a delimited row: {e}"))
+            })?;
+            if record.iter().all(|c| c.is_empty()) {
+                continue;
+            }
+            let line = record.position().map_or(0, |p| p.line() as usize);
+            records.push((line, record.iter().map(String::from).collect::<Vec<_>>()));
+        }
+        let headers = records.remove(0).1;
+        let delim_name = match delim {
+            ';' => "\";\"",
+            '\t' => "tab",
+            _ => "\",\"",
+        };
+        if let Some((line, cells)) = records.iter().find(|(_, c)| c.len() != headers.len()) {
+            return Err(ConfigError::at(
+                origin,
+                Some(*line),
+                format!(
+                    "this row has {} cells, the header {} (delimiter {delim_name}): its values would fall under the wrong columns",
+                    cells.len(),
+                    headers.len()
+                ),
+            ));
+        }
         let decimal_comma = delim != ',';
-        let mut rows: Vec<(usize, Vec<String>)> = lines.map(|(n, l)| (n, split(l))).collect();
+        let mut rows = records;
         // A units row: no cell of it reads as a number ("s; deg; mm").
         let units = match rows.first() {
             Some((_, cells))
@@ -114,7 +143,7 @@ impl Table {
         })?;
         let mut values = Vec::with_capacity(self.rows.len());
         for (line, cells) in &self.rows {
-            let cell = cells.get(idx).map(|c| c.trim_matches('"')).unwrap_or("");
+            let cell = cells.get(idx).map_or("", |c| c.as_str());
             if cell.is_empty() {
                 values.push(None);
                 continue;
@@ -126,6 +155,13 @@ impl Table {
                     format!("column \"{name}\": \"{cell}\" is not a number"),
                 )
             })?;
+            if x.abs() > MAX_MEASURED {
+                return Err(ConfigError::at(
+                    &self.origin,
+                    Some(*line),
+                    format!("column \"{name}\": {cell} is no measurement (beyond ±{MAX_MEASURED:e} in any unit)"),
+                ));
+            }
             values.push(Some(x));
         }
         Ok(Column {
@@ -134,6 +170,11 @@ impl Table {
         })
     }
 }
+
+/// Largest magnitude a tracked value may have: a position in pixels or mm,
+/// an angle or a time beyond it is a damaged file, and squaring it in a
+/// misfit would overflow.
+const MAX_MEASURED: f64 = 1e15;
 
 /// A finite number, with `,` read as the decimal point where allowed.
 fn number(cell: &str, decimal_comma: bool) -> Option<f64> {
