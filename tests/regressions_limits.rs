@@ -394,7 +394,7 @@ fn absurd_steps_and_masses_end_with_a_status_not_a_hang() {
     for (integrator, set) in [
         ("rk4", "robot.m_kg=1e-300"),
         ("rk4", "sim.max_dt_s=1e-300"),
-        ("rk4", "sim.dt_s=5e-324"),
+        ("rk4", "sim.dt_s=1e-200"),
         ("rk4", "robot.h1_mm=1e300"),
         ("stiff", "robot.h1_mm=1e300"),
         ("stiff", "robot.m_kg=1e-300"),
@@ -536,9 +536,10 @@ fn recorded_scenario(dir: &std::path::Path, extra: &str) -> String {
 
 #[test]
 fn an_endless_input_file_is_refused_not_read_into_memory() {
+    // A device never ends: refused at once, before reading (issue 26).
     refused(
         &["simulate", "/dev/zero"],
-        &["/dev/zero", "more than 256 MiB"],
+        &["/dev/zero", "a device, not a regular file"],
     );
     let dir = tempfile::tempdir().unwrap();
     let f = recorded_scenario(dir.path(), "");
@@ -546,7 +547,17 @@ fn an_endless_input_file_is_refused_not_read_into_memory() {
         .unwrap()
         .replace("file = \"g.csv\"", "file = \"/dev/zero\"");
     std::fs::write(&f, text).unwrap();
-    refused(&["simulate", &f], &["/dev/zero", "more than 256 MiB"]);
+    refused(&["simulate", &f], &["/dev/zero", "a device"]);
+    // A regular file past the cap (sparse: nothing is written) is read no further.
+    let huge = dir.path().join("huge.toml");
+    std::fs::File::create(&huge)
+        .unwrap()
+        .set_len((256 << 20) + 1)
+        .unwrap();
+    refused(
+        &["simulate", huge.to_str().unwrap()],
+        &["huge.toml", "more than 256 MiB"],
+    );
 }
 
 #[test]

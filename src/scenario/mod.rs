@@ -232,8 +232,9 @@ fn convert(key: &KeySpec, value: &toml_edit::Value) -> Result<Value, String> {
     Ok(Value::Number(x))
 }
 
-/// Smallest non-zero magnitude a key takes (far below any physical value).
-const TINIEST: f64 = 1e-250;
+/// Smallest non-zero magnitude a key takes (far below any physical value;
+/// below it, dividing by 1000 leaves the normal numbers).
+const TINIEST: f64 = 1e-300;
 
 /// A TOML value as the user wrote it.
 fn written(value: &toml_edit::Value) -> String {
@@ -360,11 +361,14 @@ impl Scenario {
             }
         }
         if s.sim.integrator == Integrator::Stiff {
-            // The stiff integrator chooses its own steps: these would be ignored.
-            if let Some(st) = settings
-                .iter()
-                .find(|st| matches!(st.key.path().as_str(), "sim.dt_s" | "sim.max_dt_s"))
-            {
+            // The stiff integrator chooses its own steps: these would be
+            // ignored (their defaults, which study.toml files spell out,
+            // change nothing either way).
+            let defaults = Scenario::default();
+            if let Some(st) = settings.iter().find(|st| {
+                matches!(st.key.path().as_str(), "sim.dt_s" | "sim.max_dt_s")
+                    && st.value != (st.key.read)(&defaults)
+            }) {
                 return Err(ConfigError::at(
                     st.origin.clone(),
                     st.line,
