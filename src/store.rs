@@ -74,9 +74,11 @@ impl RunInfo {
 }
 
 /// Replaces `dir/name` atomically and durably (temporary file, fsync,
-/// rename, fsync of the folder).
+/// rename, fsync of the folder). The rename replaces whatever is at the
+/// name (a symbolic link or a named pipe too) instead of writing through it.
 pub fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = dir.join(format!("{name}.tmp"));
+    make_way(&tmp)?;
     {
         let mut f = File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -84,6 +86,21 @@ pub fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> std::io::Result<()>
     }
     fs::rename(&tmp, dir.join(name))?;
     sync_dir(dir)
+}
+
+/// Makes way for an output file at `path`: a symbolic link, named pipe,
+/// socket or device there is removed (written through, it would change a
+/// file elsewhere, or block for ever), so that the write creates a regular
+/// file; a folder there is an error naming it.
+pub fn make_way(path: &Path) -> std::io::Result<()> {
+    match fs::symlink_metadata(path) {
+        Ok(m) if m.is_dir() => Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("{} is a folder, not a file", path.display()),
+        )),
+        Ok(m) if !m.file_type().is_file() => fs::remove_file(path),
+        _ => Ok(()),
+    }
 }
 
 /// The FNV-1a 64 of the first `bytes` bytes of `file`, or None when the
@@ -228,13 +245,36 @@ where
     }))
 }
 
+/// What a run folder holds, from the files that mark it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RunKind {
+    Sweep,
+    Search,
+    Fit,
+    Merge,
+}
+
+impl RunKind {
+    /// The command that makes it.
+    pub fn command(self) -> &'static str {
+        match self {
+            RunKind::Sweep => "sweep",
+            RunKind::Search => "optimize",
+            RunKind::Fit => "fit",
+            RunKind::Merge => "merge",
+        }
+    }
+}
+
 /// The one rule for a run's output folder, checked before anything runs:
 /// it holds none of the run's inputs (whatever [`crate::limits::read_input`]
 /// read: scenario, study, sweep file, recorded gait, experiment), and it is
-/// new, empty, or a run folder pamsnake made ([`is_run_folder`]); a folder
-/// holding anything else is written into only with `--force`. What a
-/// command then does with its own earlier run (resume, refuse) is its own.
-pub fn check_out_dir(dir: &Path, force: bool) -> Result<(), String> {
+/// new, empty, or a run folder pamsnake made for a run of the same kind
+/// ([`run_kind`]); a folder holding anything else (the user's files, or
+/// another kind of run, whose files this run's would replace) is written
+/// into only with `--force`. What a command then does with its own earlier
+/// run (resume, refuse) is its own.
+pub fn check_out_dir(dir: &Path, force: bool, kind: RunKind) -> Result<(), String> {
     for input in crate::limits::inputs_read() {
         if inside(&input, dir) {
             return Err(format!(
@@ -256,8 +296,20 @@ pub fn check_out_dir(dir: &Path, force: bool) -> Result<(), String> {
         .filter_map(|e| e.ok())
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
-    if names.is_empty() || force || is_run_folder(dir) {
+    if names.is_empty() || force {
         return Ok(());
+    }
+    match run_kind(dir) {
+        Some(k) if k == kind => return Ok(()),
+        Some(k) => {
+            return Err(format!(
+                "--out {} holds a {} run, whose files a {} would replace; choose another --out, or add --force to write into it",
+                dir.display(),
+                k.command(),
+                kind.command()
+            ))
+        }
+        None => {}
     }
     let mut shown: Vec<&str> = names.iter().map(|s| s.as_str()).collect();
     shown.sort_unstable();
@@ -271,16 +323,33 @@ pub fn check_out_dir(dir: &Path, force: bool) -> Result<(), String> {
     ))
 }
 
-/// Whether `dir` is a run folder pamsnake made: its run.json names pamsnake,
-/// its checkpoint.json is a sweep's or a search's, or its merge.json a merge's.
-pub fn is_run_folder(dir: &Path) -> bool {
+/// The kind of run folder `dir` is, if pamsnake made it: a sweep's or a
+/// search's checkpoint.json, a merge's merge.json, a fit's run.json.
+pub fn run_kind(dir: &Path) -> Option<RunKind> {
     let json = |name: &str| -> Option<serde_json::Value> {
         let text = crate::limits::read_capped(&dir.join(name)).ok()?;
         serde_json::from_str(&text).ok()
     };
-    json("run.json").is_some_and(|v| v["program"] == "pamsnake")
-        || json("checkpoint.json").is_some_and(|v| v.get("study_hash").is_some())
-        || json("merge.json").is_some_and(|v| v.get("expected").is_some())
+    if let Some(cp) = json("checkpoint.json").filter(|v| v.get("study_hash").is_some()) {
+        if cp.get("shard").is_some() {
+            return Some(RunKind::Sweep);
+        }
+        if cp.get("generations").is_some() {
+            return Some(RunKind::Search);
+        }
+    }
+    if json("merge.json").is_some_and(|v| v.get("expected").is_some()) {
+        return Some(RunKind::Merge);
+    }
+    match json("run.json") {
+        Some(v) if v["program"] != "pamsnake" => None,
+        Some(v) if v["command"] == "fit" => Some(RunKind::Fit),
+        // An optimize's run.json describes the study it ran; a sweep's is
+        // written just before its checkpoint.
+        Some(v) if v.get("algorithm").is_some() => Some(RunKind::Search),
+        Some(_) => Some(RunKind::Sweep),
+        None => None,
+    }
 }
 
 /// Refuses output files of one run that would replace one of its inputs

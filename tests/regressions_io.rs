@@ -531,3 +531,93 @@ fn a_huge_measured_value_is_bad_data_naming_its_line() {
     ]);
     refused(&o, &["experiment.csv:10", "\"CoM x\"", "is no measurement"]);
 }
+
+// ---- The second hostile pass (after the fixes above) ----
+
+#[test]
+fn merge_into_another_kind_of_run_is_refused_and_the_run_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = tiny_sweep(dir.path(), "s.toml");
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    for d in [&a, &b] {
+        let o = pamsnake(&["sweep", s(&study), "--backend", "cpu", "--out", s(d)]);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    }
+    let before = std::fs::read(b.join("results.csv")).unwrap();
+    // b is a sweep: a merge would replace its results.csv.
+    let o = pamsnake(&["merge", s(&a), "--out", s(&b)]);
+    refused(
+        &o,
+        &["holds a sweep run, whose files a merge would replace"],
+    );
+    assert_eq!(std::fs::read(b.join("results.csv")).unwrap(), before);
+    // A fit into a sweep's folder likewise; a merge into a merge's is fine.
+    let o = pamsnake(&["fit", "sweeps/fit/fit.toml", "--out", s(&b)]);
+    refused(&o, &["holds a sweep run, whose files a fit would replace"]);
+    let m = dir.path().join("m");
+    for _ in 0..2 {
+        let o = pamsnake(&["merge", s(&a), "--out", s(&m)]);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    }
+}
+
+#[test]
+fn run_folder_files_replace_a_link_or_a_pipe_instead_of_writing_through_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = tiny_sweep(dir.path(), "s.toml");
+    let out = dir.path().join("run");
+    let o = pamsnake(&["sweep", s(&study), "--backend", "cpu", "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let victim = dir.path().join("victim.txt");
+    std::fs::write(&victim, "mine\n").unwrap();
+    std::fs::remove_file(out.join("study.toml")).unwrap();
+    std::os::unix::fs::symlink(&victim, out.join("study.toml")).unwrap();
+    let heatmap = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| {
+            p.extension().is_some_and(|x| x == "csv") && p.file_name().unwrap() != "results.csv"
+        });
+    if let Some(h) = &heatmap {
+        std::fs::remove_file(h).unwrap();
+        mkfifo(h);
+    }
+    let o = run_within(
+        Command::new(bin())
+            .args([
+                "sweep",
+                s(&study),
+                "--backend",
+                "cpu",
+                "--out",
+                s(&out),
+                "--resume",
+            ])
+            .stdout(Stdio::piped()),
+        30,
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "mine\n");
+    let meta = std::fs::symlink_metadata(out.join("study.toml")).unwrap();
+    assert!(
+        meta.file_type().is_file(),
+        "study.toml is a regular file again"
+    );
+}
+
+#[test]
+fn line_numbers_of_a_crlf_tracking_file_are_its_lines() {
+    use pamsnake::scenario::gait::table::Table;
+    let t = Table::parse("x.csv", "t;a\r\n0;1\r\n1;x\r\n").unwrap();
+    let e = t.column("a").unwrap_err().to_string();
+    assert!(e.contains("x.csv:3"), "{e}");
+}
+
+#[test]
+fn a_tiny_sample_step_prints_as_one_number_not_hundreds_of_digits() {
+    let o = pamsnake(&["simulate", "--set", "sim.sample_s=1e-249"]);
+    let e = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("1e-249"), "{e}");
+    assert!(e.len() < 400, "{e}");
+}

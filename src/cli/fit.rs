@@ -30,17 +30,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for w in &study.warnings {
         errln!("warning: {w}");
     }
-    crate::store::check_out_dir(&args.out, args.force).map_err(BadInput)?;
+    crate::store::check_out_dir(&args.out, args.force, crate::store::RunKind::Fit)
+        .map_err(BadInput)?;
     std::fs::create_dir_all(&args.out)
         .map_err(|e| BadInput(format!("cannot create {}: {e}", args.out.display())))?;
-    // Claims the folder as pamsnake's, so a later fit may replace its files.
-    let info = crate::store::RunInfo {
-        program: "pamsnake".into(),
-        version: env!("CARGO_PKG_VERSION").into(),
-        backend: "cpu".into(),
-        precision: "f64".into(),
-        device: "f64 reference".into(),
-    };
+    // Claims the folder as a fit's, so a later fit may replace its files.
+    let info = serde_json::json!({
+        "program": "pamsnake",
+        "command": "fit",
+        "version": env!("CARGO_PKG_VERSION"),
+        "backend": "cpu",
+        "precision": "f64",
+        "device": "f64 reference",
+    });
     crate::store::write_atomic(
         &args.out,
         "run.json",
@@ -63,9 +65,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     out!("{text}");
     outln!("time: {:.1} s", started.elapsed().as_secs_f64());
     let out = |name: &str| args.out.join(name);
-    std::fs::write(out("summary.txt"), &text).context("writing summary.txt")?;
-    std::fs::write(out("fitted.toml"), report::fitted_toml(&study, &result))
-        .context("writing fitted.toml")?;
+    crate::store::write_atomic(&args.out, "summary.txt", text.as_bytes())
+        .context("writing summary.txt")?;
+    crate::store::write_atomic(
+        &args.out,
+        "fitted.toml",
+        report::fitted_toml(&study, &result).as_bytes(),
+    )
+    .context("writing fitted.toml")?;
     report::write_residuals(&out("residuals.csv"), &study, &result)
         .context("writing residuals.csv")?;
     if result.trace.t.is_empty() {

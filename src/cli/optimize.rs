@@ -102,7 +102,8 @@ pub fn execute(
             other => anyhow::Error::new(BadInput(other.to_string())),
         }
     };
-    crate::store::check_out_dir(&dir, args.force).map_err(BadInput)?;
+    crate::store::check_out_dir(&dir, args.force, crate::store::RunKind::Search)
+        .map_err(BadInput)?;
     let existing = match SearchCheckpoint::read(&dir) {
         Ok(c) => c,
         // Starting over: whatever the folder held is replaced.
@@ -232,7 +233,10 @@ pub fn execute(
     }
     let columns = out::table_columns(&study, &summary);
     let table = out::table(&study, &summary, &columns);
-    write("table.md", std::fs::write(dir.join("table.md"), &table))?;
+    write(
+        "table.md",
+        crate::store::write_atomic(&dir, "table.md", table.as_bytes()),
+    )?;
     let mut run_json = out::run_json(
         &study,
         &summary,
@@ -243,9 +247,10 @@ pub fn execute(
     run_json["interrupted"] = summary.interrupted.into();
     write(
         "run.json",
-        std::fs::write(
-            dir.join("run.json"),
-            serde_json::to_string_pretty(&run_json)? + "\n",
+        crate::store::write_atomic(
+            &dir,
+            "run.json",
+            (serde_json::to_string_pretty(&run_json)? + "\n").as_bytes(),
         ),
     )?;
     let plot = |name: &str, r: Result<(), crate::report::plot::PlotError>| {

@@ -46,6 +46,10 @@ pub struct MergeArgs {
     /// Folder for the merged results.
     #[arg(long)]
     pub out: PathBuf,
+    /// Write into a folder that holds files pamsnake did not write, or
+    /// another kind of run.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// A word as a POSIX shell reads it back.
@@ -214,7 +218,8 @@ pub fn execute(
         Some(s) => Shard::parse(s).map_err(BadInput)?,
         None => Shard::ALL,
     };
-    crate::store::check_out_dir(&dir, args.force).map_err(BadInput)?;
+    crate::store::check_out_dir(&dir, args.force, crate::store::RunKind::Sweep)
+        .map_err(BadInput)?;
     let mut evaluator = args.backend.open()?;
     let stop = stop()?;
     let total = shard.len(spec.count());
@@ -316,12 +321,19 @@ pub fn execute(
 }
 
 pub fn merge_cmd(args: MergeArgs) -> anyhow::Result<()> {
-    let (report, spec) = merge(&args.dirs, &args.out).map_err(BadInput)?;
+    let (report, spec) = merge(&args.dirs, &args.out, args.force).map_err(BadInput)?;
     let files = heatmap::write_all(&spec, &args.out).map_err(BadInput)?;
-    std::fs::write(
-        args.out.join("merge.json"),
-        serde_json::to_string_pretty(&report)? + "\n",
-    )?;
+    crate::store::write_atomic(
+        &args.out,
+        "merge.json",
+        (serde_json::to_string_pretty(&report)? + "\n").as_bytes(),
+    )
+    .map_err(|e| {
+        BadInput(format!(
+            "cannot write {}: {e}",
+            args.out.join("merge.json").display()
+        ))
+    })?;
     outln!(
         "{} rows of {} expected from {} shard folder(s) into {}",
         report.rows,

@@ -116,6 +116,7 @@ pub fn fitted_toml(study: &FitStudy, r: &FitResult) -> String {
 /// `residuals.csv`: per sample, measured, simulated and residual of every signal.
 pub fn write_residuals(path: &Path, study: &FitStudy, r: &FitResult) -> std::io::Result<()> {
     let exp = &study.experiment;
+    crate::store::make_way(path)?;
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
     let mut header = vec!["t_s".to_string(), "t_sim_s".to_string()];
     let unit = |k: Kind| match k {
@@ -167,6 +168,7 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
     register_font();
     let exp = &study.experiment;
     let tr = &r.trace;
+    crate::store::make_way(path)?;
     let root = BitMapBackend::new(path, (1400, 1000)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((2, 2));
@@ -322,6 +324,7 @@ pub fn profile_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
     let d = study.variables.len();
     let cols = d.min(3);
     let rows = d.div_ceil(cols);
+    crate::store::make_way(path)?;
     let root = BitMapBackend::new(path, (470 * cols as u32, 380 * rows as u32)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((rows, cols));

@@ -26,6 +26,7 @@ struct LineFile {
 
 impl LineFile {
     fn create(path: PathBuf) -> Result<Self, SearchError> {
+        crate::store::make_way(&path).map_err(io(&path))?;
         let file = File::create(&path).map_err(io(&path))?;
         Ok(Self {
             file,

@@ -31,11 +31,13 @@ macro_rules! png_and_svg {
     ($path:expr, $size:expr, |$root:ident| $body:block) => {{
         let path: &std::path::Path = $path;
         $crate::report::plot::register_font();
+        let svg = path.with_extension("svg");
+        $crate::store::make_way(path)?;
+        $crate::store::make_way(&svg)?;
         {
             let $root = plotters::prelude::BitMapBackend::new(path, $size).into_drawing_area();
             (|| -> Result<(), $crate::report::plot::PlotError> { $body })()?;
         }
-        let svg = path.with_extension("svg");
         let $root = plotters::prelude::SVGBackend::new(&svg, $size).into_drawing_area();
         (|| -> Result<(), $crate::report::plot::PlotError> { $body })()
     }};

@@ -14,6 +14,7 @@ use crate::space::constraint_names;
 
 /// Writes rows of evaluations as a CSV with the evaluations.csv columns.
 pub fn write_rows(path: &Path, study: &Study, rows: &[&Evaluated]) -> std::io::Result<()> {
+    crate::store::make_way(path)?;
     let mut w = csv::Writer::from_path(path)?;
     w.write_record(header(study))?;
     // `index` is the evaluation's own (its row in evaluations.csv), for joins.

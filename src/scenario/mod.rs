@@ -517,7 +517,8 @@ impl Scenario {
                 "sim.settle_s",
                 format!(
                     "`sim.settle_s` = {} s must be shorter than `sim.duration_s` = {} s",
-                    sim.settle, sim.duration
+                    num(sim.settle),
+                    num(sim.duration)
                 ),
             ));
         }
@@ -699,18 +700,18 @@ pub const MAX_SAMPLES: f64 = 1e9;
 /// the window, and no more than [`MAX_SAMPLES`].
 fn sample_grid_rule(sim: &SimSettings) -> Result<(), (&'static str, String)> {
     let s = sim.sample_s;
+    let (shown, duration, settle) = (num(s), num(sim.duration), num(sim.settle));
     let path = "sim.sample_s";
     if !(s > 0.0) {
-        return Err((path, format!("`{path}` must be positive, not {s}")));
+        return Err((path, format!("`{path}` must be positive, not {shown}")));
     }
     let whole = |x: f64| (x / s - (x / s).round()).abs() <= 1e-6;
     if sim.duration / s > MAX_SAMPLES {
         return Err((
             path,
             format!(
-                "`{path}` = {s} s gives {:.3e} samples over {} s, more than {MAX_SAMPLES:e}",
-                sim.duration / s,
-                sim.duration
+                "`{path}` = {shown} s gives {:.3e} samples over {duration} s, more than {MAX_SAMPLES:e}",
+                sim.duration / s
             ),
         ));
     }
@@ -718,8 +719,7 @@ fn sample_grid_rule(sim: &SimSettings) -> Result<(), (&'static str, String)> {
         return Err((
             path,
             format!(
-                "`{path}` = {s} s must divide `sim.duration_s` = {} s and `sim.settle_s` = {} s into whole numbers of samples",
-                sim.duration, sim.settle
+                "`{path}` = {shown} s must divide `sim.duration_s` = {duration} s and `sim.settle_s` = {settle} s into whole numbers of samples"
             ),
         ));
     }
@@ -727,7 +727,7 @@ fn sample_grid_rule(sim: &SimSettings) -> Result<(), (&'static str, String)> {
         return Err((
             path,
             format!(
-                "`{path}` = {s} s leaves fewer than 3 samples in the window [{}, {}] s",
+                "`{path}` = {shown} s leaves fewer than 3 samples in the window [{}, {}] s",
                 sim.settle, sim.duration
             ),
         ));

@@ -126,6 +126,7 @@ pub fn stem(h: &HeatmapSpec) -> String {
 
 /// The matrix as CSV: rows are y values, columns x values.
 pub fn write_csv(path: &Path, h: &HeatmapSpec, m: &Matrix) -> csv::Result<()> {
+    crate::store::make_way(path)?;
     let mut w = csv::Writer::from_path(path)?;
     let mut head = vec![format!("{}\\{}", h.y, h.x)];
     head.extend(m.xs.iter().map(|&x| cell(x)));

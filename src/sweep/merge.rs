@@ -38,7 +38,13 @@ pub fn spec_of(dir: &Path) -> Result<SweepSpec, String> {
 }
 
 /// Merges the shard folders `dirs` into `out`.
-pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(MergeReport, SweepSpec), String> {
+/// `force` writes into an `--out` that the output rule would refuse
+/// ([`crate::store::check_out_dir`]).
+pub fn merge(
+    dirs: &[PathBuf],
+    out: &Path,
+    force: bool,
+) -> Result<(MergeReport, SweepSpec), String> {
     if dirs.is_empty() {
         return Err("merge needs at least one run folder".into());
     }
@@ -87,7 +93,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(MergeReport, SweepSpec), S
             }
         }
     }
-    crate::store::check_out_dir(out, false)?;
+    crate::store::check_out_dir(out, force, crate::store::RunKind::Merge)?;
     let expected_header = super::runner::header(&spec);
     let mut readers = Vec::new();
     for (d, c) in dirs.iter().zip(&checkpoints) {
@@ -95,6 +101,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(MergeReport, SweepSpec), S
     }
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let out_path = out.join("results.csv");
+    crate::store::make_way(&out_path)
+        .map_err(|e| format!("cannot write {}: {e}", out_path.display()))?;
     let mut w = csv::Writer::from_path(&out_path)
         .map_err(|e| format!("cannot write {}: {e}", out_path.display()))?;
     w.write_record(&expected_header)
@@ -158,8 +166,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(MergeReport, SweepSpec), S
     w.flush().map_err(|e| e.to_string())?;
     for f in ["source.toml", "overrides.txt", "study.toml"] {
         // What the merged folder was made from, so it can be merged again.
-        std::fs::copy(dirs[0].join(f), out.join(f))
-            .map_err(|e| format!("cannot copy {f} into {}: {e}", out.display()))?;
+        let text = crate::limits::read_named(&dirs[0].join(f))?;
+        crate::store::write_atomic(out, f, text.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", out.join(f).display()))?;
     }
     Ok((report, spec))
 }

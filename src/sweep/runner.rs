@@ -10,7 +10,7 @@ use super::checkpoint::{self, Checkpoint};
 use super::spec::SweepSpec;
 use crate::backends::{BackendError, Evaluator};
 use crate::report::{cell, outcome_cells, outcome_header};
-use crate::store::{Fnv, RunInfo};
+use crate::store::{write_atomic, Fnv, RunInfo};
 
 /// A deterministic share of the indices: those with `index % count == index_of_shard`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -347,11 +347,12 @@ pub fn run(
                 complete: false,
             };
             for (name, bytes) in provenance {
-                std::fs::write(dir.join(name), bytes).map_err(io("write", &dir.join(name)))?;
+                write_atomic(dir, name, bytes).map_err(io("write", &dir.join(name)))?;
             }
-            std::fs::write(
-                dir.join("run.json"),
-                serde_json::to_string_pretty(&info).expect("plain data") + "\n",
+            write_atomic(
+                dir,
+                "run.json",
+                (serde_json::to_string_pretty(&info).expect("plain data") + "\n").as_bytes(),
             )
             .map_err(io("write", &dir.join("run.json")))?;
             // Claim the folder before writing any result, so that a run
@@ -367,8 +368,9 @@ pub fn run(
             cp.rows
         )));
     }
-    std::fs::write(dir.join("study.toml"), &spec.canonical)
+    write_atomic(dir, "study.toml", spec.canonical.as_bytes())
         .map_err(io("write", &dir.join("study.toml")))?;
+    crate::store::make_way(&results).map_err(io("write", &results))?;
     let mut file = OpenOptions::new()
         .create(true)
         .read(true)

@@ -58,14 +58,24 @@ impl Table {
             .from_reader(text.as_bytes());
         let mut records = Vec::new();
         for record in reader.records() {
+            // Lines from the byte offset (the reader's own count is off by
+            // one in CRLF files, as Windows exports of Kinovea write them).
+            // A record's start may fall on the terminator before it.
+            let line_at = |byte: u64| {
+                let mut b = (byte as usize).min(text.len());
+                while b < text.len() && matches!(text.as_bytes()[b], b'\r' | b'\n') {
+                    b += 1;
+                }
+                text[..b].matches('\n').count() + 1
+            };
             let record = record.map_err(|e| {
-                let line = e.position().map(|p| p.line() as usize);
+                let line = e.position().map(|p| line_at(p.byte()));
                 ConfigError::at(origin, line, format!("not a delimited row: {e}"))
             })?;
             if record.iter().all(|c| c.is_empty()) {
                 continue;
             }
-            let line = record.position().map_or(0, |p| p.line() as usize);
+            let line = record.position().map_or(0, |p| line_at(p.byte()));
             records.push((line, record.iter().map(String::from).collect::<Vec<_>>()));
         }
         let headers = records.remove(0).1;
