@@ -1,5 +1,6 @@
 //! The planar N-link snake of docs/model.md §1–§4: parameters, kinematics,
-//! muscle–spring chains, control, friction and the equations of motion.
+//! muscle–spring chains, control, friction, the equations of motion, and the
+//! pneumatic actuation of §10.
 //!
 //! Everything here is SI and f64; this is the reference every other backend
 //! is checked against.
@@ -12,6 +13,7 @@ pub mod friction;
 pub mod kinematics;
 pub mod linearisation;
 pub mod params;
+pub mod pneumatic;
 pub mod recorded;
 
 pub use chain::{ChainSide, ChainState};
