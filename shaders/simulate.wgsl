@@ -53,7 +53,7 @@ struct State {
     acc_vt: Real, acc_vn2: Real, acc_power: Real, acc_saturated: Real,
     last_vt: Real, last_vn2: Real, last_power: Real, last_saturated: Real,
     last_t: Real,
-    max_vt: Real, max_tension: Real, max_contraction: Real,
+    max_vt: Real, max_tension: Real, max_contraction: Real, max_joint: Real,
     first_x: Real, first_y: Real, last_x: Real, last_y: Real,
     k: u32,
     steps: u32,
@@ -659,6 +659,8 @@ fn accumulate(tk: Real) {
     st.last_t = tk;
     st.max_tension = max(st.max_tension, p_max_tension);
     st.max_contraction = max(st.max_contraction, p_max_contraction);
+    // twin: `max_joint` — the largest |φj| of the sampled state (in ys).
+    for (var j = 1u; j < d.links; j++) { st.max_joint = max(st.max_joint, abs(ys[2u + j])); }
     st.last_x = p_com.x;
     st.last_y = p_com.y;
     st.acc_samples += 1.0;

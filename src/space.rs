@@ -47,6 +47,15 @@ impl Variable {
                 "`{name}` sets the step of `sim.integrator = \"rk4\"`, and the scenario's integrator is \"stiff\": varying it would change nothing"
             ));
         }
+        if let Some(mode) =
+            crate::scenario::schema::only_for(key).filter(|&m| m != base.model.actuator)
+        {
+            return Some(format!(
+                "`{name}` is read only with `actuator.kind = \"{}\"`, and the scenario's actuator is \"{}\": varying it would change nothing",
+                mode.name(),
+                base.model.actuator.name()
+            ));
+        }
         if key.section == "gait" && base.model.gait.recorded.is_some() {
             return Some(format!(
                 "`{name}` belongs to the sine gait, and the scenario's gait is recorded: varying it would change nothing"
@@ -72,6 +81,45 @@ pub struct DesignSpace {
     pub h2_bounds: (f64, f64),
     /// Optional largest allowed slip_rms (mm/s).
     pub slip_tolerance: Option<f64>,
+    /// Bounds on metrics (`[search.constraints]`), each an inequality.
+    pub bounds: Vec<MetricBound>,
+}
+
+/// `metric ≤ limit` (or `≥` for a lower bound) in the metric's file unit,
+/// an inequality constraint `g ≤ 0` of a study.
+#[derive(Clone)]
+pub struct MetricBound {
+    pub metric: &'static crate::metrics::Metric,
+    /// Whether the metric must stay at or above `limit` (else at or below).
+    pub lower: bool,
+    pub limit: f64,
+}
+
+/// `max_joint_deg <= 60`: what a study's hash and messages show (the
+/// metric by its column, not its registry entry's function pointer).
+impl std::fmt::Debug for MetricBound {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let op = if self.lower { ">=" } else { "<=" };
+        write!(f, "{} {op} {:?}", self.metric.column, self.limit)
+    }
+}
+
+impl MetricBound {
+    /// The constraint's name in evaluations.csv, e.g. `max_joint_deg_above_max`.
+    pub fn name(&self) -> String {
+        let side = if self.lower { "below_min" } else { "above_max" };
+        format!("{}_{side}", self.metric.column)
+    }
+
+    /// `g ≤ 0` when the bound holds (file units; NaN stays NaN).
+    pub fn g(&self, metrics: &crate::metrics::Metrics) -> f64 {
+        let x = self.metric.in_file_units(metrics);
+        if self.lower {
+            self.limit - x
+        } else {
+            x - self.limit
+        }
+    }
 }
 
 /// A candidate design: its place in the cube, its values, its scenario, and
@@ -132,7 +180,7 @@ pub fn derived_h2(scenario: &Scenario) -> Setting {
 }
 
 /// Names of every constraint a study reports, in order.
-pub fn constraint_names(space: &DesignSpace) -> Vec<&'static str> {
+pub fn constraint_names(space: &DesignSpace) -> Vec<String> {
     let mut names = vec!["h2_minus_h1_half_mm"];
     if space.derive_h2 {
         names.extend(["h2_below_min_mm", "h2_above_max_mm"]);
@@ -141,6 +189,8 @@ pub fn constraint_names(space: &DesignSpace) -> Vec<&'static str> {
     if space.slip_tolerance.is_some() {
         names.push("slip_rms_over_tolerance_mm_s");
     }
+    let mut names: Vec<String> = names.into_iter().map(String::from).collect();
+    names.extend(space.bounds.iter().map(MetricBound::name));
     names
 }
 
@@ -194,6 +244,7 @@ impl DesignSpace {
                 if self.slip_tolerance.is_some() {
                     g.push(f64::NAN);
                 }
+                g.extend(self.bounds.iter().map(|_| f64::NAN));
             }
             Some(o) => {
                 let mean = o.metrics.mean_vt * 1000.0;
@@ -204,6 +255,16 @@ impl DesignSpace {
                     let s = o.metrics.slip_rms * 1000.0 - tol;
                     g.push(s);
                     violation += s.max(0.0);
+                }
+                for b in &self.bounds {
+                    let v = b.g(&o.metrics);
+                    g.push(v);
+                    // A metric the design does not define violates its bound.
+                    violation += if v.is_nan() {
+                        f64::INFINITY
+                    } else {
+                        v.max(0.0)
+                    };
                 }
                 if !o.status.is_ok() {
                     violation = f64::INFINITY;

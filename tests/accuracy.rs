@@ -52,7 +52,12 @@ fn errors(a: &Metrics, r: &Metrics) -> Vec<(f64, f64)> {
         .iter()
         .map(|m| {
             let (a, r) = ((m.get)(a), (m.get)(r));
-            let d = (a - r).abs();
+            // Undefined in both (the pneumatic metrics of a PD design) agrees.
+            let d = if a.is_nan() && r.is_nan() {
+                0.0
+            } else {
+                (a - r).abs()
+            };
             match (m.name, m.unit) {
                 ("saturated_fraction", _) => (d, 2e-3),
                 (_, "mm/s") => (d / r.abs().max(SPEED_FLOOR), 1e-4),
@@ -188,7 +193,14 @@ fn the_step_count_does_not_follow_the_stiffness() {
 }
 
 /// The bits of an outcome: status, every metric (NaN included) and stats.
-fn bits(o: &Outcome) -> (String, [u64; 9], Option<u64>, [u64; 3]) {
+fn bits(
+    o: &Outcome,
+) -> (
+    String,
+    [u64; pamsnake::metrics::METRICS.len()],
+    Option<u64>,
+    [u64; 3],
+) {
     (
         o.status.name().to_string(),
         o.metrics.values().map(f64::to_bits),

@@ -50,6 +50,11 @@ fn json_has_exactly_the_documented_keys() {
         "max_tension_n",
         "max_contraction",
         "saturated_fraction",
+        "max_joint_deg",
+        "air_nl",
+        "exergy_j",
+        "exergy_cost_of_transport",
+        "max_pressure_kpa",
     ];
     expected.sort();
     assert_eq!(keys, expected);
@@ -90,7 +95,10 @@ fn trajectory_and_plot_are_written() {
     assert!(o.status.success(), "{}", stderr(&o));
     let mut reader = csv::Reader::from_path(&csv).unwrap();
     let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
-    assert_eq!(header.len(), pamsnake::report::trajectory::header(3).len());
+    assert_eq!(
+        header.len(),
+        pamsnake::report::trajectory::header(&pamsnake::model::Model::with_links(3)).len()
+    );
     for col in [
         "t_s",
         "phi2_deg",
@@ -378,7 +386,13 @@ fn converge_reports_every_metric_under_tightened_settings() {
         let change = r["relative_change"].as_f64().unwrap();
         assert!(change < 1e-3, "{r}");
         assert_eq!(r["flagged"], false, "{r}");
-        assert!(r["value"].as_f64().unwrap().is_finite());
+        // A PD design has no air, exergy or pressure: null, not a number.
+        let air_only = ["air", "exergy", "exergy_cost_of_transport", "max_pressure"];
+        if air_only.contains(&r["metric"].as_str().unwrap()) {
+            assert!(r["value"].is_null(), "{r}");
+        } else {
+            assert!(r["value"].as_f64().unwrap().is_finite(), "{r}");
+        }
     }
     assert!(!stderr(&o).contains("NOT CONVERGED"));
     // --converge is the f64 reference alone.

@@ -106,6 +106,7 @@ fn state_layout_matches_the_shader() {
         max_vt,
         max_tension,
         max_contraction,
+        max_joint,
         first_x,
         first_y,
         last_x,

@@ -34,6 +34,11 @@ fn every_field_has_one_entry_that_reads_it() {
         max_tension: 7.0,
         max_contraction: 8.0,
         saturated_fraction: 9.0,
+        max_joint: 10.0,
+        air: 11.0,
+        exergy: 12.0,
+        exergy_cost_of_transport: 13.0,
+        max_pressure: 14.0,
     };
     let fields = fields(&m);
     let names: Vec<&str> = fields.iter().map(|(k, _)| k.as_str()).collect();
@@ -68,11 +73,21 @@ fn columns_are_unique_and_name_their_unit() {
             "mm/s" => "_mm_s",
             "J" => "_j",
             "N" => "_n",
+            "NL" => "_nl",
+            "kPa" => "_kpa",
+            "deg" => "_deg",
             "" => "",
             u => panic!("{}: unit {u} has no column suffix rule", m.name),
         };
         assert_eq!(&m.column[m.name.len()..], suffix, "{}", m.name);
-        assert_eq!(m.factor == 1000.0, m.unit == "mm/s", "{}: factor", m.name);
+        // From SI: m/s → mm/s, m³ → litres, Pa → kPa, rad → degrees.
+        let factor = match m.unit {
+            "mm/s" | "NL" => 1000.0,
+            "kPa" => 1e-3,
+            "deg" => 180.0 / std::f64::consts::PI,
+            _ => 1.0,
+        };
+        assert_eq!(m.factor, factor, "{}: factor", m.name);
         assert!(m.floor > 0.0 && m.tolerance.f64_same_steps <= m.tolerance.f64_other_steps);
     }
 }

@@ -91,7 +91,12 @@ fn samples_of_the_sine_drive_the_robot_as_the_sine_does() {
             .iter()
             .zip(a.metrics.values().into_iter().zip(b.metrics.values()))
         {
-            let rel = (x - y).abs() / x.abs().max(1e-12);
+            // Undefined in both (a PD design's air metrics) agrees.
+            let rel = if x.is_nan() && y.is_nan() {
+                0.0
+            } else {
+                (x - y).abs() / x.abs().max(1e-12)
+            };
             assert!(
                 rel < 1e-5,
                 "N={links} {integrator} {name}: sine {x} vs recorded {y} ({rel:.2e})"

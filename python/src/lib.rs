@@ -844,7 +844,7 @@ fn simulate<'py>(
             return Err(raise_config(py, "every must be at least 1", None, None));
         }
         let s = scenario.scenario.clone();
-        let links = s.model.robot.links;
+        let model = s.model.clone();
         let rows = on_thread(
             py,
             || false,
@@ -857,7 +857,7 @@ fn simulate<'py>(
             },
         )?;
         let (rows, outcome) = rows;
-        let header = trajectory::header(links);
+        let header = trajectory::header(&model);
         let d = PyDict::new(py);
         for (c, name) in header.iter().enumerate() {
             if name.starts_with("state") {

@@ -80,6 +80,7 @@ pub fn run(cli: Cli) -> ExitCode {
                         BackendError::CpuIsF64
                             | BackendError::TooManyLinks { .. }
                             | BackendError::Rk4OnGpu
+                            | BackendError::PneumaticOnGpu
                             | BackendError::F32Eps { .. }
                             | BackendError::F32Links { .. }
                     )

@@ -125,7 +125,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut writer = match &args.trajectory {
         Some(p) => Some(TrajectoryWriter::new(
             BufWriter::new(create_file(p)?),
-            scenario.model.robot.links,
+            &scenario.model,
         )?),
         None => None,
     };
@@ -331,6 +331,6 @@ fn print_summary(s: &Scenario, o: &Outcome) {
     for m in &METRICS {
         let (name, v, unit) = (m.name, m.in_file_units(&o.metrics), m.unit);
         let v = m.display(v);
-        outln!("  {name:<19} {v:>12} {unit:<5} {}", m.meaning);
+        outln!("  {name:<24} {v:>12} {unit:<5} {}", m.meaning);
     }
 }

@@ -399,6 +399,10 @@ fn key_unit(name: &str) -> &'static str {
         n if n.ends_with("_hz") => "Hz",
         n if n.ends_with("_kg") => "kg",
         n if n.ends_with("_m_s2") => "m/s²",
+        n if n.ends_with("_kpa") => "kPa",
+        n if n.ends_with("_dm3_s_bar") => "dm³/(s·bar)",
+        n if n.ends_with("_ml") => "mL",
+        n if n.ends_with("_ms") => "ms",
         n if n.ends_with("_s") => "s",
         _ => "dimensionless",
     }
@@ -420,10 +424,16 @@ mod tests {
                 "m_kg" => "kg",
                 "g_m_s2" => "m/s²",
                 "frequency_hz" => "Hz",
+                "joint_damping_nms_per_rad" => "N·m·s/rad",
+                "supply_kpa" => "kPa",
+                "c_dm3_s_bar" => "dm³/(s·bar)",
+                "dead_ml" => "mL",
+                "switch_ms" => "ms",
                 n if n.ends_with("_deg") => "deg",
                 n if n.ends_with("_mm") => "mm",
                 n if n.ends_with("_s") => "s",
-                "contraction_limit" | "mu_n" | "mu_f" | "mu_b" | "rtol" | "atol" => "dimensionless",
+                "contraction_limit" | "mu_n" | "mu_f" | "mu_b" | "rtol" | "atol" | "duty"
+                | "end_k" | "b" | "polytropic_n" => "dimensionless",
                 other => panic!("`{other}`: which unit is its axis in?"),
             };
             assert_eq!(key_unit(k.name), want, "{}", k.path());

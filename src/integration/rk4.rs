@@ -63,6 +63,21 @@ impl<R: Real> Rk4<R> {
         }
     }
 
+    /// Every lane's muscles run on air with the numbers `air` (docs/model.md
+    /// §10): the state gains the muscles' pressures (no lane is running).
+    pub fn set_air(&mut self, air: crate::model::pneumatic::Air<R>) {
+        self.dynamics.set_air(air);
+        let (dim, z) = (self.dynamics.states(), R::zero());
+        self.y = vec![z; dim];
+        self.k = std::array::from_fn(|_| vec![z; dim]);
+        self.tmp = vec![z; dim];
+    }
+
+    /// Lane `i` takes the pneumatic numbers `a` (after [`Rk4::set_air`]).
+    pub fn load_air(&mut self, i: usize, a: &crate::model::pneumatic::Air<f64>) {
+        self.dynamics.set_air_lane(i, a);
+    }
+
     /// Lane `i` takes the design `p` on `schedule`'s grid.
     pub fn load(&mut self, i: usize, p: &Params<f64>, schedule: &Schedule) {
         self.dynamics.set_lane(i, p);
@@ -71,10 +86,13 @@ impl<R: Real> Rk4<R> {
         self.first.set_lane(i, schedule.first_sample as f64);
     }
 
-    /// Starts the lanes of `started` from `initial = [q, q̇]` at step 0,
-    /// their metrics cleared; the other lanes are left as they are.
+    /// Starts the lanes of `started` from `initial = [q, q̇]` (and the
+    /// muscles at the atmosphere's pressure, unless `initial` gives theirs)
+    /// at step 0, their metrics cleared; the other lanes are left as they are.
     pub fn start(&mut self, started: R::Mask, initial: &[f64]) {
-        for (y, &y0) in self.y.iter_mut().zip(initial) {
+        let rest = crate::model::pneumatic::P_A;
+        for (c, y) in self.y.iter_mut().enumerate() {
+            let y0 = initial.get(c).copied().unwrap_or(rest);
             *y = R::select(started, R::splat(y0), *y);
         }
         self.acc.clear(started);
@@ -103,7 +121,7 @@ impl<R: Real> Rk4<R> {
     pub fn step(&mut self, observe: &mut impl FnMut(R, R, &[R], &Dynamics<R>, R::Mask)) {
         let (z, one) = (R::zero(), R::splat(1.0));
         let dim = self.y.len();
-        let n = dim / 2;
+        let n = self.dynamics.dofs();
         let links = self.dynamics.links();
         let running = self.running();
         let (dt, step) = (self.dt, self.step);
@@ -119,8 +137,13 @@ impl<R: Real> Rk4<R> {
         let take = live & step.ge(self.first);
         let p = *self.dynamics.params();
         let probe = &self.dynamics.probe;
-        self.acc
-            .add(t, &p, probe, &self.y[n + 3..n + 2 + links], take);
+        self.acc.add(
+            t,
+            &p,
+            probe,
+            [&self.y[3..2 + links], &self.y[n + 3..n + 2 + links]],
+            take,
+        );
         observe(step, t, &self.y, &self.dynamics, live);
         let end = live & step.ge(self.n_steps);
         self.code = R::select(end, R::splat(DONE), self.code);
@@ -161,11 +184,7 @@ pub fn outcome_of(rk4: &Rk4<impl Real>, i: usize, model: &Model, schedule: &Sche
     Outcome::of_lane(
         rk4.code.lane(i),
         rk4.at.lane(i),
-        || {
-            rk4.acc
-                .lane(i)
-                .finish(&model.robot, model.ground.g, schedule.sampled_time)
-        },
+        || rk4.acc.lane(i).finish(model, schedule.sampled_time),
         Stats {
             integrator: Integrator::Rk4,
             steps,
@@ -187,6 +206,9 @@ pub fn simulate_rk4(
 ) -> Outcome {
     let mut rk4 = Rk4::<f64>::new(Params::of(model), model.robot.links);
     rk4.dynamics.set_gait(&model.gait);
+    if model.actuator == crate::model::Actuator::Pneumatic {
+        rk4.set_air(crate::model::pneumatic::Air::of(model));
+    }
     rk4.load(0, &Params::of(model), schedule);
     rk4.start(true, initial);
     let mut shown = |n: f64, t, y: &[f64], d: &Dynamics<f64>, live| {

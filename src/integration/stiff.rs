@@ -48,7 +48,9 @@ use super::outcome::code;
 use super::{Outcome, SampleGrid, SimSettings, Stats};
 use crate::linalg::{lu_factor, lu_solve};
 use crate::metrics::Accumulator;
-use crate::model::{Dynamics, Model, Params};
+use crate::model::dynamics::AirCoupling;
+use crate::model::pneumatic::{Air, P_A};
+use crate::model::{Actuator, Dynamics, Model, Params};
 use crate::real::{Mask, Real};
 
 /// Kværnø's ESDIRK 3(2): `Y_1 = y`, and for i = 2, 3, 4
@@ -244,6 +246,10 @@ pub struct Stiff<R: Real> {
     mass: Vec<R>,
     damping: Vec<R>,
     stiffness: Vec<R>,
+    /// The muscles' pressure couplings at `y` (pneumatic only).
+    air: Vec<AirCoupling<R>>,
+    /// Per muscle, `1 / (1 − hγ ∂ṗ/∂p)` of the attempt.
+    air_pivot: Vec<R>,
     w: Vec<R>,
     rhs: Vec<R>,
 }
@@ -277,24 +283,63 @@ impl<R: Real> Stiff<R> {
             },
             tab: Tableau::kvaerno3(),
             n,
-            scale: vec![one; 2 * n],
-            y: vec![z; 2 * n],
-            f: vec![z; 2 * n],
-            y1: vec![z; 2 * n],
-            f1: vec![z; 2 * n],
-            ys: vec![z; 2 * n],
-            fs: vec![z; 2 * n],
-            base: vec![z; 2 * n],
-            weight: vec![z; 2 * n],
-            u: std::array::from_fn(|_| vec![z; 2 * n]),
+            scale: Vec::new(),
+            y: Vec::new(),
+            f: Vec::new(),
+            y1: Vec::new(),
+            f1: Vec::new(),
+            ys: Vec::new(),
+            fs: Vec::new(),
+            base: Vec::new(),
+            weight: Vec::new(),
+            u: std::array::from_fn(|_| Vec::new()),
             mass: vec![z; n * n],
             damping: vec![z; n * n],
             stiffness: vec![z; n * n],
+            air: Vec::new(),
+            air_pivot: Vec::new(),
             w: vec![z; n * n],
             rhs: vec![z; n],
         };
-        stiff.rescale();
+        stiff.resize();
         stiff
+    }
+
+    /// Every lane's muscles run on air with the numbers `air` (docs/model.md
+    /// §10): the state gains the muscles' pressures (no lane is running).
+    pub fn set_air(&mut self, air: Air<R>) {
+        self.dynamics.set_air(air);
+        self.resize();
+    }
+
+    /// Lane `i` takes the pneumatic numbers `a` (after [`Stiff::set_air`]).
+    pub fn load_air(&mut self, i: usize, a: &Air<f64>) {
+        self.dynamics.set_air_lane(i, a);
+    }
+
+    /// Sizes the state's buffers for the dynamics' state.
+    fn resize(&mut self) {
+        let (z, one) = (R::zero(), R::splat(1.0));
+        let states = self.dynamics.states();
+        for v in [
+            &mut self.scale,
+            &mut self.y,
+            &mut self.f,
+            &mut self.y1,
+            &mut self.f1,
+            &mut self.ys,
+            &mut self.fs,
+            &mut self.base,
+            &mut self.weight,
+        ] {
+            *v = vec![z; states];
+        }
+        self.scale.fill(one);
+        self.u = std::array::from_fn(|_| vec![z; states]);
+        let muscles = self.dynamics.pressures();
+        self.air = vec![AirCoupling::default(); muscles];
+        self.air_pivot = vec![z; muscles];
+        self.rescale();
     }
 
     /// Lane `i` takes the design `p` and the settings `sim` (its run starts
@@ -306,11 +351,17 @@ impl<R: Real> Stiff<R> {
     }
 
     /// The absolute tolerance's scales: lengths scale with h1, angles with
-    /// 1 rad; rates per second.
+    /// 1 rad; rates per second; pressures with the atmosphere's.
     fn rescale(&mut self) {
         let (n, h1) = (self.n, self.dynamics.params().h1);
         for (c, s) in self.scale.iter_mut().enumerate() {
-            *s = if c % n < 2 { h1 } else { R::splat(1.0) };
+            *s = if c >= 2 * n {
+                R::splat(P_A)
+            } else if c % n < 2 {
+                h1
+            } else {
+                R::splat(1.0)
+            };
         }
     }
 
@@ -364,8 +415,11 @@ impl<R: Real> Stiff<R> {
     pub fn start(&mut self, started: R::Mask) {
         let (z, one) = (R::zero(), R::splat(1.0));
         let sel = |a: R, b: R| R::select(started, a, b);
-        for y in &mut self.y1 {
-            *y = sel(z, *y);
+        // At rest, aligned, at the origin; the muscles at the atmosphere's pressure.
+        let n = self.n;
+        for (c, y) in self.y1.iter_mut().enumerate() {
+            let rest = if c >= 2 * n { R::splat(P_A) } else { z };
+            *y = sel(rest, *y);
         }
         self.acc.clear(started);
         let l = &mut self.lanes;
@@ -396,7 +450,6 @@ impl<R: Real> Stiff<R> {
     ) {
         let (z, one) = (R::zero(), R::splat(1.0));
         let sel = |m: R::Mask, a: R, b: R| R::select(m, a, b);
-        let n = self.n;
         let ctl = self.ctl;
         let Lanes {
             mut t,
@@ -423,7 +476,7 @@ impl<R: Real> Stiff<R> {
             code = sel(broke, R::splat(DIVERGED), code);
             at = sel(broke, t_next, at);
             let moved = pending & ok;
-            for c in 0..2 * n {
+            for c in 0..self.y.len() {
                 self.y[c] = sel(moved, self.y1[c], self.y[c]);
                 self.f[c] = sel(moved, self.f1[c], self.f[c]);
             }
@@ -520,6 +573,15 @@ impl<R: Real> Stiff<R> {
         for (dst, &src) in self.stiffness.iter_mut().zip(&d.lin.stiffness) {
             *dst = R::select(lanes, src, *dst);
         }
+        for (dst, src) in self.air.iter_mut().zip(&d.lin.air) {
+            let keep = |new: R, old: R| R::select(lanes, new, old);
+            *dst = AirCoupling {
+                force: keep(src.force, dst.force),
+                angle: keep(src.angle, dst.angle),
+                rate: keep(src.rate, dst.rate),
+                pressure: keep(src.pressure, dst.pressure),
+            };
+        }
     }
 
     /// One step attempt of size h from `(t, y)`: `y1`, the scaled error
@@ -533,21 +595,29 @@ impl<R: Real> Stiff<R> {
         let (z, one) = (R::zero(), R::splat(1.0));
         let hg = h * R::splat(tab.gamma);
         let inv_hg = one / hg;
-        // W = M/(hγ) + K + hγ P.
+        let states = self.y.len();
+        // W = M/(hγ) + K + hγ P; with air, minus each muscle's pressure
+        // eliminated: hγ E (∂ṗ/∂φ̇ + hγ ∂ṗ/∂φ) / (1 − hγ ∂ṗ/∂p) on its joint.
         for c in 0..n * n {
             self.w[c] = self.mass[c] * inv_hg + self.damping[c] + hg * self.stiffness[c];
+        }
+        for (m, a) in self.air.iter().enumerate() {
+            let c = 3 + m / 2;
+            let pivot = one / (one - hg * a.pressure);
+            self.air_pivot[m] = pivot;
+            self.w[c * n + c] -= hg * a.force * (a.rate + hg * a.angle) * pivot;
         }
         let ok = lu_factor(&mut self.w, n);
         let mut converged = R::Mask::splat(true);
         let mut rhs = z;
         // Error weights from y: the scale of each component.
-        for c in 0..2 * n {
+        for c in 0..states {
             self.weight[c] = one / (ctl.atol * self.scale[c] + ctl.rtol * self.y[c].abs());
         }
         self.u[0].copy_from_slice(&self.f);
         for i in 1..4 {
             // base = y + h Σ_{j<i} a_ij F_j; first guess Y_i = base + hγ F_{i−1}.
-            for c in 0..2 * n {
+            for c in 0..states {
                 let mut b = self.y[c];
                 for j in 0..i {
                     b += h * R::splat(tab.a[i][j]) * self.u[j][c];
@@ -586,8 +656,31 @@ impl<R: Real> Stiff<R> {
                     }
                     self.rhs[a] = force[a] + mv - pq;
                 }
+                // g_p = base_p + hγ ṗ(Z) − Z_p.
+                for (m, &rate) in self.dynamics.pressure_rates().iter().enumerate() {
+                    let c = 2 * n + m;
+                    self.fs[c] = self.base[c] + hg * rate - self.ys[c];
+                }
+                // The pressures' share: E (g_p + hγ ∂ṗ/∂φ g_q) / (1 − hγ ∂ṗ/∂p).
+                for (m, a) in self.air.iter().enumerate() {
+                    let c = 3 + m / 2;
+                    let gp = self.fs[2 * n + m];
+                    self.rhs[c] += a.force * (gp + hg * a.angle * self.fs[c]) * self.air_pivot[m];
+                }
                 lu_solve(&self.w, n, &mut self.rhs);
                 let mut sum = z;
+                for (m, a) in self.air.iter().enumerate() {
+                    let c = 3 + m / 2;
+                    let dv = self.rhs[c];
+                    let gq = self.fs[c];
+                    let gp = self.fs[2 * n + m];
+                    let dp = (gp + hg * a.angle * gq + hg * (hg * a.angle + a.rate) * dv)
+                        * self.air_pivot[m];
+                    let s = 2 * n + m;
+                    self.ys[s] = R::select(active, self.ys[s] + dp, self.ys[s]);
+                    let r = dp * self.weight[s];
+                    sum += r * r;
+                }
                 for a in 0..n {
                     let dv = self.rhs[a];
                     let dq = self.fs[a] + hg * dv;
@@ -597,7 +690,7 @@ impl<R: Real> Stiff<R> {
                         sum += r * r;
                     }
                 }
-                let norm = (sum / R::splat((2 * n) as f64)).sqrt();
+                let norm = (sum / R::splat(states as f64)).sqrt();
                 // Converged when the remaining error, estimated from the
                 // contraction rate θ as θ/(1 − θ)·|Δ|, is small.
                 let rate = norm / last;
@@ -615,7 +708,7 @@ impl<R: Real> Stiff<R> {
             }
             converged = converged & done;
             // F_i from the stage equation, exact for the converged Y_i.
-            for c in 0..2 * n {
+            for c in 0..states {
                 self.u[i][c] = (self.ys[c] - self.base[c]) * inv_hg;
             }
             if i == 2 {
@@ -624,13 +717,13 @@ impl<R: Real> Stiff<R> {
         }
         // y1 = Y_4, the embedded solution Y_3 (kept in y1 so far).
         let mut sum = z;
-        for c in 0..2 * n {
+        for c in 0..states {
             let r = (self.ys[c] - self.y1[c]) * self.weight[c];
             sum += r * r;
             self.y1[c] = self.ys[c];
         }
         Attempt {
-            err: (sum / R::splat((2 * n) as f64)).sqrt(),
+            err: (sum / R::splat(states as f64)).sqrt(),
             factorised: ok,
             converged,
             rhs,
@@ -657,7 +750,7 @@ impl<R: Real> Stiff<R> {
             tk,
             &p,
             &self.dynamics.probe,
-            &self.y[n + 3..n + 2 + links],
+            [&self.y[3..2 + links], &self.y[n + 3..n + 2 + links]],
             take,
         );
         let shown = if from_start { lanes } else { take };
@@ -678,6 +771,9 @@ pub fn simulate_stiff(
 ) -> Outcome {
     let mut stiff = Stiff::<f64>::new(Params::of(model), model.robot.links, Control::splat(sim));
     stiff.dynamics.set_gait(&model.gait);
+    if model.actuator == Actuator::Pneumatic {
+        stiff.set_air(Air::of(model));
+    }
     let fin = stiff.run(from_start, |t, y, d, _| observe(t, y, d));
     outcome(model, sim, &fin, &stiff.acc)
 }
@@ -693,7 +789,7 @@ pub fn outcome(
     Outcome::of_lane(
         fin.code,
         fin.at,
-        || acc.finish(&model.robot, model.ground.g, grid.sampled_time),
+        || acc.finish(model, grid.sampled_time),
         Stats {
             integrator: super::Integrator::Stiff,
             steps: fin.steps as u64,

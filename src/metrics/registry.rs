@@ -59,7 +59,8 @@ impl Metric {
 
     /// `|a − b| / max(|b|, floor)` (SI values; 0 when equal, infinities too).
     pub fn relative_difference(&self, a: f64, b: f64) -> f64 {
-        if a == b {
+        // Equal, or undefined in both (the pneumatic metrics of a PD design).
+        if a == b || (a.is_nan() && b.is_nan()) {
             return 0.0;
         }
         let abs = (a - b).abs();
@@ -100,7 +101,7 @@ const TOLERANCE: Tolerance = Tolerance {
 };
 
 /// Every metric, in the order of [`Metrics`]'s fields and of the files.
-pub const METRICS: [Metric; 9] = [
+pub const METRICS: [Metric; 14] = [
     Metric {
         name: "mean_vt",
         column: "mean_vt_mm_s",
@@ -212,6 +213,66 @@ pub const METRICS: [Metric; 9] = [
             f32: 5e-3,
         },
         get: |m| m.saturated_fraction,
+    },
+    Metric {
+        name: "max_joint",
+        column: "max_joint_deg",
+        unit: "deg",
+        symbol: "|φ|_max",
+        meaning: "largest joint angle (the chains hold to ~60°)",
+        factor: 180.0 / std::f64::consts::PI,
+        sense: Sense::Minimize,
+        floor: 1e-3,
+        tolerance: TOLERANCE,
+        get: |m| m.max_joint,
+    },
+    Metric {
+        name: "air",
+        column: "air_nl",
+        unit: "NL",
+        symbol: "V_air",
+        meaning: "air drawn from the supply, normal litres (pneumatic)",
+        factor: 1000.0,
+        sense: Sense::Minimize,
+        floor: 1e-9,
+        tolerance: TOLERANCE,
+        get: |m| m.air,
+    },
+    Metric {
+        name: "exergy",
+        column: "exergy_j",
+        unit: "J",
+        symbol: "E_x",
+        meaning: "isothermal exergy of that air, what a compressor supplies (pneumatic)",
+        factor: 1.0,
+        sense: Sense::Minimize,
+        floor: 1e-6,
+        tolerance: TOLERANCE,
+        get: |m| m.exergy,
+    },
+    Metric {
+        name: "exergy_cost_of_transport",
+        column: "exergy_cost_of_transport",
+        unit: "",
+        symbol: "CoT_x",
+        meaning: "E_x / (N m g · distance) (pneumatic)",
+        factor: 1.0,
+        sense: Sense::Minimize,
+        floor: 1e-3,
+        tolerance: TOLERANCE,
+        get: |m| m.exergy_cost_of_transport,
+    },
+    Metric {
+        name: "max_pressure",
+        column: "max_pressure_kpa",
+        unit: "kPa",
+        symbol: "p_max",
+        meaning: "largest muscle gauge pressure (pneumatic)",
+        factor: 1e-3,
+        sense: Sense::Minimize,
+        floor: 1.0,
+        tolerance: TOLERANCE,
+        get: |m| m.max_pressure,
     },
 ];
 

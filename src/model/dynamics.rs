@@ -10,7 +10,8 @@
 use super::chain::{self, ChainSide, SIDES};
 use super::kinematics::{along, right, to_world};
 use super::linearisation::{self, LinkFriction, Suffix};
-use super::{control, friction, Model, Params};
+use super::pneumatic::{self, muscle_state, Air, MuscleState};
+use super::{control, friction, Actuator, Model, Params};
 use crate::linalg::{cholesky_factor, cholesky_solve_factored};
 use crate::real::{Mask, Real};
 
@@ -23,6 +24,9 @@ pub struct Probe<R: Real> {
     pub tau: Vec<R>,
     /// Per joint: the right and left chains.
     pub chains: Vec<[ChainSide<R>; 2]>,
+    /// Per joint, with the pneumatic actuator: the right and left muscles
+    /// (pressure, chain, valve command, flow); empty with the PD one.
+    pub muscles: Vec<[MuscleState<R>; 2]>,
     /// Per link: body-frame velocity of its centre `(v_n, v_t)` (m/s).
     pub link_velocity: Vec<[R; 2]>,
     /// Heading `θ̄ = (1/N) Σ θi` (16) (rad).
@@ -46,7 +50,28 @@ pub struct Linearisation<R> {
     pub damping: Vec<R>,
     /// P, row-major n×n, full.
     pub stiffness: Vec<R>,
+    /// Per muscle (joint j's right and left at 2(j − 1) and 2(j − 1) + 1),
+    /// with the pneumatic actuator: how its pressure and joint j's angle
+    /// and rate move each other.
+    pub air: Vec<AirCoupling<R>>,
 }
+
+/// One muscle's share of the linearisation (docs/model.md §10): its
+/// pressure acts on Q_φj alone, and its ṗ depends on φj, φ̇j and its own p.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct AirCoupling<R> {
+    /// `∂Q_φj/∂p = −∂d/∂φ · k lm0 ε_p` (analytic).
+    pub force: R,
+    /// `∂ṗ/∂φj`, by a forward difference in φj (as P's chains).
+    pub angle: R,
+    /// `∂ṗ/∂φ̇j = ∂ṗ/∂ḋ · ∂d/∂φ` (analytic: ṗ is affine in ḋ).
+    pub rate: R,
+    /// `∂ṗ/∂p`, by a forward difference in p.
+    pub pressure: R,
+}
+
+/// The pressure step of ṗ's forward difference, relative to max(p, P_a).
+pub const PRESSURE_STEP: f64 = 1e-7;
 
 /// The angle step of the chains' forward differences in P (rad).
 pub const ANGLE_STEP: f64 = 1e-7;
@@ -73,6 +98,11 @@ pub struct Dynamics<R: Real> {
     wave: control::Wave<R>,
     /// A recorded target replacing the sine wave, when the design has one.
     recorded: Option<crate::model::fourier::Wave<R>>,
+    /// The pneumatic actuator's numbers, when the designs are pneumatic:
+    /// then the state carries each muscle's absolute pressure after q̇.
+    air: Option<Air<R>>,
+    /// ṗ of every muscle at the last evaluation.
+    pressure_rate: Vec<R>,
     links: usize,
     n: usize,
     theta: Vec<R>,
@@ -104,7 +134,53 @@ impl<R: Real> Dynamics<R> {
     pub fn new(model: &Model) -> Self {
         let mut d = Self::with_params(Params::splat(model), model.robot.links);
         d.set_gait(&model.gait);
+        if model.actuator == Actuator::Pneumatic {
+            d.set_air(Air::splat(model));
+        }
         d
+    }
+
+    /// Drives the muscles with air (docs/model.md §10): the state grows by
+    /// one absolute pressure per muscle, 2(N − 1) after `[q, q̇]`.
+    pub fn set_air(&mut self, air: Air<R>) {
+        let muscles = 2 * (self.links - 1);
+        let z = R::zero();
+        self.air = Some(air);
+        self.pressure_rate = vec![z; muscles];
+        self.lin.air = vec![AirCoupling::default(); muscles];
+        self.probe.muscles = vec![[MuscleState::default(); 2]; self.links - 1];
+    }
+
+    /// Lane `i` takes the pneumatic numbers `a` (after [`Dynamics::set_air`]).
+    pub fn set_air_lane(&mut self, i: usize, a: &Air<f64>) {
+        if let Some(air) = self.air.as_mut() {
+            air.set_lane(i, a);
+        }
+    }
+
+    /// Whether the muscles run on air.
+    #[inline(always)]
+    pub fn pneumatic(&self) -> bool {
+        self.air.is_some()
+    }
+
+    /// The number of muscle pressures in the state (0 with the PD actuator).
+    #[inline(always)]
+    pub fn pressures(&self) -> usize {
+        self.pressure_rate.len()
+    }
+
+    /// The state's length: `[q, q̇]` and the pressures.
+    #[inline(always)]
+    pub fn states(&self) -> usize {
+        2 * self.n + self.pressures()
+    }
+
+    /// ṗ of every muscle at the last evaluation (also after
+    /// [`Dynamics::net_force`]).
+    #[inline(always)]
+    pub fn pressure_rates(&self) -> &[R] {
+        &self.pressure_rate
     }
 
     /// Follows `gait`'s recorded target, if it has one (the sine otherwise).
@@ -122,6 +198,8 @@ impl<R: Real> Dynamics<R> {
         Self {
             wave: control::Wave::new(&p, joints),
             recorded: None,
+            air: None,
+            pressure_rate: Vec::new(),
             p,
             links,
             n,
@@ -138,11 +216,13 @@ impl<R: Real> Dynamics<R> {
             lin: Linearisation {
                 damping: vec![z; n * n],
                 stiffness: vec![z; n * n],
+                air: Vec::new(),
             },
             probe: Probe {
                 target: vec![(z, z); joints],
                 tau: vec![z; joints],
                 chains: vec![[ChainSide::default(); 2]; joints],
+                muscles: Vec::new(),
                 link_velocity: vec![[z; 2]; links],
                 heading: z,
                 com: [z; 2],
@@ -179,7 +259,7 @@ impl<R: Real> Dynamics<R> {
         &self.mass
     }
 
-    /// The state derivative `dy = [q̇, q̈]` at time t, filling `self.probe`.
+    /// The state derivative `dy = [q̇, q̈, ṗ]` at time t, filling `self.probe`.
     /// The mask is clear in lanes whose mass matrix could not be factorised.
     #[inline(always)]
     pub fn derivative(&mut self, t: R, y: &[R], dy: &mut [R]) -> R::Mask {
@@ -220,7 +300,8 @@ impl<R: Real> Dynamics<R> {
     #[inline(always)]
     fn evaluate_inlined(&mut self, t: R, y: &[R], dy: &mut [R], mode: Mode) -> R::Mask {
         let n = self.n;
-        let (q, qd) = y.split_at(n);
+        let (q, rest) = y.split_at(n);
+        let (qd, pressures) = rest.split_at(n);
         let linearise = mode == Mode::Linearise;
         if linearise {
             self.lin.damping.fill(R::zero());
@@ -231,25 +312,34 @@ impl<R: Real> Dynamics<R> {
         self.bias_forces();
         self.add_friction(linearise);
         self.apply_link_forces();
-        self.add_chains(t, q, qd, linearise);
+        if self.air.is_some() {
+            self.add_muscles(t, q, qd, pressures, linearise);
+        } else {
+            self.add_chains(t, q, qd, linearise);
+        }
         if mode == Mode::NetForce {
             return R::Mask::splat(true);
         }
         self.observe_body(q);
         dy[..n].copy_from_slice(qd);
         let ok = self.solve_accelerations();
-        dy[n..].copy_from_slice(&self.rhs);
+        dy[n..2 * n].copy_from_slice(&self.rhs);
+        dy[2 * n..].copy_from_slice(&self.pressure_rate);
         ok
     }
 
-    /// The generalised force Q(t, q, q̇) of friction and chains, into `rhs`.
+    /// The generalised force Q(t, q, q̇, p) of friction and chains, into `rhs`.
     #[inline(always)]
-    fn forces(&mut self, t: R, q: &[R], qd: &[R]) {
+    fn forces(&mut self, t: R, q: &[R], qd: &[R], pressures: &[R]) {
         self.kinematics(q, qd);
         self.link_force.fill([R::zero(); 2]);
         self.add_friction(false);
         self.apply_link_forces();
-        self.add_chains(t, q, qd, false);
+        if self.air.is_some() {
+            self.add_muscles(t, q, qd, pressures, false);
+        } else {
+            self.add_chains(t, q, qd, false);
+        }
     }
 
     /// Solves `M q̈ = Q − b` in place of `rhs`. The translational block of M
@@ -486,6 +576,81 @@ impl<R: Real> Dynamics<R> {
         }
     }
 
+    /// The pneumatic actuator's chains (docs/model.md §10): each muscle's
+    /// valve follows the schedule at joint j's phase `ψ_j = ω t + (j − 1) β`,
+    /// its tension follows from its pressure and the span, and its pressure
+    /// from the flow and the volume change; viscous damping on each joint.
+    /// With `linearise`, K gains the damping, P the chains' slope in φj at
+    /// fixed pressures (a forward difference, as in [`Dynamics::add_chains`]),
+    /// and `lin.air` each muscle's couplings.
+    #[inline(always)]
+    fn add_muscles(&mut self, t: R, q: &[R], qd: &[R], pressures: &[R], linearise: bool) {
+        let p = self.p;
+        let Some(air) = self.air else { return };
+        let n = self.n;
+        let (sin_step, cos_step) = step_sin_cos(ANGLE_STEP);
+        let (sin_step, cos_step) = (R::splat(sin_step), R::splat(cos_step));
+        let half = R::splat(0.5);
+        for j in 1..self.links {
+            let phi_dot = qd[2 + j];
+            let ((s0, c0), (s1, c1)) = (self.trig[j - 1], self.trig[j]);
+            let (sin_phi, cos_phi) = (s1 * c0 - c1 * s0, c1 * c0 + s1 * s0);
+            let phase = p.omega * t + R::splat((j - 1) as f64) * p.phase;
+            let u = pneumatic::valve_commands(phase, air.duty, air.switch_phase);
+            let c = 2 + j;
+            let (mut pull, mut pull_moved) = (R::zero(), R::zero());
+            let (stepped_sin, stepped_cos) = (
+                sin_phi * cos_step + cos_phi * sin_step,
+                cos_phi * cos_step - sin_phi * sin_step,
+            );
+            for idx in 0..2 {
+                let m = 2 * (j - 1) + idx;
+                let pressure = pressures[m];
+                let (d, dd) = chain::span(SIDES[idx], sin_phi, cos_phi, p.w, p.h2);
+                let state = muscle_state(&air, d, dd * phi_dot, pressure, u[idx], p.k, p.ls0);
+                let tension = state.chain.tension;
+                self.rhs[c] -= tension * dd;
+                pull += tension * dd;
+                self.pressure_rate[m] = state.rate;
+                self.probe.chains[j - 1][idx] = ChainSide {
+                    d,
+                    dd,
+                    tension,
+                    activated: u[idx].ge(half),
+                    contracting: state.chain.active,
+                    limit: state.chain.out_of_stroke,
+                };
+                self.probe.muscles[j - 1][idx] = state;
+                if linearise {
+                    // The step actually taken, exact in the arithmetic at hand.
+                    let taken = (q[2 + j] + R::splat(ANGLE_STEP)) - q[2 + j];
+                    let (d2, dd2) = chain::span(SIDES[idx], stepped_sin, stepped_cos, p.w, p.h2);
+                    let moved = muscle_state(&air, d2, dd2 * phi_dot, pressure, u[idx], p.k, p.ls0);
+                    pull_moved += moved.chain.tension * dd2;
+                    let raised = pressure
+                        + pressure.abs().max(R::splat(pneumatic::P_A)) * R::splat(PRESSURE_STEP);
+                    let rise = raised - pressure;
+                    let pumped = muscle_state(&air, d, dd * phi_dot, raised, u[idx], p.k, p.ls0);
+                    self.lin.air[m] = AirCoupling {
+                        force: -(dd * p.k * air.muscle.lm0 * state.chain.eps_p),
+                        angle: (moved.rate - state.rate) / taken,
+                        rate: state.rate_ddot * dd,
+                        pressure: (pumped.rate - state.rate) / rise,
+                    };
+                    if idx == 1 {
+                        self.lin.stiffness[c * n + c] += (pull_moved - pull) / taken;
+                    }
+                }
+            }
+            self.rhs[c] -= air.joint_damping * phi_dot;
+            if linearise {
+                self.lin.damping[c * n + c] += air.joint_damping;
+            }
+            self.probe.target[j - 1] = (R::zero(), R::zero());
+            self.probe.tau[j - 1] = R::zero();
+        }
+    }
+
     /// Heading, centre of mass and forward speed (16)–(18).
     #[inline(always)]
     fn observe_body(&mut self, q: &[R]) {
@@ -570,14 +735,15 @@ impl Dynamics<f64> {
     /// The generalised force Q(t, q, q̇) alone (friction and chains), for
     /// checking the linearisation against finite differences.
     pub fn generalised_force(&mut self, t: f64, y: &[f64]) -> Vec<f64> {
-        let (q, qd) = y.split_at(self.n);
-        self.forces(t, q, qd);
+        let (q, rest) = y.split_at(self.n);
+        let (qd, pressures) = rest.split_at(self.n);
+        self.forces(t, q, qd, pressures);
         self.rhs.clone()
     }
 
     /// `K = −∂Q/∂q̇` and `P = −∂Q/∂q`, both full, at `(t, y)`.
     pub fn linearisation(&mut self, t: f64, y: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let mut dy = vec![0.0; 2 * self.n];
+        let mut dy = vec![0.0; self.states()];
         self.linearise(t, y, &mut dy);
         (
             symmetric(&self.lin.damping, self.n),

@@ -18,4 +18,4 @@ pub mod recorded;
 
 pub use chain::{ChainSide, ChainState};
 pub use dynamics::{Dynamics, Linearisation, Probe};
-pub use params::{Control, Gait, Ground, Model, Params, Robot};
+pub use params::{Actuator, Control, Gait, Ground, Model, Params, Pneumatic, Robot};

@@ -131,12 +131,105 @@ impl Default for Control {
 }
 
 /// Everything the equations of motion depend on.
+/// How the muscles are driven: §3's PD torque law turned into commanded
+/// tensions (the default), or §10's McKibben muscles on valves and air.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Actuator {
+    #[default]
+    Pd,
+    Pneumatic,
+}
+
+impl Actuator {
+    /// The names in scenario files, `[actuator] kind`.
+    pub const NAMES: [&'static str; 2] = ["pd", "pneumatic"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Actuator::Pd => "pd",
+            Actuator::Pneumatic => "pneumatic",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "pd" => Some(Actuator::Pd),
+            "pneumatic" => Some(Actuator::Pneumatic),
+            _ => None,
+        }
+    }
+}
+
+/// The pneumatic mode's parts (docs/model.md §10), SI: the muscle (beside
+/// the robot's lm0), the valves and air, the schedule's duty and switching
+/// time, and the joints' viscous damping. Read only when the actuator is
+/// pneumatic.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pneumatic {
+    /// Bladder radius r0 (m).
+    pub r0: f64,
+    /// Braid angle θ0 (rad).
+    pub braid: f64,
+    /// End-effect factor k_e.
+    pub end_k: f64,
+    /// Supply pressure above the atmosphere (Pa).
+    pub supply: f64,
+    /// Sonic conductance C (m³/(s·Pa)).
+    pub conductance: f64,
+    /// Critical pressure ratio b_c.
+    pub critical_ratio: f64,
+    /// Dead volume per muscle (m³).
+    pub dead_volume: f64,
+    /// Polytropic index n.
+    pub polytropic: f64,
+    /// Valve switching time (s).
+    pub switch_s: f64,
+    /// Share of a period each muscle's valve fills.
+    pub duty: f64,
+    /// Viscous joint damping c_j (N·m·s/rad).
+    pub joint_damping: f64,
+}
+
+impl Default for Pneumatic {
+    /// docs/model.md §10's defaults, converted as the scenario keys convert
+    /// them (so a file that writes a default gives the same bits).
+    fn default() -> Self {
+        Self {
+            r0: 5.0 / 1000.0,
+            braid: 25.0 * PI / 180.0,
+            end_k: 1.25,
+            supply: 300.0 * 1000.0,
+            conductance: 0.1 / 1e8,
+            critical_ratio: 0.3,
+            dead_volume: 1.0 / 1e6,
+            polytropic: 1.2,
+            switch_s: 5.0 / 1000.0,
+            duty: 0.5,
+            joint_damping: 0.02,
+        }
+    }
+}
+
+impl Pneumatic {
+    /// The muscle of rest length `lm0`.
+    pub fn muscle(&self, lm0: f64) -> super::pneumatic::Muscle {
+        super::pneumatic::Muscle {
+            lm0,
+            r0: self.r0,
+            theta0: self.braid,
+            k_e: self.end_k,
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Model {
     pub robot: Robot,
     pub ground: Ground,
     pub gait: Gait,
     pub control: Control,
+    pub actuator: Actuator,
+    pub pneumatic: Pneumatic,
 }
 
 impl Default for Model {
@@ -147,6 +240,8 @@ impl Default for Model {
             robot,
             ground: Ground::default(),
             control: Control::default(),
+            actuator: Actuator::default(),
+            pneumatic: Pneumatic::default(),
         }
     }
 }

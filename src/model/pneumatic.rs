@@ -16,6 +16,7 @@ use std::f64::consts::TAU;
 
 use super::chain::ChainState;
 use crate::real::math::round_even;
+use crate::real::Mask;
 use crate::real::Real;
 
 /// Atmospheric pressure P_a (Pa): where every muscle starts and exhausts to.
@@ -71,7 +72,7 @@ impl Default for Muscle {
         Self {
             lm0: 66.4 / 1000.0,
             r0: 5.0 / 1000.0,
-            theta0: 25f64.to_radians(),
+            theta0: 25.0 * std::f64::consts::PI / 180.0,
             k_e: 1.25,
         }
     }
@@ -505,3 +506,157 @@ pub fn validate_flow(conductance: f64, b_c: f64) -> Result<(), String> {
 
 #[cfg(test)]
 mod tests;
+
+/// The pneumatic actuator's numbers per lane (SI; the supply absolute), as
+/// the dynamics read them.
+#[derive(Clone, Copy, Debug)]
+pub struct Air<R> {
+    pub muscle: MuscleParams<R>,
+    /// Absolute supply pressure P_s = P_a + supply (Pa).
+    pub supply: R,
+    pub conductance: R,
+    pub critical_ratio: R,
+    pub dead_volume: R,
+    pub polytropic: R,
+    pub duty: R,
+    /// The switching time as a phase, `w = ω · switch_s` (rad).
+    pub switch_phase: R,
+    pub joint_damping: R,
+}
+
+impl Air<f64> {
+    /// The numbers of `model`'s pneumatic actuator.
+    pub fn of(model: &crate::model::Model) -> Self {
+        let a = &model.pneumatic;
+        Air {
+            muscle: MuscleParams::of(&a.muscle(model.robot.lm0)),
+            supply: P_A + a.supply,
+            conductance: a.conductance,
+            critical_ratio: a.critical_ratio,
+            dead_volume: a.dead_volume,
+            polytropic: a.polytropic,
+            duty: a.duty,
+            switch_phase: model.gait.omega * a.switch_s,
+            joint_damping: a.joint_damping,
+        }
+    }
+}
+
+impl<R: Real> Air<R> {
+    /// The numbers of `model` in every lane.
+    pub fn splat(model: &crate::model::Model) -> Self {
+        let a = Air::of(model);
+        Air {
+            muscle: MuscleParams::from_fields(a.muscle.fields().map(R::splat)),
+            supply: R::splat(a.supply),
+            conductance: R::splat(a.conductance),
+            critical_ratio: R::splat(a.critical_ratio),
+            dead_volume: R::splat(a.dead_volume),
+            polytropic: R::splat(a.polytropic),
+            duty: R::splat(a.duty),
+            switch_phase: R::splat(a.switch_phase),
+            joint_damping: R::splat(a.joint_damping),
+        }
+    }
+
+    /// Lane `i` takes the numbers `a`.
+    pub fn set_lane(&mut self, i: usize, a: &Air<f64>) {
+        self.muscle.set_lane(i, &a.muscle);
+        for (dst, src) in [
+            (&mut self.supply, a.supply),
+            (&mut self.conductance, a.conductance),
+            (&mut self.critical_ratio, a.critical_ratio),
+            (&mut self.dead_volume, a.dead_volume),
+            (&mut self.polytropic, a.polytropic),
+            (&mut self.duty, a.duty),
+            (&mut self.switch_phase, a.switch_phase),
+            (&mut self.joint_damping, a.joint_damping),
+        ] {
+            dst.set_lane(i, src);
+        }
+    }
+}
+
+/// One muscle at one instant: its chain, valve command and pressure rate.
+#[derive(Clone, Copy, Debug)]
+pub struct MuscleState<R: Real> {
+    /// Absolute pressure p (Pa).
+    pub pressure: R,
+    pub chain: PneumaticChain<R>,
+    /// Fill command u ∈ [0, 1].
+    pub u: R,
+    /// Mass flow into the muscle (kg/s; negative: exhaust).
+    pub mdot: R,
+    /// Air drawn from the supply (kg/s), [`air_draw_rate`].
+    pub drawn: R,
+    /// ṗ (Pa/s).
+    pub rate: R,
+    /// ∂ṗ/∂ḋ: ṗ is affine in the span's rate.
+    pub rate_ddot: R,
+}
+
+/// Muscle at absolute pressure `p` in a chain of span `d` changing at
+/// `ddot`, with spring (k, ls0), under fill command `u`: the chain's
+/// tension and contraction, the flow its valve lets through and ṗ, the
+/// closed form of §10 (V = V_m(ε) + V_dead, V̇ = V_m'(ε) ε̇).
+#[inline(always)]
+pub fn muscle_state<R: Real>(
+    air: &Air<R>,
+    d: R,
+    ddot: R,
+    p: R,
+    u: R,
+    k: R,
+    ls0: R,
+) -> MuscleState<R> {
+    let m = &air.muscle;
+    let chain = chain_pneumatic(d, p, k, ls0, m);
+    let mdot = mdot_in(u, p, air.supply, air.conductance, air.critical_ratio);
+    let v = muscle_volume(m, chain.eps) + air.dead_volume;
+    let vm_prime = muscle_volume_slope(m, chain.eps);
+    let n = air.polytropic;
+    let npv = n * p / v;
+    let denominator = R::splat(1.0) + npv * vm_prime * chain.eps_p;
+    let rate_ddot = -(npv * vm_prime * chain.eps_d) / denominator;
+    let rate = pressure_rate(p, mdot, v, vm_prime, chain.eps_d, chain.eps_p, ddot, n);
+    MuscleState {
+        pressure: p,
+        chain,
+        u,
+        mdot,
+        drawn: air_draw_rate(u, p, air.supply, air.conductance, air.critical_ratio),
+        rate,
+        rate_ddot,
+    }
+}
+
+impl<R: Real> Default for PneumaticChain<R> {
+    fn default() -> Self {
+        let no = R::Mask::splat(false);
+        Self {
+            tension: R::zero(),
+            eps: R::zero(),
+            eps_d: R::zero(),
+            eps_p: R::zero(),
+            on_stop: no,
+            out_of_stroke: no,
+            slack: R::Mask::splat(true),
+            passive: no,
+            active: no,
+        }
+    }
+}
+
+impl<R: Real> Default for MuscleState<R> {
+    fn default() -> Self {
+        Self {
+            pressure: R::splat(P_A),
+            chain: PneumaticChain::default(),
+            u: R::zero(),
+            mdot: R::zero(),
+            drawn: R::zero(),
+            rate: R::zero(),
+            rate_ddot: R::zero(),
+        }
+    }
+}

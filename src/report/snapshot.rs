@@ -16,6 +16,17 @@ pub struct ChainSnapshot {
     pub p3: [f64; 2],
 }
 
+/// One pneumatic muscle at one instant (docs/model.md §10).
+#[derive(Clone, Copy, Debug)]
+pub struct MuscleSnapshot {
+    /// Gauge pressure p − P_a (Pa).
+    pub gauge: f64,
+    /// Contraction ε.
+    pub eps: f64,
+    /// Valve fill command u ∈ [0, 1].
+    pub u: f64,
+}
+
 /// The state at `t_n` with the observations of the evaluation there (SI).
 #[derive(Clone, Debug)]
 pub struct Snapshot {
@@ -28,6 +39,9 @@ pub struct Snapshot {
     pub tau: Vec<f64>,
     /// Per joint: right and left chains.
     pub chains: Vec<[ChainSnapshot; 2]>,
+    /// Per joint, with the pneumatic actuator: right and left muscles
+    /// (empty with the PD one).
+    pub muscles: Vec<[MuscleSnapshot; 2]>,
     pub com: [f64; 2],
     pub heading: f64,
     pub vt: f64,
@@ -48,7 +62,14 @@ impl Snapshot {
             .map(|(j, sides)| {
                 let mut out = [None; 2];
                 for (idx, side) in sides.iter().enumerate() {
-                    let (lm, ls) = side.lengths(dynamics.params());
+                    let (lm, ls) = match probe.muscles.get(j) {
+                        // A pneumatic muscle's length is its contraction's.
+                        Some(m) => {
+                            let lm = robot.lm0 * (1.0 - m[idx].chain.eps);
+                            (lm, robot.ls0.max(side.d - lm))
+                        }
+                        None => side.lengths(dynamics.params()),
+                    };
                     // Joint j + 1 (1-based) is the tip of link j + 1: joints[j + 1], between links j and j + 1 (0-based).
                     let (a, b) =
                         chain::anchors(robot, SIDES[idx], joint[j + 1], theta[j], theta[j + 1]);
@@ -64,9 +85,21 @@ impl Snapshot {
                 out.map(Option::unwrap)
             })
             .collect();
+        let muscles = probe
+            .muscles
+            .iter()
+            .map(|sides| {
+                sides.map(|m| MuscleSnapshot {
+                    gauge: m.pressure - crate::model::pneumatic::P_A,
+                    eps: m.chain.eps,
+                    u: m.u,
+                })
+            })
+            .collect();
         Self {
             t,
-            y: y.to_vec(),
+            y: y[..2 * n].to_vec(),
+            muscles,
             phi_des: probe.target.iter().map(|t| t.0).collect(),
             tau: probe.tau.clone(),
             chains,

@@ -48,8 +48,10 @@ pub fn simulate_recording(
     }
 }
 
-/// Column names for a robot of `links` links.
-pub fn header(links: usize) -> Vec<String> {
+/// Column names for `model`'s robot: with the pneumatic actuator, each
+/// muscle's gauge pressure, contraction and valve command after the rest.
+pub fn header(model: &crate::model::Model) -> Vec<String> {
+    let links = model.robot.links;
     let joints = 1..links;
     let mut h: Vec<String> = ["t_s", "x_mm", "y_mm", "theta1_deg"]
         .map(String::from)
@@ -71,6 +73,15 @@ pub fn header(links: usize) -> Vec<String> {
         }
     }
     h.extend(["cm_x_mm", "cm_y_mm", "heading_deg", "vt_mm_s"].map(String::from));
+    if model.actuator == crate::model::Actuator::Pneumatic {
+        for j in 1..links {
+            for s in ["R", "L"] {
+                h.push(format!("p{j}{s}_kpa"));
+                h.push(format!("eps{j}{s}"));
+                h.push(format!("u{j}{s}"));
+            }
+        }
+    }
     h
 }
 
@@ -98,6 +109,11 @@ pub fn row(s: &Snapshot) -> Vec<String> {
         }
     }
     r.extend([mm(s.com[0]), mm(s.com[1]), deg(s.heading), mm(s.vt)]);
+    for sides in &s.muscles {
+        for m in sides {
+            r.extend([cell(m.gauge / 1000.0), cell(m.eps), cell(m.u)]);
+        }
+    }
     r
 }
 
@@ -107,9 +123,9 @@ pub struct TrajectoryWriter<W: Write> {
 }
 
 impl<W: Write> TrajectoryWriter<W> {
-    pub fn new(out: W, links: usize) -> csv::Result<Self> {
+    pub fn new(out: W, model: &crate::model::Model) -> csv::Result<Self> {
         let mut csv = csv::Writer::from_writer(out);
-        csv.write_record(header(links))?;
+        csv.write_record(header(model))?;
         Ok(Self { csv })
     }
 

@@ -16,6 +16,7 @@ pub use schema::{KeySpec, Kind, Value, KEYS, SECTIONS};
 pub use source::Source;
 
 use crate::integration::{Integrator, SimSettings, StepRule};
+use crate::model::Actuator;
 use crate::model::{Gait, Model};
 
 /// Largest joint amplitude the chains' side rule is valid for (deg).
@@ -232,6 +233,61 @@ fn convert(key: &KeySpec, value: &toml_edit::Value) -> Result<Value, String> {
     Ok(Value::Number(x))
 }
 
+impl Scenario {
+    /// The pneumatic mode's hard rules (docs/model.md §10): values that
+    /// break the model, with the reason.
+    fn validate_pneumatic(&self) -> Result<(), (&'static str, String)> {
+        let a = &self.model.pneumatic;
+        let max_braid = crate::model::pneumatic::MAX_BRAID_ANGLE.to_degrees();
+        let checks: [(&'static str, bool, String); 10] = [
+            ("muscle.r0_mm", a.r0 > 0.0, format!("`muscle.r0_mm` must be positive, not {}", num(a.r0 * 1000.0))),
+            (
+                "muscle.braid_deg",
+                a.braid > 0.0 && a.braid < crate::model::pneumatic::MAX_BRAID_ANGLE,
+                format!(
+                    "`muscle.braid_deg` = {} must lie in (0, {max_braid:.4})°: at {max_braid:.4}° (atan √2) and beyond, a McKibben muscle does not contract",
+                    num(a.braid * 180.0 / std::f64::consts::PI)
+                ),
+            ),
+            ("muscle.end_k", a.end_k > 0.0, format!("`muscle.end_k` must be positive, not {}", num(a.end_k))),
+            ("valve.supply_kpa", a.supply > 0.0, format!("`valve.supply_kpa` must be positive (a pressure above the atmosphere), not {}", num(a.supply / 1000.0))),
+            ("valve.c_dm3_s_bar", a.conductance >= 0.0, format!("`valve.c_dm3_s_bar` must not be negative, not {}", num(a.conductance * 1e8))),
+            ("valve.b", (0.0..crate::model::pneumatic::LAMINAR_RATIO).contains(&a.critical_ratio), format!("`valve.b` must lie in [0, 0.999), not {}", num(a.critical_ratio))),
+            ("valve.dead_ml", a.dead_volume > 0.0, format!("`valve.dead_ml` must be positive (a volume), not {}", num(a.dead_volume * 1e6))),
+            ("valve.polytropic_n", (1.0..=1.4).contains(&a.polytropic), format!("`valve.polytropic_n` must lie in [1, 1.4] (isothermal to adiabatic air), not {}", num(a.polytropic))),
+            ("valve.switch_ms", a.switch_s > 0.0, format!("`valve.switch_ms` must be positive, not {}", num(a.switch_s * 1000.0))),
+            ("robot.joint_damping_nms_per_rad", a.joint_damping >= 0.0, format!("`robot.joint_damping_nms_per_rad` must not be negative, not {}", num(a.joint_damping))),
+        ];
+        for (key, ok, why) in checks {
+            if !ok {
+                return Err((key, why));
+            }
+        }
+        if let Err(why) = a.muscle(self.model.robot.lm0).validate() {
+            return Err(("muscle.end_k", why));
+        }
+        if !(a.duty > 0.0 && a.duty < 1.0) {
+            return Err((
+                "gait.duty",
+                format!("`gait.duty` must lie in (0, 1), not {}", num(a.duty)),
+            ));
+        }
+        let w = self.model.gait.omega * a.switch_s;
+        if let Err(why) = crate::model::pneumatic::validate_schedule(a.duty, w) {
+            return Err((
+                "valve.switch_ms",
+                format!(
+                    "the valves' switching time {} ms does not fit the schedule at {} Hz with duty {}: {why}",
+                    num(a.switch_s * 1000.0),
+                    num(self.model.gait.omega / (2.0 * std::f64::consts::PI)),
+                    num(a.duty)
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Smallest non-zero magnitude a key takes (far below any physical value).
 const TINIEST: f64 = 1e-250;
 
@@ -359,6 +415,34 @@ impl Scenario {
                 ));
             }
         }
+        // A key only the other actuator reads would be ignored.
+        if let Some((st, mode)) = settings.iter().find_map(|st| {
+            schema::only_for(st.key)
+                .filter(|&m| m != s.model.actuator)
+                .map(|m| (st, m))
+        }) {
+            return Err(ConfigError::at(
+                st.origin.clone(),
+                st.line,
+                format!(
+                    "`{}` is read only with `actuator.kind = \"{}\"`, and this scenario's actuator is \"{}\": it would be ignored",
+                    st.key.path(),
+                    mode.name(),
+                    s.model.actuator.name()
+                ),
+            ));
+        }
+        if s.model.actuator == Actuator::Pneumatic && s.model.gait.recorded.is_some() {
+            let st = settings
+                .iter()
+                .rev()
+                .find(|st| std::ptr::eq(st.key, &schema::GAIT_KIND));
+            return Err(ConfigError::at(
+                st.map_or(String::new(), |st| st.origin.clone()),
+                st.and_then(|st| st.line),
+                "a recorded gait gives the PD controller's joint targets; the pneumatic actuator follows its valve schedule (frequency_hz, wave_phase_deg, duty): use `kind = \"sine\"` or `actuator.kind = \"pd\"`",
+            ));
+        }
         if s.sim.integrator == Integrator::Stiff {
             // The stiff integrator chooses its own steps: these would be ignored.
             if let Some(st) = settings
@@ -462,6 +546,9 @@ impl Scenario {
                     num(g.g)
                 ),
             ));
+        }
+        if self.model.actuator == Actuator::Pneumatic {
+            self.validate_pneumatic()?;
         }
         if r.links < 2 {
             return Err((
@@ -648,6 +735,11 @@ impl Scenario {
     pub fn to_toml(&self) -> String {
         let mut out = String::new();
         for section in SECTIONS {
+            if self.model.actuator == Actuator::Pd
+                && matches!(section, "actuator" | "muscle" | "valve")
+            {
+                continue;
+            }
             out.push_str(&format!("[{section}]\n"));
             for (key, value) in self
                 .values()
@@ -655,6 +747,9 @@ impl Scenario {
                 .filter(|(k, _)| k.section == section)
                 // A recorded gait replaces the sine's keys.
                 .filter(|(k, _)| k.section != "gait" || self.model.gait.recorded.is_none())
+                // Only the actuator's own keys (a PD scenario's text is as it was).
+                .filter(|(k, _)| schema::only_for(k).is_none_or(|m| m == self.model.actuator))
+                .filter(|(k, _)| k.section != "actuator" || self.model.actuator != Actuator::Pd)
             {
                 let v = match value {
                     Value::Recorded(_) => continue,

@@ -5,6 +5,7 @@ use std::f64::consts::PI;
 
 use super::Scenario;
 use crate::integration::{Integrator, StepRule};
+use crate::model::Actuator;
 
 /// What a key accepts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -79,7 +80,9 @@ macro_rules! key {
 }
 
 /// Sections a scenario has, in file order.
-pub const SECTIONS: [&str; 5] = ["robot", "ground", "gait", "control", "sim"];
+pub const SECTIONS: [&str; 8] = [
+    "robot", "ground", "gait", "control", "actuator", "muscle", "valve", "sim",
+];
 
 /// All keys. Millimetres are converted by dividing by 1000 (not multiplying by
 /// 1e-3, which is 1 ulp off and breaks the exact equality 2·h2 = lm0 + ls0).
@@ -320,7 +323,121 @@ pub static KEYS: &[KeySpec] = &[
         |s, x| s.sim.settle = x,
         |s| s.sim.settle
     ),
+    KeySpec {
+        section: "actuator",
+        name: "kind",
+        kind: Kind::Name(&Actuator::NAMES),
+        help: "\"pd\" (default: §3's PD torque law) or \"pneumatic\" (McKibben muscles on valves and air, docs/model.md §10)",
+        apply: |s, v| {
+            if let Value::Name(name) = v {
+                s.model.actuator = Actuator::from_name(name).unwrap_or_default();
+            }
+        },
+        read: |s| Value::Name(s.model.actuator.name()),
+    },
+    key!(
+        "robot",
+        "joint_damping_nms_per_rad",
+        Real,
+        "viscous joint damping c_j (N·m·s/rad, default 0.02; pneumatic only)",
+        |s, x| s.model.pneumatic.joint_damping = x,
+        |s| s.model.pneumatic.joint_damping
+    ),
+    key!(
+        "gait",
+        "duty",
+        Real,
+        "share of each period a muscle's valve fills, in (0, 1) (default 0.5; pneumatic only)",
+        |s, x| s.model.pneumatic.duty = x,
+        |s| s.model.pneumatic.duty
+    ),
+    key!(
+        "muscle",
+        "r0_mm",
+        Real,
+        "bladder radius r0 (mm, default 5)",
+        |s, x| s.model.pneumatic.r0 = x / 1000.0,
+        |s| s.model.pneumatic.r0 * 1000.0
+    ),
+    key!(
+        "muscle",
+        "braid_deg",
+        Real,
+        "braid angle θ0 at rest, in (0, 54.7356) (deg, default 25)",
+        |s, x| s.model.pneumatic.braid = x * PI / 180.0,
+        |s| s.model.pneumatic.braid * 180.0 / PI
+    ),
+    key!(
+        "muscle",
+        "end_k",
+        Real,
+        "end-effect factor k_e of Tondu–Lopez's force (default 1.25)",
+        |s, x| s.model.pneumatic.end_k = x,
+        |s| s.model.pneumatic.end_k
+    ),
+    key!(
+        "valve",
+        "supply_kpa",
+        Real,
+        "supply pressure above the atmosphere (kPa, default 300)",
+        |s, x| s.model.pneumatic.supply = x * 1000.0,
+        |s| s.model.pneumatic.supply / 1000.0
+    ),
+    key!(
+        "valve",
+        "c_dm3_s_bar",
+        Real,
+        "sonic conductance C of ISO 6358 (dm³/(s·bar), default 0.1)",
+        |s, x| s.model.pneumatic.conductance = x / 1e8,
+        |s| s.model.pneumatic.conductance * 1e8
+    ),
+    key!(
+        "valve",
+        "b",
+        Real,
+        "critical pressure ratio b of ISO 6358, in [0, 0.999) (default 0.3)",
+        |s, x| s.model.pneumatic.critical_ratio = x,
+        |s| s.model.pneumatic.critical_ratio
+    ),
+    key!(
+        "valve",
+        "dead_ml",
+        Real,
+        "dead volume per muscle: tubing and fittings (mL, default 1)",
+        |s, x| s.model.pneumatic.dead_volume = x / 1e6,
+        |s| s.model.pneumatic.dead_volume * 1e6
+    ),
+    key!(
+        "valve",
+        "polytropic_n",
+        Real,
+        "polytropic index n of the air in a muscle, in [1, 1.4] (default 1.2)",
+        |s, x| s.model.pneumatic.polytropic = x,
+        |s| s.model.pneumatic.polytropic
+    ),
+    key!(
+        "valve",
+        "switch_ms",
+        Real,
+        "valve switching time: the smooth opening and closing (ms, default 5)",
+        |s, x| s.model.pneumatic.switch_s = x / 1000.0,
+        |s| s.model.pneumatic.switch_s * 1000.0
+    ),
 ];
+
+/// Keys only one actuator reads: set in the other mode they would be
+/// ignored, so they are refused naming the mode.
+pub fn only_for(key: &KeySpec) -> Option<Actuator> {
+    match (key.section, key.name) {
+        ("muscle" | "valve", _) | ("gait", "duty") | ("robot", "joint_damping_nms_per_rad") => {
+            Some(Actuator::Pneumatic)
+        }
+        ("control", _) | ("gait", "amplitude_deg") | ("robot", "contraction_limit") => {
+            Some(Actuator::Pd)
+        }
+        _ => None,
+    }
+}
 
 /// `gait.kind`, the recorded gait's one setting; not in [`KEYS`], so a sine
 /// scenario's files and tables stay as they were.

@@ -11,7 +11,7 @@ use crate::scenario::section::{Section, EQUALITY_DEFAULT};
 use crate::scenario::{
     did_you_mean, number, pair, ConfigError, Quote, Scenario, Setting, Source, KEYS,
 };
-use crate::space::{DesignSpace, Variable};
+use crate::space::{DesignSpace, MetricBound, Variable};
 
 /// The paper's study (§IV, Table I), built in.
 pub const PAPER_STUDY: &str = include_str!("../../sweeps/paper-table1.toml");
@@ -76,7 +76,7 @@ pub struct Study {
     pub warnings: Vec<String>,
 }
 
-const SEARCH_KEYS: [&str; 12] = [
+const SEARCH_KEYS: [&str; 13] = [
     "algorithm",
     "objectives",
     "population",
@@ -88,6 +88,7 @@ const SEARCH_KEYS: [&str; 12] = [
     "slip_tolerance_mm_s",
     "equality",
     "hv_reference",
+    "constraints",
     "variables",
 ];
 
@@ -118,7 +119,7 @@ impl Study {
             "search",
             search,
             &SEARCH_KEYS,
-            &SEARCH_KEYS[..SEARCH_KEYS.len() - 1],
+            &SEARCH_KEYS[..SEARCH_KEYS.len() - 2],
             overrides,
         )?;
         let value = |key: &str| section.value(key);
@@ -274,11 +275,13 @@ impl Study {
                 "a study needs at least one variable in [search.variables]".into(),
             ));
         }
+        let bounds = metric_bounds(search, &source, &loaded.scenario)?;
         let space = DesignSpace {
             variables,
             derive_h2,
             h2_bounds,
             slip_tolerance,
+            bounds,
         };
         if let Some(why) = impossible(&space, &loaded.scenario) {
             return Err(err(
@@ -366,7 +369,7 @@ impl Study {
     /// A 64-bit FNV-1a hash of everything that defines the evaluations, for
     /// the resume check.
     pub fn hash(&self) -> String {
-        let canonical = format!(
+        let mut canonical = format!(
             "{}\n{:?}\n{:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
             self.scenario.to_toml(),
             self.space.variables,
@@ -383,6 +386,10 @@ impl Study {
             self.polish_generations,
             self.hv_reference,
         );
+        // Only when there are any, so that studies without them keep their hash.
+        if !self.space.bounds.is_empty() {
+            canonical.push_str(&format!("\n{:?}", self.space.bounds));
+        }
         let mut h = crate::store::Fnv::default();
         h.update(canonical.as_bytes());
         h.hex()
@@ -395,6 +402,86 @@ impl Study {
         }
         self
     }
+}
+
+/// `[search.constraints]`: `column = limit` bounds a metric from above
+/// (`max_joint_deg = 60`), `column = { min = x }` from below, in the
+/// metric's file unit. With the pneumatic actuator `max_joint_deg ≤ 60`
+/// holds unless the table bounds max_joint_deg from above itself (the
+/// chains' geometry and side rule hold to about 60°; nothing stops a joint).
+fn metric_bounds(
+    search: &Table,
+    source: &Source,
+    scenario: &Scenario,
+) -> Result<Vec<MetricBound>, ConfigError> {
+    let mut bounds: Vec<MetricBound> = Vec::new();
+    if let Some(item) = search.get("constraints") {
+        let table = item.as_table().ok_or_else(|| {
+            source.error(
+                search,
+                "constraints",
+                "[search.constraints] must be a table of metric = limit",
+            )
+        })?;
+        let columns: Vec<&str> = crate::metrics::METRICS.iter().map(|m| m.column).collect();
+        for (name, item) in table.iter() {
+            let e = |m: String| source.error(table, name, m);
+            let metric = crate::metrics::METRICS
+                .iter()
+                .find(|m| m.column == name || m.name == name)
+                .ok_or_else(|| {
+                    let hint = did_you_mean(name, columns.iter().copied(), Quote::Key);
+                    e(format!(
+                        "unknown metric `{name}`{hint}; constraints bound metrics by column in their unit: {}",
+                        columns.join(", ")
+                    ))
+                })?;
+            let shape = || {
+                e(format!(
+                    "`{name}` must be an upper bound (`{name} = 60`) or a lower one (`{name} = {{ min = 1.0 }}`), a finite number in {}",
+                    if metric.unit.is_empty() { "the metric's own terms" } else { metric.unit }
+                ))
+            };
+            let (lower, limit) = match item.as_value() {
+                Some(TomlValue::InlineTable(t)) if t.len() == 1 => {
+                    let (k, v) = t.iter().next().expect("one entry");
+                    let lower = match k {
+                        "min" => true,
+                        "max" => false,
+                        _ => return Err(shape()),
+                    };
+                    (lower, number(v).ok_or_else(shape)?)
+                }
+                Some(v) => (false, number(v).ok_or_else(shape)?),
+                None => return Err(shape()),
+            };
+            if !limit.is_finite() {
+                return Err(shape());
+            }
+            if bounds
+                .iter()
+                .any(|b| b.metric.name == metric.name && b.lower == lower)
+            {
+                return Err(e(format!("`{}` is bounded twice", metric.column)));
+            }
+            bounds.push(MetricBound {
+                metric,
+                lower,
+                limit,
+            });
+        }
+    }
+    let joint_bounded = bounds
+        .iter()
+        .any(|b| b.metric.name == "max_joint" && !b.lower);
+    if scenario.model.actuator == crate::model::Actuator::Pneumatic && !joint_bounded {
+        bounds.push(MetricBound {
+            metric: crate::metrics::metric("max_joint").expect("a metric"),
+            lower: false,
+            limit: 60.0,
+        });
+    }
+    Ok(bounds)
 }
 
 fn objective(name: &str) -> Option<Objective> {

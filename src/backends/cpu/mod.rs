@@ -57,10 +57,11 @@ impl CpuEvaluator {
             .len()
             .div_ceil(self.threads())
             .clamp(lanes, lanes * PACKS_PER_TASK);
-        // A pack's designs share their integrator, their link count and
+        // A pack's designs share their integrator, their link count,
         // their gait's record (a recorded target is one series for the
-        // whole pack).
-        type Key = (bool, usize, usize);
+        // whole pack)
+        // and their actuator (a pneumatic pack's state holds pressures).
+        type Key = (bool, usize, usize, crate::model::Actuator);
         let mut packs: std::collections::BTreeMap<Key, Vec<usize>> = Default::default();
         let mut tasks: Vec<Vec<usize>> = Vec::new();
         for (i, s) in part.iter().enumerate() {
@@ -71,7 +72,7 @@ impl CpuEvaluator {
                 .map_or(0, |r| std::ptr::from_ref(r) as usize);
             let rk4 = s.sim.integrator == Integrator::Rk4;
             packs
-                .entry((rk4, s.model.robot.links, record))
+                .entry((rk4, s.model.robot.links, record, s.model.actuator))
                 .or_default()
                 .push(i);
         }

@@ -20,7 +20,8 @@ use super::isa::Isa;
 use crate::integration::rk4::{outcome_of, Rk4};
 use crate::integration::stiff::{outcome, Control, Stiff};
 use crate::integration::{over_budget, Integrator, Outcome, Schedule};
-use crate::model::{Dynamics, Params};
+use crate::model::pneumatic::Air;
+use crate::model::{Actuator, Dynamics, Params};
 use crate::real::{Lanes, Mask, Real};
 use crate::scenario::Scenario;
 
@@ -95,10 +96,16 @@ impl<R: Real> Pack<R> for Stiff<R> {
             Control::splat(&first.sim),
         );
         stiff.dynamics.set_gait(&first.model.gait);
+        if first.model.actuator == Actuator::Pneumatic {
+            stiff.set_air(Air::splat(&first.model));
+        }
         stiff
     }
     fn load(&mut self, lane: usize, s: &Scenario) -> Option<Outcome> {
         Stiff::load(self, lane, &Params::of(&s.model), &s.sim);
+        if self.dynamics.pneumatic() {
+            self.load_air(lane, &Air::of(&s.model));
+        }
         None
     }
     fn start(&mut self, lanes: R::Mask) {
@@ -141,6 +148,9 @@ impl<R: Real> Pack<R> for Rk4Pack<R> {
         let links = first.model.robot.links;
         let mut rk4 = Rk4::<R>::new(Params::splat(&first.model), links);
         rk4.dynamics.set_gait(&first.model.gait);
+        if first.model.actuator == Actuator::Pneumatic {
+            rk4.set_air(Air::splat(&first.model));
+        }
         Rk4Pack {
             rk4,
             schedules: vec![None; R::LANES],
@@ -153,6 +163,9 @@ impl<R: Real> Pack<R> for Rk4Pack<R> {
             return Some(o);
         }
         self.rk4.load(lane, &Params::of(&s.model), &schedule);
+        if self.rk4.dynamics.pneumatic() {
+            self.rk4.load_air(lane, &Air::of(&s.model));
+        }
         self.schedules[lane] = Some(schedule);
         None
     }

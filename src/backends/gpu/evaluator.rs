@@ -360,11 +360,7 @@ fn outcome(state: &StateHost, scenario: &Scenario) -> Result<Outcome, BackendErr
     };
     let metrics = if status.is_ok() {
         let grid = SampleGrid::new(&scenario.sim);
-        state.acc.finish(
-            &scenario.model.robot,
-            scenario.model.ground.g,
-            grid.sampled_time,
-        )
+        state.acc.finish(&scenario.model, grid.sampled_time)
     } else {
         Metrics::nan()
     };
@@ -412,6 +408,12 @@ impl Evaluator for GpuEvaluator {
         }
         if batch.iter().any(|s| s.sim.integrator != Integrator::Stiff) {
             return Err(BackendError::Rk4OnGpu);
+        }
+        if batch
+            .iter()
+            .any(|s| s.model.actuator != crate::model::Actuator::Pd)
+        {
+            return Err(BackendError::PneumaticOnGpu);
         }
         let floor = self.tolerance_floor();
         if self.precision == Precision::F32 {
