@@ -27,11 +27,27 @@ fn ok(o: &Outcome) {
 
 /// docs/model.md §10 quotes an independent implementation (Radau, rtol
 /// 1e-10; T 4 s, settle 1 s): the paper's module moves at 2.91 mm/s with
-/// |φ| ≤ 27°, and N = 4 at 51 mm/s. The quoted digits bound the agreement.
+/// |φ| ≤ 27°, N = 4 at 51 mm/s, the box's upper corner at 8.44 mm/s
+/// swinging to 105°. The quoted digits bound the agreement.
 #[test]
 fn the_module_and_four_links_move_as_an_independent_implementation_found() {
-    for (links, speed_mm_s, digits) in [(2, 2.91, 0.005), (4, 51.0, 0.5)] {
-        let s = pneumatic(links);
+    // The module, N = 4, and the box corner PD mode's optimiser picks
+    // (h1 150, w 15, lm0 80, ls0 25 mm, k 0.04 N/mm, m 0.06 kg), which the
+    // independent implementation measured at 8.44 mm/s swinging to 105°.
+    let corner = |s: &mut Scenario| {
+        let r = &mut s.model.robot;
+        (r.h1, r.w, r.lm0, r.ls0, r.h2) = (0.150, 0.015, 0.080, 0.025, 0.0525);
+        (r.k, r.m) = (40.0, 0.06);
+    };
+    for (links, speed_mm_s, digits, at_corner) in [
+        (2, 2.91, 0.005, false),
+        (4, 51.0, 0.5, false),
+        (2, 8.44, 0.005, true),
+    ] {
+        let mut s = pneumatic(links);
+        if at_corner {
+            corner(&mut s);
+        }
         let mut peak: f64 = 0.0;
         let o = simulate_stiff(&s.model, &s.sim, false, |_, y, _| {
             for phi in &y[3..2 + links] {
@@ -41,15 +57,16 @@ fn the_module_and_four_links_move_as_an_independent_implementation_found() {
         ok(&o);
         let v = o.metrics.mean_vt * 1000.0;
         assert!(
-            (v - speed_mm_s).abs() <= digits,
+            // Half a unit in the quoted last digit, plus the 1e-4 the
+            // reference may differ from a tight solution.
+            (v - speed_mm_s).abs() <= digits + 1e-4 * speed_mm_s,
             "N = {links}: {v} mm/s, the independent implementation {speed_mm_s}"
         );
-        if links == 2 {
-            assert!(
-                peak.to_degrees() <= 27.5,
-                "|φ| reached {}°",
-                peak.to_degrees()
-            );
+        let peak = peak.to_degrees();
+        if at_corner {
+            assert!((peak - 105.0).abs() < 0.5, "the corner swings to {peak}°");
+        } else if links == 2 {
+            assert!(peak <= 27.5, "|φ| reached {peak}°");
         }
     }
 }
@@ -278,4 +295,44 @@ fn a_pneumatic_trajectory_carries_pressure_contraction_and_valve() {
     );
     assert!(rows.iter().all(|x| (0.0..=1.0).contains(&num(x, u))));
     assert_eq!(num(&rows[0], p), 0.0);
+}
+
+/// At the defaults every metric is within 1e-4 (relative; speeds against a
+/// 1e-3 mm/s floor; the saturated share absolute, 2e-3) of a tight
+/// solution of the same model (rtol, atol 1e-10), for N = 2 and 4, and for
+/// the slowest valve at the highest supply of the pneumatic studies.
+#[test]
+fn every_metric_is_within_1e_4_of_a_tight_run_in_pneumatic_mode() {
+    let mut designs = vec![pneumatic(2), pneumatic(4)];
+    let mut slow = pneumatic(2);
+    slow.model.pneumatic.conductance = 0.02 / 1e8;
+    slow.model.pneumatic.supply = 600e3;
+    designs.push(slow);
+    for s in designs {
+        let a = simulate(&s.model, &s.sim);
+        let mut tight = s.sim;
+        tight.rtol = 1e-10;
+        tight.atol = 1e-10;
+        tight.max_steps = 1_000_000_000;
+        let r = simulate(&s.model, &tight);
+        ok(&a);
+        ok(&r);
+        assert!(r.stats.steps > 2 * a.stats.steps, "{:?}", r.stats);
+        for m in &pamsnake::metrics::METRICS {
+            let (x, y) = ((m.get)(&a.metrics), (m.get)(&r.metrics));
+            let (err, bound) = match (m.name, m.unit) {
+                ("saturated_fraction", _) => ((x - y).abs(), 2e-3),
+                (_, "mm/s") => ((x - y).abs() / y.abs().max(1e-6), 1e-4),
+                _ => ((x - y).abs() / y.abs().max(f64::MIN_POSITIVE), 1e-4),
+            };
+            assert!(
+                err <= bound,
+                "N = {} C = {:.3} supply {} kPa: {} off by {err:.2e}: {x} vs {y}",
+                s.model.robot.links,
+                s.model.pneumatic.conductance * 1e8,
+                s.model.pneumatic.supply / 1e3,
+                m.name
+            );
+        }
+    }
 }

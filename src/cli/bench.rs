@@ -11,6 +11,7 @@ use crate::backends::cpu::{isa, CpuEvaluator, Isa};
 use crate::backends::gpu::GpuEvaluator;
 use crate::backends::{Evaluator, Precision};
 use crate::integration::{Integrator, Schedule};
+use crate::model::Actuator;
 use crate::scenario::Scenario;
 
 #[derive(clap::Args, Debug)]
@@ -37,6 +38,28 @@ pub struct Args {
     /// every width the CPU runs on one thread, and the widest on all.
     #[arg(long, value_parser = isa::parse_lanes)]
     pub lanes: Option<Isa>,
+    /// The actuators to measure: the PD law, the pneumatic muscles (CPU
+    /// only), or both, the paper's module first in each.
+    #[arg(long, value_enum, default_value = "both")]
+    pub actuator: Actuators,
+}
+
+/// `--actuator`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Actuators {
+    Pd,
+    Pneumatic,
+    Both,
+}
+
+impl Actuators {
+    fn list(self) -> Vec<Actuator> {
+        match self {
+            Actuators::Pd => vec![Actuator::Pd],
+            Actuators::Pneumatic => vec![Actuator::Pneumatic],
+            Actuators::Both => vec![Actuator::Pd, Actuator::Pneumatic],
+        }
+    }
 }
 
 #[derive(serde::Serialize)]
@@ -49,6 +72,8 @@ struct Row {
     lanes: Option<usize>,
     device: String,
     integrator: &'static str,
+    /// `pd` or `pneumatic`.
+    actuator: &'static str,
     links: usize,
     batch: usize,
     /// Simulated seconds per design in this run.
@@ -79,10 +104,17 @@ fn cpu_seconds() -> f64 {
     s(u.ru_utime) + s(u.ru_stime)
 }
 
-fn batch(links: usize, count: usize, duration: f64, integrator: Integrator) -> Vec<Scenario> {
+fn batch(
+    links: usize,
+    count: usize,
+    duration: f64,
+    integrator: Integrator,
+    actuator: Actuator,
+) -> Vec<Scenario> {
     (0..count)
         .map(|i| {
             let mut s = Scenario::with_links(links);
+            s.model.actuator = actuator;
             // Slightly different designs, so no two lanes are identical.
             s.model.robot.k *= 1.0 + 1e-3 * (i % 17) as f64;
             s.sim.integrator = integrator;
@@ -125,7 +157,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 ))
                 .into());
             }
-            if let Err((_, why)) = batch(links, 1, duration, integrator)[0].validate() {
+            if let Err((_, why)) = batch(links, 1, duration, integrator, Actuator::Pd)[0].validate()
+            {
                 return Err(super::BadInput(format!(
                     "{flag} {duration} does not make a valid design: {why}"
                 ))
@@ -171,19 +204,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let mut rows = Vec::new();
     for &links in &args.links {
-        for integrator in [Integrator::Stiff, Integrator::Rk4] {
+        for (integrator, actuator) in [Integrator::Stiff, Integrator::Rk4]
+            .into_iter()
+            .flat_map(|i| args.actuator.list().into_iter().map(move |a| (i, a)))
+        {
             let duration = match integrator {
                 Integrator::Stiff => args.duration_s,
                 Integrator::Rk4 if args.rk4_duration_s > 0.0 => args.rk4_duration_s,
                 Integrator::Rk4 => continue,
             };
-            let mut designs = batch(links, args.batch, duration, integrator);
+            let mut designs = batch(links, args.batch, duration, integrator, actuator);
             // RK4's steps for one whole design of --duration-s.
-            let whole = batch(links, 1, args.duration_s, integrator);
+            let whole = batch(links, 1, args.duration_s, integrator, actuator);
             let whole_steps = Schedule::new(&whole[0].model, &whole[0].sim).n_steps as f64;
             for (name, e, threads, isa) in evaluators.iter_mut() {
                 let gpu = name == "gpu";
-                if gpu && (integrator == Integrator::Rk4 || links > crate::backends::gpu::MAX_LINKS)
+                if gpu
+                    && (integrator == Integrator::Rk4
+                        || actuator == Actuator::Pneumatic
+                        || links > crate::backends::gpu::MAX_LINKS)
                 {
                     continue;
                 }
@@ -217,6 +256,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     lanes: isa.map(Isa::lanes),
                     device: e.device_name(),
                     integrator: integrator.name(),
+                    actuator: actuator.name(),
                     links,
                     batch: args.batch,
                     measured_duration_s: duration,
@@ -238,8 +278,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         .map(|u| format!(", lane use {:.0}%", 100.0 * u))
                         .unwrap_or_default();
                     outln!(
-                        "N={:<2} {:<5} {:<4} {} {:<40} {:>10.3e} designs/s{per_cpu} {:>10.3e} design-steps/s ({} designs × {} s, {:.2e} steps, {:.2} s{lane_use})",
-                        row.links, row.integrator, row.backend, row.precision, row.device, row.designs_per_s, row.design_steps_per_s, row.batch, row.measured_duration_s, row.steps as f64, row.wall_s
+                        "N={:<2} {:<5} {:<9} {:<4} {} {:<40} {:>10.3e} designs/s{per_cpu} {:>10.3e} design-steps/s ({} designs × {} s, {:.2e} steps, {:.2} s{lane_use})",
+                        row.links, row.integrator, row.actuator, row.backend, row.precision, row.device, row.designs_per_s, row.design_steps_per_s, row.batch, row.measured_duration_s, row.steps as f64, row.wall_s
                     );
                 }
                 rows.push(row);
