@@ -167,6 +167,36 @@ pub fn scenario_for(
     (values, Scenario::assemble(&settings))
 }
 
+/// A `--set` in `base` that every design replaces, so it would change
+/// nothing: h2 when the equality derives it, and (`swept`, for a sweep,
+/// whose base values are no design) a variable's own key. Its message.
+pub fn overridden(
+    base: &[Setting],
+    variables: &[Variable],
+    derive_h2: bool,
+    swept: bool,
+) -> Option<crate::scenario::ConfigError> {
+    let typed = base.iter().filter(|s| s.origin.starts_with("--set "));
+    for s in typed {
+        let why = if derive_h2 && s.key.path() == "robot.h2_mm" {
+            "h2 is derived from lm0 and ls0 for every design (`equality = true`)"
+        } else if swept && variables.iter().any(|v| std::ptr::eq(v.key, s.key)) {
+            "it is swept, so every design sets its own value"
+        } else {
+            continue;
+        };
+        return Some(crate::scenario::ConfigError::at(
+            s.origin.clone(),
+            None,
+            format!(
+                "`{}` would change nothing: {why}; leave it out",
+                s.key.path()
+            ),
+        ));
+    }
+    None
+}
+
 /// The setting `h2_mm = (lm0_mm + ls0_mm)/2` for the lm0 and ls0 of
 /// `scenario`, computed in mm as [`scenario_for`] does for searches and sweeps.
 pub fn derived_h2(scenario: &Scenario) -> Setting {

@@ -621,3 +621,63 @@ fn a_tiny_sample_step_prints_as_one_number_not_hundreds_of_digits() {
     assert!(e.contains("1e-249"), "{e}");
     assert!(e.len() < 400, "{e}");
 }
+
+#[test]
+fn settings_that_every_design_replaces_or_no_algorithm_reads_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = tiny_sweep(dir.path(), "s.toml");
+    // A swept key set again, and h2 while it is derived.
+    for (set, wanted) in [
+        ("robot.h1_mm=120", "it is swept"),
+        ("robot.h2_mm=30", "h2 is derived"),
+    ] {
+        let o = pamsnake(&["sweep", s(&study), "--backend", "cpu", "--set", set]);
+        refused(&o, &[wanted, "would change nothing"]);
+    }
+    let o = pamsnake(&["optimize", "--backend", "cpu", "--set", "robot.h2_mm=30"]);
+    refused(&o, &["h2 is derived"]);
+    // Keys the algorithm or the polish would not read.
+    for (set, wanted) in [
+        ("search.hv_reference=[1, 2]", "algorithm is not nsga2"),
+        ("search.polish=false", ""),
+    ] {
+        if wanted.is_empty() {
+            let o = pamsnake(&[
+                "optimize",
+                "--backend",
+                "cpu",
+                "--set",
+                set,
+                "--set",
+                "search.polish_generations=7",
+            ]);
+            refused(&o, &["`polish` is false"]);
+        } else {
+            let o = pamsnake(&["optimize", "--backend", "cpu", "--set", set]);
+            refused(&o, &[wanted]);
+        }
+    }
+    let o = pamsnake(&[
+        "optimize",
+        "--backend",
+        "cpu",
+        "--set",
+        "search.algorithm=\"pattern\"",
+        "--set",
+        "search.population=40",
+    ]);
+    refused(&o, &["a pattern search has none"]);
+    // The stiff integrator's keys under RK4, and a seed on a grid.
+    for set in ["sim.rtol=1e-8", "sim.sample_s=0.002"] {
+        let o = pamsnake(&["simulate", "--set", "sim.integrator=\"rk4\"", "--set", set]);
+        refused(&o, &["belongs to the stiff integrator"]);
+    }
+    let p = dir.path().join("g.toml");
+    std::fs::write(
+        &p,
+        "[sweep]\nseed = 5\n[sweep.variables]\nh1_mm = [100, 150]\n",
+    )
+    .unwrap();
+    let o = pamsnake(&["sweep", s(&p), "--backend", "cpu"]);
+    refused(&o, &["a grid has no randomness"]);
+}

@@ -151,7 +151,7 @@ def test_command_errors_are_config_errors(tmp_path):
         pamsnake.optimize(out=tmp_path / "x", seed=-1, backend="cpu")
     (tmp_path / "used").mkdir()
     (tmp_path / "used" / "f").write_text("x")
-    with pytest.raises(pamsnake.ConfigError, match="already holds files"):
+    with pytest.raises(pamsnake.ConfigError, match="holds files pamsnake did not write"):
         pamsnake.optimize(out=tmp_path / "used", overrides=TINY, backend="cpu")
     with pytest.raises(pamsnake.ConfigError, match="cannot read"):
         pamsnake.sweep(tmp_path / "missing.toml", out=tmp_path / "y", backend="cpu")

@@ -80,7 +80,7 @@ def test_nan_and_infinite_values(cli):
 
 
 def test_wrong_dtypes():
-    with pytest.raises(pamsnake.ConfigError, match="must be a number, not string"):
+    with pytest.raises(pamsnake.ConfigError, match='must be a number, not "a"'):
         pamsnake.evaluate({"h1_mm": ["a", "b"]}, BASE)
     with pytest.raises(pamsnake.ConfigError, match="must be a number, not boolean"):
         pamsnake.evaluate({"h1_mm": np.array([True])}, BASE)

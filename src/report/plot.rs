@@ -167,12 +167,15 @@ where
 
 /// A figure like the paper's Figure 5: the forward speed, the centre of
 /// mass's path (equal axes), and for every joint its angle against its
-/// target and its muscle and spring lengths (small multiples).
+/// target and its muscle and spring lengths (small multiples); with the
+/// pneumatic actuator, which has no target, each muscle's gauge pressure too.
 pub fn simulation_figure(path: &Path, snaps: &[Snapshot]) -> Result<(), PlotError> {
     let joints = snaps.first().map_or(0, |s| s.phi_des.len());
+    let air = snaps.first().is_some_and(|s| !s.muscles.is_empty());
+    let per = if air { 3 } else { 2 };
     let cols = joints.clamp(1, 4);
     let rows = joints.div_ceil(cols);
-    let size = (1400, 420 + 2 * 320 * rows as u32);
+    let size = (1400, 420 + per as u32 * 320 * rows as u32);
     png_and_svg!(path, size, |root| {
         root.fill(&WHITE)?;
         let (top, rest) = root.split_vertically(420);
@@ -190,28 +193,55 @@ pub fn simulation_figure(path: &Path, snaps: &[Snapshot]) -> Result<(), PlotErro
             }],
         )?;
         com_path(&top[1], &pts(&|s| (s.com[0] * 1000.0, s.com[1] * 1000.0)))?;
-        let cells = rest.split_evenly((2 * rows, cols));
+        let cells = rest.split_evenly((per * rows, cols));
         for j in 0..joints {
             let (r, c) = (j / cols, j % cols);
             let n = j + 1;
+            let angle = Series {
+                label: &format!("φ{n}"),
+                color: BLUE,
+                points: pts(&|s| (s.t, s.y[3 + j].to_degrees())),
+            };
+            let target = Series {
+                label: &format!("target φ{n},d"),
+                color: RED,
+                points: pts(&|s| (s.t, s.phi_des[j].to_degrees())),
+            };
+            let angles = if air {
+                vec![angle]
+            } else {
+                vec![angle, target]
+            };
             panel(
-                &cells[2 * r * cols + c],
+                &cells[per * r * cols + c],
                 &format!("Joint {n} angle"),
                 "time t (s)",
                 &format!("φ{n} (deg)"),
-                &[
-                    Series {
-                        label: &format!("φ{n}"),
-                        color: BLUE,
-                        points: pts(&|s| (s.t, s.y[3 + j].to_degrees())),
-                    },
-                    Series {
-                        label: &format!("target φ{n},d"),
-                        color: RED,
-                        points: pts(&|s| (s.t, s.phi_des[j].to_degrees())),
-                    },
-                ],
+                &angles,
             )?;
+            if air {
+                let gauge = |side: usize| {
+                    pts(&move |s: &Snapshot| (s.t, s.muscles[j][side].gauge / 1000.0))
+                };
+                panel(
+                    &cells[(per * r + 2) * cols + c],
+                    &format!("Joint {n} muscle pressures"),
+                    "time t (s)",
+                    "gauge pressure (kPa)",
+                    &[
+                        Series {
+                            label: "right muscle",
+                            color: BLUE,
+                            points: gauge(0),
+                        },
+                        Series {
+                            label: "left muscle",
+                            color: RED,
+                            points: gauge(1),
+                        },
+                    ],
+                )?;
+            }
             let len = |side: usize, muscle: bool| {
                 pts(&move |s: &Snapshot| {
                     let ch = s.chains[j][side];
@@ -219,7 +249,7 @@ pub fn simulation_figure(path: &Path, snaps: &[Snapshot]) -> Result<(), PlotErro
                 })
             };
             panel(
-                &cells[(2 * r + 1) * cols + c],
+                &cells[(per * r + 1) * cols + c],
                 &format!("Joint {n} chain lengths"),
                 "time t (s)",
                 "length (mm)",

@@ -444,14 +444,30 @@ impl Scenario {
                 "a recorded gait gives the PD controller's joint targets; the pneumatic actuator follows its valve schedule (frequency_hz, wave_phase_deg, duty): use `kind = \"sine\"` or `actuator.kind = \"pd\"`",
             ));
         }
-        if s.sim.integrator == Integrator::Stiff {
-            // The stiff integrator chooses its own steps: these would be
-            // ignored (their defaults, which study.toml files spell out,
-            // change nothing either way).
-            let defaults = Scenario::default();
+        // Each integrator's own keys would be ignored by the other (their
+        // defaults, which study.toml files spell out, change nothing).
+        let defaults = Scenario::default();
+        let idle: &[&str] = match s.sim.integrator {
+            Integrator::Stiff => &["sim.dt_s", "sim.max_dt_s"],
+            Integrator::Rk4 => &["sim.rtol", "sim.atol", "sim.sample_s"],
+        };
+        if s.sim.integrator == Integrator::Rk4 {
             if let Some(st) = settings.iter().find(|st| {
-                matches!(st.key.path().as_str(), "sim.dt_s" | "sim.max_dt_s")
-                    && st.value != (st.key.read)(&defaults)
+                idle.contains(&st.key.path().as_str()) && st.value != (st.key.read)(&defaults)
+            }) {
+                return Err(ConfigError::at(
+                    st.origin.clone(),
+                    st.line,
+                    format!(
+                        "`{}` belongs to the stiff integrator, and this scenario's integrator is \"rk4\" (fixed steps of `sim.dt_s`, sampled at every step end): it would be ignored; leave it out",
+                        st.key.path()
+                    ),
+                ));
+            }
+        }
+        if s.sim.integrator == Integrator::Stiff {
+            if let Some(st) = settings.iter().find(|st| {
+                idle.contains(&st.key.path().as_str()) && st.value != (st.key.read)(&defaults)
             }) {
                 return Err(ConfigError::at(
                     st.origin.clone(),

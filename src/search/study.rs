@@ -346,6 +346,41 @@ impl Study {
         }
         let polish_generations =
             bounded("polish_generations", 1, u32::MAX as u64)?.unwrap_or(40) as u32;
+        // Keys the chosen algorithm or polish would not read: refused,
+        // unless the file gives them for the mode a --set switched away from.
+        let unread = [
+            (
+                "hv_reference",
+                "algorithm",
+                algorithm != Algorithm::Nsga2,
+                "is the reference point of nsga2's hypervolume, and this study's algorithm is not nsga2",
+            ),
+            (
+                "polish_generations",
+                "polish",
+                !polish,
+                "sets the pattern-search polish's length, and `polish` is false",
+            ),
+            (
+                "population",
+                "algorithm",
+                algorithm == Algorithm::Pattern,
+                "sizes a population, and a pattern search has none",
+            ),
+        ];
+        let typed = |key: &str| value(key).is_some_and(|(_, origin)| origin.is_some());
+        for (key, decider, idle, why) in unread {
+            let switched = typed(decider) && !typed(key);
+            if idle && section.has(key) && !switched {
+                return Err(err(
+                    key,
+                    format!("`search.{key}` {why}: it would be ignored"),
+                ));
+            }
+        }
+        if let Some(e) = crate::space::overridden(&base, &space.variables, space.derive_h2, false) {
+            return Err(e);
+        }
         let search_text = search.to_string();
         Ok(Study {
             origin: source.origin.clone(),

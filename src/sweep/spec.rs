@@ -208,6 +208,9 @@ impl SweepSpec {
             variables.push(Variable { key, lo, hi });
             points.push(p);
         }
+        if let Some(e) = crate::space::overridden(&base, &variables, derive_h2, true) {
+            return Err(e);
+        }
         if variables.is_empty() {
             return Err(err("variables", "[sweep.variables] is empty".into()));
         }
@@ -217,6 +220,12 @@ impl SweepSpec {
         };
         let sampler = match section.choice("sampler", &["grid", "lhs", "sobol"], "grid")? {
             "grid" => {
+                if section.has("seed") {
+                    return Err(err(
+                        "seed",
+                        "`sweep.seed` scrambles the lhs and sobol samplers; a grid has no randomness: it would be ignored".into(),
+                    ));
+                }
                 if section.has("count") {
                     return Err(err(
                         "count",
