@@ -490,6 +490,10 @@ fn values_are_echoed_as_written_not_as_converted() {
         let o = pamsnake(&["simulate", "--set", set]);
         refused(&o, &[wanted]);
     }
+    // A quoted count is a string, not a number too large.
+    let o = pamsnake(&["simulate", "--set", "robot.links=\"4\""]);
+    refused(&o, &["`robot.links` must be a whole number, not \"4\""]);
+    assert!(!text(&o.stderr).contains("beyond"), "{}", text(&o.stderr));
     // 320 digits of a tiny h1/2 become one number in exponent form.
     let o = pamsnake(&["simulate", "--set", "robot.h1_mm=1e-200"]);
     refused(&o, &["exceeds h1/2 = 5e-201 mm"]);

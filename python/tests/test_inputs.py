@@ -82,7 +82,7 @@ def test_nan_and_infinite_values(cli):
 def test_wrong_dtypes():
     with pytest.raises(pamsnake.ConfigError, match='must be a number, not "a"'):
         pamsnake.evaluate({"h1_mm": ["a", "b"]}, BASE)
-    with pytest.raises(pamsnake.ConfigError, match="must be a number, not boolean"):
+    with pytest.raises(pamsnake.ConfigError, match="must be a number, not boolean true"):
         pamsnake.evaluate({"h1_mm": np.array([True])}, BASE)
     with pytest.raises(pamsnake.ConfigError, match="has dtype complex128"):
         pamsnake.evaluate({"h1_mm": np.array([1 + 2j])}, BASE)

@@ -197,7 +197,8 @@ fn convert(key: &KeySpec, value: &toml_edit::Value) -> Result<Value, String> {
             };
             // `--set` takes what TOML cannot read as text: a number too
             // large for an integer arrives here as a string.
-            let too_big = matches!(other, toml_edit::Value::String(s) if s.value().trim().parse::<f64>().is_ok());
+            let too_big = matches!(other, toml_edit::Value::String(s)
+                if s.value().trim().parse::<f64>().is_ok_and(|x| x.abs() > i64::MAX as f64));
             return Err(if too_big && key.kind == Kind::Count {
                 format!(
                     "`{path}` must be a whole number, not {} (beyond the largest integer, {})",
@@ -205,7 +206,12 @@ fn convert(key: &KeySpec, value: &toml_edit::Value) -> Result<Value, String> {
                     i64::MAX
                 )
             } else {
-                format!("`{path}` must be {expected}, not {}", written(other))
+                // A string as written (quoted); anything else by its type too.
+                let shown = match other {
+                    toml_edit::Value::String(_) => written(other),
+                    _ => format!("{} {}", other.type_name(), written(other)),
+                };
+                format!("`{path}` must be {expected}, not {shown}")
             });
         }
     };
