@@ -453,37 +453,24 @@ impl Scenario {
         // Each integrator's own keys would be ignored by the other (their
         // defaults, which study.toml files spell out, change nothing).
         let defaults = Scenario::default();
-        let idle: &[&str] = match s.sim.integrator {
-            Integrator::Stiff => &["sim.dt_s", "sim.max_dt_s"],
-            Integrator::Rk4 => &["sim.rtol", "sim.atol", "sim.sample_s"],
+        let (idle, why): (&[&str], &str) = match s.sim.integrator {
+            Integrator::Stiff => (
+                &["sim.dt_s", "sim.max_dt_s"],
+                "sets the step of `sim.integrator = \"rk4\"`, and this scenario's integrator is \"stiff\" (adaptive, set by `sim.rtol` and `sim.atol`): it would be ignored; add `sim.integrator = \"rk4\"` or leave the key out",
+            ),
+            Integrator::Rk4 => (
+                &["sim.rtol", "sim.atol", "sim.sample_s"],
+                "belongs to the stiff integrator, and this scenario's integrator is \"rk4\" (fixed steps of `sim.dt_s`, sampled at every step end): it would be ignored; leave it out",
+            ),
         };
-        if s.sim.integrator == Integrator::Rk4 {
-            if let Some(st) = settings.iter().find(|st| {
-                idle.contains(&st.key.path().as_str()) && st.value != (st.key.read)(&defaults)
-            }) {
-                return Err(ConfigError::at(
-                    st.origin.clone(),
-                    st.line,
-                    format!(
-                        "`{}` belongs to the stiff integrator, and this scenario's integrator is \"rk4\" (fixed steps of `sim.dt_s`, sampled at every step end): it would be ignored; leave it out",
-                        st.key.path()
-                    ),
-                ));
-            }
-        }
-        if s.sim.integrator == Integrator::Stiff {
-            if let Some(st) = settings.iter().find(|st| {
-                idle.contains(&st.key.path().as_str()) && st.value != (st.key.read)(&defaults)
-            }) {
-                return Err(ConfigError::at(
-                    st.origin.clone(),
-                    st.line,
-                    format!(
-                        "`{}` sets the step of `sim.integrator = \"rk4\"`, and this scenario's integrator is \"stiff\" (adaptive, set by `sim.rtol` and `sim.atol`): it would be ignored; add `sim.integrator = \"rk4\"` or leave the key out",
-                        st.key.path()
-                    ),
-                ));
-            }
+        if let Some(st) = settings.iter().find(|st| {
+            idle.contains(&st.key.path().as_str()) && st.value != (st.key.read)(&defaults)
+        }) {
+            return Err(ConfigError::at(
+                st.origin.clone(),
+                st.line,
+                format!("`{}` {why}", st.key.path()),
+            ));
         }
         let origin_of = |path: &str| {
             settings
