@@ -685,3 +685,52 @@ fn settings_that_every_design_replaces_or_no_algorithm_reads_are_refused() {
     let o = pamsnake(&["sweep", s(&p), "--backend", "cpu"]);
     refused(&o, &["a grid has no randomness"]);
 }
+
+#[test]
+fn a_resume_of_a_run_with_other_columns_is_refused_not_made_ragged() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = tiny_sweep(dir.path(), "s.toml");
+    let out = dir.path().join("run");
+    let o = pamsnake(&["sweep", s(&study), "--backend", "cpu", "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    // As an older pamsnake wrote it: one metric column fewer, with a
+    // checkpoint that covers those bytes exactly.
+    let old = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let header: Vec<&str> = old.lines().next().unwrap().split(',').collect();
+    let drop = header
+        .iter()
+        .position(|c| *c == "max_pressure_kpa")
+        .unwrap();
+    let edited: String = old
+        .lines()
+        .map(|l| {
+            let mut cells: Vec<&str> = l.split(',').collect();
+            cells.remove(drop);
+            cells.join(",") + "\n"
+        })
+        .collect();
+    std::fs::write(out.join("results.csv"), &edited).unwrap();
+    let mut fnv = pamsnake::store::Fnv::default();
+    fnv.update(edited.as_bytes());
+    let cp_path = out.join("checkpoint.json");
+    let mut cp: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cp_path).unwrap()).unwrap();
+    cp["results_bytes"] = edited.len().into();
+    cp["results_fnv"] = fnv.hex().into();
+    cp["complete"] = false.into();
+    std::fs::write(&cp_path, cp.to_string()).unwrap();
+    let o = pamsnake(&[
+        "sweep",
+        s(&study),
+        "--backend",
+        "cpu",
+        "--out",
+        s(&out),
+        "--resume",
+    ]);
+    refused(&o, &["has other columns", "started by another version"]);
+    assert_eq!(
+        std::fs::read_to_string(out.join("results.csv")).unwrap(),
+        edited
+    );
+}

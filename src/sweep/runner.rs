@@ -174,6 +174,7 @@ fn verify(
     file: &mut std::fs::File,
     shard: Shard,
     total: u64,
+    expected: &[String],
 ) -> Result<(u64, u64), SweepError> {
     let results = dir.join("results.csv");
     let len = file.metadata().map_err(io("read", &results))?.len();
@@ -197,7 +198,12 @@ fn verify(
     }
     let (mut skipped, mut diverged) = (0u64, 0u64);
     let counts = (&mut skipped, &mut diverged);
+    let mut other_columns = None;
     let scan = crate::store::scan_csv_prefix(file, cp.results_bytes, |header| {
+        // Rows of another width under this header would make the file ragged.
+        if header.iter().ne(expected.iter().map(String::as_str)) {
+            other_columns = Some(header.len());
+        }
         let status = header.iter().position(|c| c == "status");
         let (skipped, diverged) = counts;
         Ok(move |k: u64, row: &csv::StringRecord| {
@@ -221,6 +227,13 @@ fn verify(
             "{what}, but those bytes have changed since (checksum {} ≠ {} recorded): the file was edited or replaced. Nothing was changed; restore results.csv, or start over in a new --out",
             scan.fnv.hex(),
             cp.results_fnv
+        )));
+    }
+    if let Some(found) = other_columns {
+        return Err(SweepError::Refused(format!(
+            "{} has other columns ({found}) than this pamsnake writes ({}): the run was started by another version. Nothing was changed; resume it with that version, or start over in a new --out",
+            results.display(),
+            expected.len()
         )));
     }
     // The checksum matches: the bytes are the ones written, so what
@@ -414,7 +427,7 @@ pub fn run(
         checkpoint::write(dir, &cp).map_err(io("write the checkpoint in", dir))?;
     } else {
         // The summary counts what the rows say.
-        (cp.skipped, cp.diverged) = verify(dir, &cp, &mut file, shard, total)?;
+        (cp.skipped, cp.diverged) = verify(dir, &cp, &mut file, shard, total, &header(spec))?;
         fnv = Fnv(u64::from_str_radix(&cp.results_fnv, 16).expect("verified"));
     }
     file.seek(SeekFrom::End(0)).map_err(io("seek", &results))?;
