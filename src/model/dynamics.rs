@@ -598,16 +598,11 @@ impl<R: Real> Dynamics<R> {
             let phase = p.omega * t + R::splat((j - 1) as f64) * p.phase;
             let u = pneumatic::valve_commands(phase, air.duty, air.switch_phase);
             let c = 2 + j;
-            let (mut pull, mut pull_moved) = (R::zero(), R::zero());
-            let (stepped_sin, stepped_cos) = (
-                sin_phi * cos_step + cos_phi * sin_step,
-                cos_phi * cos_step - sin_phi * sin_step,
-            );
+            let mut pull = R::zero();
             for idx in 0..2 {
                 let m = 2 * (j - 1) + idx;
-                let pressure = pressures[m];
                 let (d, dd) = chain::span(SIDES[idx], sin_phi, cos_phi, p.w, p.h2);
-                let state = muscle_state(&air, d, dd * phi_dot, pressure, u[idx], p.k, p.ls0);
+                let state = muscle_state(&air, d, dd * phi_dot, pressures[m], u[idx], p.k, p.ls0);
                 let tension = state.chain.tension;
                 self.rhs[c] -= tension * dd;
                 pull += tension * dd;
@@ -621,9 +616,22 @@ impl<R: Real> Dynamics<R> {
                     limit: state.chain.out_of_stroke,
                 };
                 self.probe.muscles[j - 1][idx] = state;
-                if linearise {
-                    // The step actually taken, exact in the arithmetic at hand.
-                    let taken = (q[2 + j] + R::splat(ANGLE_STEP)) - q[2 + j];
+            }
+            if linearise {
+                // The step actually taken, exact in the arithmetic at hand.
+                let taken = (q[2 + j] + R::splat(ANGLE_STEP)) - q[2 + j];
+                let (stepped_sin, stepped_cos) = (
+                    sin_phi * cos_step + cos_phi * sin_step,
+                    cos_phi * cos_step - sin_phi * sin_step,
+                );
+                let mut pull_moved = R::zero();
+                for idx in 0..2 {
+                    let m = 2 * (j - 1) + idx;
+                    let (pressure, state) = (pressures[m], self.probe.muscles[j - 1][idx]);
+                    let (d, dd) = (
+                        self.probe.chains[j - 1][idx].d,
+                        self.probe.chains[j - 1][idx].dd,
+                    );
                     let (d2, dd2) = chain::span(SIDES[idx], stepped_sin, stepped_cos, p.w, p.h2);
                     let moved = muscle_state(&air, d2, dd2 * phi_dot, pressure, u[idx], p.k, p.ls0);
                     pull_moved += moved.chain.tension * dd2;
@@ -637,10 +645,8 @@ impl<R: Real> Dynamics<R> {
                         rate: state.rate_ddot * dd,
                         pressure: (pumped.rate - state.rate) / rise,
                     };
-                    if idx == 1 {
-                        self.lin.stiffness[c * n + c] += (pull_moved - pull) / taken;
-                    }
                 }
+                self.lin.stiffness[c * n + c] += (pull_moved - pull) / taken;
             }
             self.rhs[c] -= air.joint_damping * phi_dot;
             if linearise {
