@@ -88,6 +88,14 @@ pub fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> std::io::Result<()>
     sync_dir(dir)
 }
 
+/// Writes `value` as pretty JSON to `dir/name` ([`write_atomic`]); the
+/// error names the file.
+pub fn write_json(dir: &Path, name: &str, value: &impl serde::Serialize) -> Result<(), String> {
+    let text = serde_json::to_string_pretty(value).expect("plain data") + "\n";
+    write_atomic(dir, name, text.as_bytes())
+        .map_err(|e| format!("cannot write {}: {e}", dir.join(name).display()))
+}
+
 /// Makes way for an output file at `path`: a symbolic link, named pipe,
 /// socket or device there is removed (written through, it would change a
 /// file elsewhere, or block for ever), so that the write creates a regular

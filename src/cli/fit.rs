@@ -43,17 +43,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "precision": "f64",
         "device": "f64 reference",
     });
-    crate::store::write_atomic(
-        &args.out,
-        "run.json",
-        (serde_json::to_string_pretty(&info)? + "\n").as_bytes(),
-    )
-    .map_err(|e| {
-        BadInput(format!(
-            "cannot write {}: {e}",
-            args.out.join("run.json").display()
-        ))
-    })?;
+    crate::store::write_json(&args.out, "run.json", &info).map_err(BadInput)?;
     let started = std::time::Instant::now();
     let quiet = args.quiet;
     let result = fit::fit(&study, |line| {

@@ -323,17 +323,7 @@ pub fn execute(
 pub fn merge_cmd(args: MergeArgs) -> anyhow::Result<()> {
     let (report, spec) = merge(&args.dirs, &args.out, args.force).map_err(BadInput)?;
     let files = heatmap::write_all(&spec, &args.out).map_err(BadInput)?;
-    crate::store::write_atomic(
-        &args.out,
-        "merge.json",
-        (serde_json::to_string_pretty(&report)? + "\n").as_bytes(),
-    )
-    .map_err(|e| {
-        BadInput(format!(
-            "cannot write {}: {e}",
-            args.out.join("merge.json").display()
-        ))
-    })?;
+    crate::store::write_json(&args.out, "merge.json", &report).map_err(BadInput)?;
     outln!(
         "{} rows of {} expected from {} shard folder(s) into {}",
         report.rows,
