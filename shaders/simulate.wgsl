@@ -10,10 +10,13 @@
 //   - `MAX_LINKS`, the status codes, the tableau and the controller's constants, generated
 //     from src/integration/stiff.rs (one source for both twins).
 //
-// State layout: y = [q, q̇], q = [x, y, θ1, φ1 … φ(N−1)], n = N + 2.
+// State layout: y = [q, q̇, p], q = [x, y, θ1, φ1 … φ(N−1)], n = N + 2;
+// p, with the pneumatic actuator (docs/model.md §10), the 2(N − 1) muscles'
+// absolute pressures, joint j's right then left muscle at 2(j − 1).
 
 const MAX_DOFS: u32 = MAX_LINKS + 2u;
-const MAX_STATE: u32 = 2u * MAX_DOFS;
+const MAX_MUSCLES: u32 = 2u * MAX_LINKS;  // 2(N − 1), and never 0
+const MAX_STATE: u32 = 2u * MAX_DOFS + MAX_MUSCLES;
 const MAX_PACKED: u32 = MAX_DOFS * (MAX_DOFS + 1u) / 2u;
 const MAX_SCHUR: u32 = MAX_LINKS * (MAX_LINKS + 1u) / 2u;
 const MAX_SQUARE: u32 = MAX_DOFS * MAX_DOFS;
@@ -37,23 +40,31 @@ struct Design {
     rtol: Real, atol: Real, sample_s: Real,
     // A recorded target (gait_harmonics > 0): twin `gait::Wave` (src/gait/fourier.rs).
     gait_omega0: Real, gait_span: Real,
+    // The pneumatic actuator (pneumatic = 1): twin `pneumatic::Air` with its
+    // `MuscleParams` (the muscle's rest length is lm0); supply absolute.
+    k_e: Real, area: Real, muscle_a: Real, muscle_b: Real, eps_star: Real,
+    volume_scale: Real, cos2: Real,
+    supply: Real, conductance: Real, critical_ratio: Real, dead_volume: Real,
+    polytropic: Real, duty: Real, switch_phase: Real, joint_damping: Real,
     links: u32, first: u32, last: u32, max_steps: u32,
-    gait_harmonics: u32, gait_offset: u32, gait_repeat: u32, gait_pad: u32,
+    gait_harmonics: u32, gait_offset: u32, gait_repeat: u32, pneumatic: u32,
 }
 
 // Where a design's integration stands between dispatches. twin: the locals
 // of `Stiff::run` and `Accumulator` (src/metrics.rs); host twin
 // `StateF32`/`StateF64`.
 struct State {
-    y: array<Real, 36>,
+    y: array<Real, 66>,
     t: Real,
     h: Real,
     at: Real,
     acc_samples: Real,
     acc_vt: Real, acc_vn2: Real, acc_power: Real, acc_saturated: Real,
     last_vt: Real, last_vn2: Real, last_power: Real, last_saturated: Real,
+    acc_air: Real, last_air: Real,
     last_t: Real,
     max_vt: Real, max_tension: Real, max_contraction: Real, max_joint: Real,
+    max_pressure: Real,
     first_x: Real, first_y: Real, last_x: Real, last_y: Real,
     k: u32,
     steps: u32,
@@ -127,6 +138,16 @@ var<private> lin_damping: array<Real, MAX_PACKED>;
 var<private> stiffness: array<Real, MAX_SQUARE>;
 var<private> w: array<Real, MAX_SQUARE>;     // W = M/(hγ) + K + hγP, then its LU
 var<private> sol: array<Real, MAX_DOFS>;
+// The muscles (pneumatic): ṗ of the last evaluation, and the couplings of
+// the linearisation (twin: `AirCoupling`, written by `linearise` only, so
+// they stay those of (t_n, y_n) as P does), with each muscle's eliminated
+// pivot 1/(1 − hγ ∂ṗ/∂p) of the step being tried.
+var<private> pressure_rate: array<Real, MAX_MUSCLES>;
+var<private> air_force: array<Real, MAX_MUSCLES>;     // ∂Q_φj/∂p
+var<private> air_angle: array<Real, MAX_MUSCLES>;     // ∂ṗ/∂φj
+var<private> air_rate: array<Real, MAX_MUSCLES>;      // ∂ṗ/∂φ̇j
+var<private> air_pressure: array<Real, MAX_MUSCLES>;  // ∂ṗ/∂p
+var<private> air_pivot: array<Real, MAX_MUSCLES>;
 // The probe: what the last evaluation saw, for the metrics.
 var<private> p_vt: Real;
 var<private> p_vn2: Real;
@@ -135,6 +156,15 @@ var<private> p_saturated: Real;
 var<private> p_max_tension: Real;
 var<private> p_max_contraction: Real;
 var<private> p_com: vec2<Real>;
+var<private> p_air: Real;           // air drawn from the supply (kg/s)
+var<private> p_max_pressure: Real;  // largest gauge pressure (Pa)
+
+// The length of the state: [q, q̇] and the pressures.
+fn state_len() -> u32 {
+    var muscles = 0u;
+    if (d.pneumatic != 0u) { muscles = 2u * (d.links - 1u); }
+    return 2u * (d.links + 2u) + muscles;
+}
 
 fn packed(a: u32, b: u32) -> u32 { return a * (a + 1u) / 2u + b; }
 // Element (a, b) of a symmetric matrix stored as a packed lower triangle.
@@ -205,6 +235,231 @@ fn chain_activated(s: Real, tau: Real) -> bool {
 fn chain_pull(s: Real, sin_phi: Real, cos_phi: Real, tau: Real) -> Real {
     let sd = chain_span(s, sin_phi, cos_phi);
     return chain_tension(chain_bounds(sd.x), chain_command(tau, sd.y), chain_activated(s, tau)) * sd.y;
+}
+
+// ---- §10: pneumatic muscles ----
+// twins: the functions of the same names in src/model/pneumatic.rs, on the
+// design's `Air` numbers (`d`).
+
+// twin: `muscle_force` — Tondu–Lopez F_m = A0 (p − P_a)⁺ (a (1 − k_e ε)² − b).
+fn muscle_force(p: Real, eps: Real) -> Real {
+    let x = 1.0 - d.k_e * eps;
+    return d.area * max(p - P_A, 0.0) * (d.muscle_a * x * x - d.muscle_b);
+}
+
+// twin: `muscle_volume` — Chou–Hannaford V_m(ε).
+fn muscle_volume(eps: Real) -> Real {
+    let x = 1.0 - eps;
+    return d.volume_scale * x * (1.0 - x * x * d.cos2);
+}
+
+// twin: `muscle_volume_slope` — dV_m/dε.
+fn muscle_volume_slope(eps: Real) -> Real {
+    let x = 1.0 - eps;
+    return -(d.volume_scale * (1.0 - 3.0 * x * x * d.cos2));
+}
+
+// twin: `PneumaticChain`.
+struct PneumaticChain {
+    tension: Real,
+    eps: Real,
+    eps_d: Real,
+    eps_p: Real,
+    out_of_stroke: bool,
+    is_active: bool,  // `active`, a reserved word in WGSL
+}
+
+// twin: `chain_pneumatic` — the muscle in series with the spring at span
+// `span` and absolute pressure p: on the stop, out of stroke, or the root of
+// G(ε) = F_m(p, ε) − k (D + lm0 ε) in its stable form; ε's implicit slopes.
+fn chain_pneumatic(span: Real, p: Real) -> PneumaticChain {
+    let gauge = max(p - P_A, 0.0);
+    let pressurised = gauge > 0.0;
+    let dd = span - d.lm0 - d.ls0;
+    let on_stop = d.k * dd >= muscle_force(p, 0.0);
+    let out_of_stroke = !on_stop && dd + d.lm0 * d.eps_star <= 0.0;
+    let root_case = !(on_stop || out_of_stroke);
+    let c = d.area * gauge * d.muscle_a;
+    let qa = c * d.k_e * d.k_e;
+    let qb = 2.0 * c * d.k_e + d.k * d.lm0;
+    let qc = c - d.area * gauge * d.muscle_b - d.k * dd;
+    let disc = max(qb * qb - 4.0 * qa * qc, 0.0);
+    let root = min(max(2.0 * qc / (qb + sqrt(disc)), 0.0), d.eps_star);
+    let t_root = select(Real(0.0), max(d.k * (dd + d.lm0 * root), 0.0), pressurised);
+    let x = 1.0 - d.k_e * root;
+    let g_eps = -(2.0 * c * d.k_e * x) - d.k * d.lm0;
+    let g_p = select(Real(0.0), d.area * (d.muscle_a * x * x - d.muscle_b), pressurised);
+    var tension = t_root;
+    if (out_of_stroke) { tension = 0.0; }
+    if (on_stop) { tension = d.k * max(dd, 0.0); }
+    let slack = tension <= 0.0;
+    let passive = on_stop && !slack;
+    var eps = root;
+    if (out_of_stroke) { eps = d.eps_star; }
+    if (on_stop) { eps = 0.0; }
+    return PneumaticChain(
+        tension,
+        eps,
+        select(Real(0.0), d.k / g_eps, root_case),
+        select(Real(0.0), -(g_p / g_eps), root_case),
+        out_of_stroke,
+        !(slack || passive),
+    );
+}
+
+// twin: `psi` — ISO 6358's flow function of the pressure ratio, with the
+// laminar end.
+fn psi(r: Real) -> Real {
+    let s = max((min(r, LAMINAR_RATIO) - d.critical_ratio) / (1.0 - d.critical_ratio), 0.0);
+    let subsonic = sqrt(max(1.0 - s * s, 0.0));
+    let tail = max(1.0 - r, 0.0) / LAMINAR_TAIL;
+    return select(subsonic, subsonic * tail, r > LAMINAR_RATIO);
+}
+
+// twin: `mass_flow` — kg/s from p_u to p_d through the valve (negative: back).
+fn mass_flow(p_u: Real, p_d: Real) -> Real {
+    let hi = max(p_u, p_d);
+    let lo = min(p_u, p_d);
+    let r = lo / max(hi, REAL_TINY);
+    let magnitude = d.conductance * RHO0 * hi * psi(r);
+    return select(-magnitude, magnitude, p_u >= p_d);
+}
+
+// twin: `mdot_in` — net mass flow into a muscle at p whose valve weighs the
+// supply u and the atmosphere 1 − u.
+fn mdot_in(u: Real, p: Real) -> Real {
+    return u * mass_flow(d.supply, p) + (1.0 - u) * mass_flow(P_A, p);
+}
+
+// twin: `smoothstep` — S(s) = 3s² − 2s³ on s clamped to [0, 1].
+fn smoothstep(s: Real) -> Real {
+    let c = min(max(s, 0.0), 1.0);
+    return c * c * (3.0 - 2.0 * c);
+}
+
+// twin: `wrap_phase` — x mod 2π in [0, 2π).
+fn wrap_phase(x: Real) -> Real {
+    let q = x / TAU;
+    let near = round(q);
+    let fl = select(near, near - 1.0, near > q);
+    var r = x - TAU * fl;
+    if (r < 0.0) { r += TAU; }
+    if (r >= TAU) { r -= TAU; }
+    return r;
+}
+
+// twin: `valve_command` — the fill command of a muscle whose fill interval
+// starts at phase `start`: opening over w, open for 2π·duty, closing over w.
+fn valve_command(phase: Real, start: Real) -> Real {
+    let x = wrap_phase(phase - start);
+    let on = TAU * d.duty;
+    let w = d.switch_phase;
+    return select(1.0 - smoothstep((x - on) / w), smoothstep(x / w), x < on);
+}
+
+// twin: `MuscleState`.
+struct MuscleState {
+    chain: PneumaticChain,
+    drawn: Real,
+    rate: Real,
+    rate_ddot: Real,
+}
+
+// twin: `muscle_state` — the chain at span `span` (changing at `ddot`) and
+// pressure p under command u, its supply draw and the polytropic ṗ with the
+// volume change solved in closed form (`pressure_rate`).
+fn muscle_state(span: Real, ddot: Real, p: Real, u: Real) -> MuscleState {
+    let chain = chain_pneumatic(span, p);
+    let mdot = mdot_in(u, p);
+    let v = muscle_volume(chain.eps) + d.dead_volume;
+    let vm_prime = muscle_volume_slope(chain.eps);
+    let n = d.polytropic;
+    let npv = n * p / v;
+    let denominator = 1.0 + npv * vm_prime * chain.eps_p;
+    let rate_ddot = -(npv * vm_prime * chain.eps_d) / denominator;
+    let rate = (n * R_T0 * mdot / v - npv * vm_prime * chain.eps_d * ddot) / (1.0 + npv * vm_prime * chain.eps_p);
+    let drawn = u * max(mass_flow(d.supply, p), 0.0);
+    return MuscleState(chain, drawn, rate, rate_ddot);
+}
+
+// What one muscle's state adds to the probe (twin: the per-chain terms of
+// `Accumulator::add` on `ChainSide` and `MuscleState`): its tension and
+// contraction, its pull's power and saturation while its valve fills
+// (u ≥ 1/2), its supply draw and gauge pressure.
+fn observe_muscle(ms: MuscleState, span: Real, slope: Real, u: Real, phi_dot: Real, p: Real) {
+    let tension = ms.chain.tension;
+    p_max_tension = max(p_max_tension, tension);
+    if (ms.chain.is_active) {
+        let lm = span - (d.ls0 + tension / d.k);
+        p_max_contraction = max(p_max_contraction, (d.lm0 - lm) / d.lm0);
+    }
+    if (u >= 0.5) {
+        p_power += max(0.0, -(tension * slope * phi_dot));
+        if (ms.chain.out_of_stroke) { p_saturated += 1.0; }
+    }
+    p_air += ms.drawn;
+    p_max_pressure = max(p_max_pressure, p - P_A);
+}
+
+// twin: `Dynamics::add_muscles` — each joint's muscles on the valve
+// schedule at its phase ψj = ωt + (j − 1)β (the right fills from ψ ≡ π, the
+// left from ψ ≡ 0), their pull on Q_φj, their ṗ into `pressure_rate`, and
+// the joint's viscous damping. With `linearise`: K gains the damping, P the
+// pull's forward difference in φj at fixed pressures, and the air_*
+// couplings each muscle's.
+fn add_muscles(t: Real, linearise: bool) {
+    let nl = d.links;
+    let n = nl + 2u;
+    for (var j = 1u; j < nl; j++) {
+        let phi = ys[2u + j];
+        let phi_dot = ys[n + 2u + j];
+        let sin_phi = sin_t[j] * cos_t[j - 1u] - cos_t[j] * sin_t[j - 1u];
+        let cos_phi = cos_t[j] * cos_t[j - 1u] + sin_t[j] * sin_t[j - 1u];
+        let phase = d.omega * t + Real(j - 1u) * d.phase;
+        let c = 2u + j;
+        var pull: Real = 0.0;
+        var sd: array<vec2<Real>, 2>;
+        var state: array<MuscleState, 2>;
+        var cmd: array<Real, 2>;
+        for (var side = 0u; side < 2u; side++) {
+            let m = 2u * (j - 1u) + side;
+            let s = select(Real(-1.0), Real(1.0), side == 0u);
+            cmd[side] = valve_command(phase, select(Real(0.0), PI, side == 0u));
+            sd[side] = chain_span(s, sin_phi, cos_phi);
+            let p = ys[2u * n + m];
+            state[side] = muscle_state(sd[side].x, sd[side].y * phi_dot, p, cmd[side]);
+            let tension = state[side].chain.tension;
+            rhs[c] -= tension * sd[side].y;
+            pull += tension * sd[side].y;
+            pressure_rate[m] = state[side].rate;
+            observe_muscle(state[side], sd[side].x, sd[side].y, cmd[side], phi_dot, p);
+        }
+        if (linearise) {
+            let taken = (phi + ANGLE_STEP) - phi;
+            let sin_m = sin_phi * COS_STEP + cos_phi * SIN_STEP;
+            let cos_m = cos_phi * COS_STEP - sin_phi * SIN_STEP;
+            var pull_moved: Real = 0.0;
+            for (var side = 0u; side < 2u; side++) {
+                let m = 2u * (j - 1u) + side;
+                let s = select(Real(-1.0), Real(1.0), side == 0u);
+                let p = ys[2u * n + m];
+                let here = state[side];
+                let sd2 = chain_span(s, sin_m, cos_m);
+                let moved = muscle_state(sd2.x, sd2.y * phi_dot, p, cmd[side]);
+                pull_moved += moved.chain.tension * sd2.y;
+                let raised = p + max(abs(p), P_A) * PRESSURE_STEP;
+                let rise = raised - p;
+                let pumped = muscle_state(sd[side].x, sd[side].y * phi_dot, raised, cmd[side]);
+                air_force[m] = -(sd[side].y * d.k * d.lm0 * here.chain.eps_p);
+                air_angle[m] = (moved.rate - here.rate) / taken;
+                air_rate[m] = here.rate_ddot * sd[side].y;
+                air_pressure[m] = (pumped.rate - here.rate) / rise;
+            }
+            stiffness[c * n + c] += (pull_moved - pull) / taken;
+        }
+        rhs[c] -= d.joint_damping * phi_dot;
+        if (linearise) { damping[packed(c, c)] += d.joint_damping; }
+    }
 }
 
 // ---- §4: friction ----
@@ -458,31 +713,10 @@ fn apply_link_forces() {
     rhs[1] = sum.y;
 }
 
-// twin: `Dynamics::evaluate` — kinematics, assemble_mass, bias_forces,
-// add_friction (with its linearisation), apply_link_forces, add_chains,
-// observe_body, solve_accelerations, on `ys`. Returns false if M cannot be
-// factorised; MODE_NET_FORCE stops before observe_body and solves nothing.
-fn evaluate(t: Real, mode: u32) -> bool {
+// twin: `Dynamics::add_chains` — §3 control and §2 chains, joint by joint.
+fn add_chains(t: Real, linearise: bool) {
     let nl = d.links;
     let n = nl + 2u;
-    let half = 0.5 * d.h1;
-    let linearise = mode == MODE_LINEARISE;
-    if (linearise) {
-        for (var c = 0u; c < n * (n + 1u) / 2u; c++) { damping[c] = 0.0; }
-        for (var c = 0u; c < n * n; c++) { stiffness[c] = 0.0; }
-    }
-    p_vn2 = 0.0;
-    p_power = 0.0;
-    p_saturated = 0.0;
-    p_max_tension = 0.0;
-    p_max_contraction = 0.0;
-    let heading = kinematics();
-    assemble_mass();
-    bias_forces();
-    add_friction(linearise);
-    apply_link_forces();
-
-    // add_chains: §3 control and §2 chains, joint by joint.
     let wt = d.omega * t;
     let clock_s = r_sin(wt);
     let clock_c = r_cos(wt);
@@ -551,6 +785,35 @@ fn evaluate(t: Real, mode: u32) -> bool {
             stiffness[c * n + c] += (moved - here) / taken;
         }
     }
+}
+
+// twin: `Dynamics::evaluate` — kinematics, assemble_mass, bias_forces,
+// add_friction (with its linearisation), apply_link_forces, add_chains,
+// observe_body, solve_accelerations, on `ys`. Returns false if M cannot be
+// factorised; MODE_NET_FORCE stops before observe_body and solves nothing.
+fn evaluate(t: Real, mode: u32) -> bool {
+    let nl = d.links;
+    let n = nl + 2u;
+    let half = 0.5 * d.h1;
+    let linearise = mode == MODE_LINEARISE;
+    if (linearise) {
+        for (var c = 0u; c < n * (n + 1u) / 2u; c++) { damping[c] = 0.0; }
+        for (var c = 0u; c < n * n; c++) { stiffness[c] = 0.0; }
+    }
+    p_vn2 = 0.0;
+    p_power = 0.0;
+    p_saturated = 0.0;
+    p_max_tension = 0.0;
+    p_max_contraction = 0.0;
+    p_air = 0.0;
+    p_max_pressure = 0.0;
+    let heading = kinematics();
+    assemble_mass();
+    bias_forces();
+    add_friction(linearise);
+    apply_link_forces();
+
+    if (d.pneumatic != 0u) { add_muscles(t, linearise); } else { add_chains(t, linearise); }
 
     if (mode == MODE_NET_FORCE) { return true; }
 
@@ -619,6 +882,7 @@ fn evaluate(t: Real, mode: u32) -> bool {
         dy[c] = ys[n + c];
         dy[n + c] = rhs[c];
     }
+    for (var c = 2u * n; c < state_len(); c++) { dy[c] = pressure_rate[c - 2u * n]; }
     return true;
 }
 
@@ -646,6 +910,7 @@ fn accumulate(tk: Real) {
         st.acc_vn2 += half_dt * (st.last_vn2 + p_vn2);
         st.acc_power += half_dt * (st.last_power + p_power);
         st.acc_saturated += half_dt * (st.last_saturated + p_saturated);
+        st.acc_air += half_dt * (st.last_air + p_air);
         st.max_vt = max(st.max_vt, p_vt);
     } else {
         st.max_vt = p_vt;
@@ -656,9 +921,11 @@ fn accumulate(tk: Real) {
     st.last_vn2 = p_vn2;
     st.last_power = p_power;
     st.last_saturated = p_saturated;
+    st.last_air = p_air;
     st.last_t = tk;
     st.max_tension = max(st.max_tension, p_max_tension);
     st.max_contraction = max(st.max_contraction, p_max_contraction);
+    st.max_pressure = max(st.max_pressure, p_max_pressure);
     // twin: `max_joint` — the largest |φj| of the sampled state (in ys).
     for (var j = 1u; j < d.links; j++) { st.max_joint = max(st.max_joint, abs(ys[2u + j])); }
     st.last_x = p_com.x;
@@ -670,13 +937,22 @@ fn accumulate(tk: Real) {
 // (scaled error norm, factorised, converged) and counts right-hand sides.
 fn stiff_attempt(t: Real, h: Real) -> vec3<Real> {
     let n = d.links + 2u;
-    let dim = 2u * n;
+    let dim = state_len();
+    let muscles = dim - 2u * n;
     let hg = h * GAMMA;
     let inv_hg = 1.0 / hg;
     for (var a = 0u; a < n; a++) {
         for (var b = 0u; b < n; b++) {
             w[a * n + b] = lin_mass[sym(a, b)] * inv_hg + lin_damping[sym(a, b)] + hg * stiffness[a * n + b];
         }
+    }
+    // With air, each muscle's pressure eliminated: W on its joint loses
+    // hγ E (∂ṗ/∂φ̇ + hγ ∂ṗ/∂φ) / (1 − hγ ∂ṗ/∂p).
+    for (var m = 0u; m < muscles; m++) {
+        let c = 3u + m / 2u;
+        let pivot = 1.0 / (1.0 - hg * air_pressure[m]);
+        air_pivot[m] = pivot;
+        w[c * n + c] -= hg * air_force[m] * (air_rate[m] + hg * air_angle[m]) * pivot;
     }
     // lu_factor, no pivoting.
     var ok = true;
@@ -692,8 +968,9 @@ fn stiff_attempt(t: Real, h: Real) -> vec3<Real> {
     }
     var converged = true;
     for (var c = 0u; c < dim; c++) {
+        // Lengths scale with h1, angles with 1 rad, pressures with P_a.
         var scale: Real = 1.0;
-        if (c % n < 2u) { scale = d.h1; }
+        if (c >= 2u * n) { scale = P_A; } else if (c % n < 2u) { scale = d.h1; }
         weight[c] = 1.0 / (d.atol * scale + d.rtol * abs(y[c]));
         u[0][c] = f[c];
     }
@@ -728,6 +1005,14 @@ fn stiff_attempt(t: Real, h: Real) -> vec3<Real> {
                 }
                 sol[a] = rhs[a] + mv - pq;
             }
+            // g_p = base_p + hγ ṗ(Z) − Z_p, and the pressures' share
+            // E (g_p + hγ ∂ṗ/∂φ g_q) / (1 − hγ ∂ṗ/∂p).
+            for (var m = 0u; m < muscles; m++) {
+                let s = 2u * n + m;
+                dy[s] = base[s] + hg * pressure_rate[m] - ys[s];
+                let c = 3u + m / 2u;
+                sol[c] += air_force[m] * (dy[s] + hg * air_angle[m] * dy[c]) * air_pivot[m];
+            }
             // lu_solve.
             for (var a = 0u; a < n; a++) {
                 var s = sol[a];
@@ -741,6 +1026,15 @@ fn stiff_attempt(t: Real, h: Real) -> vec3<Real> {
                 sol[a] = s / w[a * n + a];
             }
             var sum: Real = 0.0;
+            for (var m = 0u; m < muscles; m++) {
+                let c = 3u + m / 2u;
+                let s = 2u * n + m;
+                let dv = sol[c];
+                let dp = (dy[s] + hg * air_angle[m] * dy[c] + hg * (hg * air_angle[m] + air_rate[m]) * dv) * air_pivot[m];
+                ys[s] += dp;
+                let r = dp * weight[s];
+                sum += r * r;
+            }
             for (var a = 0u; a < n; a++) {
                 let dv = sol[a];
                 let dq = dy[a] + hg * dv;
@@ -807,8 +1101,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     st = states[idx];
     if (st.status != STATUS_RUNNING) { return; }
     load_design(idx);
-    let n = d.links + 2u;
-    let dim = 2u * n;
+    let dim = state_len();
     var t = st.t;
     var h = st.h;
     // The linearisation point (t, y): recomputed at each dispatch's start

@@ -8,11 +8,12 @@
 
 mod common;
 
-use pamsnake::backends::check::{compare, random_batch, Agreement};
+use pamsnake::backends::check::{compare, random_batch, random_batch_of, Agreement};
 use pamsnake::backends::cpu::{CpuEvaluator, Isa};
-use pamsnake::backends::gpu::{GpuEvaluator, F32_MIN_EPS};
+use pamsnake::backends::gpu::{GpuEvaluator, F32_MIN_EPS, F32_TOLERANCE_FLOOR};
 use pamsnake::backends::{Evaluator, Precision};
 use pamsnake::integration::Outcome;
+use pamsnake::model::Actuator;
 use pamsnake::scenario::Scenario;
 
 /// `batch` on the GPU and on the scalar reference, compared; the statuses
@@ -91,4 +92,118 @@ fn f64_kernel_matches_the_reference_at_twelve_and_sixteen_links() {
     assert!(a.failed_both < a.designs, "no design ran to the end: {a:?}");
     let failures = a.failures(Precision::F64);
     assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// Pneumatic designs (docs/model.md §10), each with its own muscle, supply,
+/// valve and schedule, at N = 2, 4, 8 and 12: the f64 kernel's pressures,
+/// valves and eliminated Newton against the reference, to rounding where
+/// the step sequences are the same.
+#[test]
+fn f64_kernel_matches_the_reference_on_pneumatic_designs() {
+    let Some(mut gpu) = common::gpu_or_skip(Precision::F64, "gpu_agreement_pneumatic") else {
+        return;
+    };
+    let batch = random_batch_of(2027, 24, &[2, 4, 8, 12], 0.3, &[Actuator::Pneumatic]);
+    let (a, reference) = compared(&mut gpu, &batch);
+    let ok = a.designs - a.failed_both;
+    assert!(ok >= 16, "only {ok} designs ran to the end: {a:?}");
+    let pressurised = reference
+        .iter()
+        .filter(|o| o.metrics.max_pressure > 50e3)
+        .count();
+    assert!(
+        pressurised >= ok / 2,
+        "only {pressurised} designs filled their muscles"
+    );
+    assert!(
+        a.same_steps * 4 >= ok,
+        "only {} of {ok} designs took the same steps",
+        a.same_steps
+    );
+    let failures = a.failures(Precision::F64);
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// The f32 kernel on pneumatic designs against the f64 reference run tight
+/// (1e-8), where an f64 integration at the f32 kernel's tolerance floor
+/// (1e-5) resolves them: a design whose reference at 1e-5 and at 1e-8 differ
+/// by more than the f32 tolerance is left out, as no precision could agree
+/// there at that tolerance (measured: half the designs; and stick–slip at
+/// the Coulomb limit moves two slow N = 2 designs' mean_vt by 15–18%
+/// between 1e-6 and 1e-8 alone).
+#[test]
+fn f32_kernel_matches_the_resolved_reference_on_pneumatic_designs() {
+    use pamsnake::backends::check::tolerance;
+    use pamsnake::metrics::METRICS;
+    let Some(mut gpu) = common::gpu_or_skip(Precision::F32, "gpu_agreement_pneumatic_f32") else {
+        return;
+    };
+    let mut batch = random_batch_of(2026, 32, &[2, 4, 8, 10], 0.3, &[Actuator::Pneumatic]);
+    for s in &mut batch {
+        s.model.ground.eps = s.model.ground.eps.max(F32_MIN_EPS);
+    }
+    let cpu = |batch: &[Scenario]| {
+        CpuEvaluator::new(None, Isa::Scalar)
+            .evaluate(batch, &mut |_| {})
+            .unwrap()
+    };
+    let at = |tol: f64| -> Vec<Outcome> {
+        let batch: Vec<Scenario> = batch
+            .iter()
+            .map(|s| {
+                let mut s = s.clone();
+                (s.sim.rtol, s.sim.atol) = (tol, tol);
+                s
+            })
+            .collect();
+        cpu(&batch)
+    };
+    let (floor, tight) = (at(F32_TOLERANCE_FLOOR), at(1e-8));
+    let out = gpu.evaluate(&batch, &mut |_| {}).unwrap();
+    let within = |a: &Outcome, b: &Outcome| {
+        METRICS.iter().all(|m| {
+            let tol = tolerance(Precision::F32, m.name, false).unwrap();
+            m.relative_difference((m.get)(&a.metrics), (m.get)(&b.metrics)) <= tol
+        })
+    };
+    let (mut compared, mut unresolved) = (0, Vec::new());
+    let mut worst = vec![(0.0f64, 0usize); METRICS.len()];
+    for (i, ((g, d), t)) in out.iter().zip(&floor).zip(&tight).enumerate() {
+        assert_eq!(g.status.name(), t.status.name(), "design {i}");
+        if !t.status.is_ok() {
+            continue;
+        }
+        if !within(d, t) {
+            unresolved.push(i);
+            continue;
+        }
+        compared += 1;
+        for (k, m) in METRICS.iter().enumerate() {
+            let (x, y) = ((m.get)(&g.metrics), (m.get)(&t.metrics));
+            let rel = m.relative_difference(x, y);
+            if rel > worst[k].0 {
+                worst[k] = (rel, i);
+            }
+        }
+    }
+    for (m, (rel, i)) in METRICS.iter().zip(&worst) {
+        eprintln!("  {:<26} {rel:.3e} (design {i})", m.name);
+    }
+    for (m, (rel, i)) in METRICS.iter().zip(&worst) {
+        let tol = tolerance(Precision::F32, m.name, false).unwrap();
+        assert!(
+            *rel <= tol,
+            "design {i}: {} differs by {rel:e} > {tol:e}",
+            m.name
+        );
+    }
+    eprintln!(
+        "f32 pneumatic: {compared} designs compared, unresolved by the reference: {unresolved:?}"
+    );
+    // Measured: 15 of 30 resolved (the integrator's error at 1e-5 reaches
+    // 1e-2 on the others; README, "Backends").
+    assert!(
+        compared >= 12,
+        "only {compared} designs compared: {unresolved:?} unresolved"
+    );
 }

@@ -72,6 +72,21 @@ fn design_layout_matches_the_shader() {
         sample_s,
         gait_omega0,
         gait_span,
+        k_e,
+        area,
+        muscle_a,
+        muscle_b,
+        eps_star,
+        volume_scale,
+        cos2,
+        supply,
+        conductance,
+        critical_ratio,
+        dead_volume,
+        polytropic,
+        duty,
+        switch_phase,
+        joint_damping,
         links,
         first,
         last,
@@ -79,7 +94,7 @@ fn design_layout_matches_the_shader() {
         gait_harmonics,
         gait_offset,
         gait_repeat,
-        gait_pad
+        pneumatic
     );
 }
 
@@ -102,11 +117,14 @@ fn state_layout_matches_the_shader() {
         last_vn2,
         last_power,
         last_saturated,
+        acc_air,
+        last_air,
         last_t,
         max_vt,
         max_tension,
         max_contraction,
         max_joint,
+        max_pressure,
         first_x,
         first_y,
         last_x,
@@ -138,4 +156,44 @@ fn design_fields_carry_the_models_numbers() {
     assert_eq!((d.kp, d.kd), (31.0, 1.7));
     assert_eq!(d.inertia, s.model.robot.inertia());
     assert_eq!((d.links, d.first, d.last), (2, 2000, 10000));
+}
+
+/// A pneumatic design crosses with its muscle, valve and schedule, and
+/// starts with every muscle at the atmosphere's pressure.
+#[test]
+fn pneumatic_design_fields_carry_the_models_numbers() {
+    use pamsnake::backends::gpu::layout::{DesignParams, GpuState};
+    use pamsnake::model::pneumatic::{MuscleParams, P_A};
+    use pamsnake::model::Actuator;
+    use pamsnake::scenario::Scenario;
+    let mut s = Scenario::default();
+    s.model.robot.links = 3;
+    s.model.actuator = Actuator::Pneumatic;
+    s.model.pneumatic.r0 = 0.006;
+    s.model.pneumatic.supply = 250e3;
+    s.model.pneumatic.conductance = 2e-9;
+    s.model.pneumatic.duty = 0.4;
+    s.model.pneumatic.joint_damping = 0.03;
+    let params = DesignParams::new(&s, 0.0);
+    let d = DesignF64::from(&params);
+    let m = MuscleParams::of(&s.model.pneumatic.muscle(s.model.robot.lm0));
+    assert_eq!(d.pneumatic, 1);
+    assert_eq!((d.area, d.muscle_a, d.muscle_b), (m.area, m.a, m.b));
+    assert_eq!(
+        (d.k_e, d.eps_star, d.volume_scale, d.cos2),
+        (m.k_e, m.eps_star, m.volume_scale, m.cos2)
+    );
+    assert_eq!((d.supply, d.conductance), (P_A + 250e3, 2e-9));
+    assert_eq!((d.duty, d.joint_damping), (0.4, 0.03));
+    assert_eq!(
+        d.switch_phase,
+        s.model.gait.omega * s.model.pneumatic.switch_s
+    );
+    let start = StateF64::initial(&params);
+    let n = 3 + 2;
+    assert_eq!(&start.y[..2 * n], &[0.0; 10]);
+    assert_eq!(&start.y[2 * n..2 * n + 4], &[P_A; 4]);
+    assert_eq!(start.y[2 * n + 4], 0.0);
+    s.model.actuator = Actuator::Pd;
+    assert_eq!(DesignF64::from(&DesignParams::new(&s, 0.0)).pneumatic, 0);
 }

@@ -22,8 +22,9 @@ use pamsnake::model::Dynamics;
 use pamsnake::rng::Rng;
 use pamsnake::scenario::Scenario;
 
-/// `[ok, f (2n), M (packed lower), K (packed lower), P (n×n), Q − b (n)]`
-/// from the device for `design` at `(t, y)`.
+/// `[ok, f (2n + muscles), M (packed lower), K (packed lower), P (n×n),
+/// Q − b (n), then per muscle ∂Q/∂p, ∂ṗ/∂φ, ∂ṗ/∂φ̇, ∂ṗ/∂p]` from the
+/// device for `design` at `(t, y)`.
 fn device_linearisation(
     ctx: &pamsnake::backends::gpu::GpuContext,
     design: &DesignF64,
@@ -32,23 +33,28 @@ fn device_linearisation(
     y: &[f64],
 ) -> Vec<f64> {
     let n = links + 2;
-    let len = 1 + 2 * n + n * (n + 1) + n * n + n;
+    let muscles = y.len() - 2 * n;
+    let len = 1 + y.len() + n * (n + 1) + n * n + n + 4 * muscles;
     let src = format!(
         "{}\n@group(1) @binding(0) var<storage, read> probe_in: array<Real>;\n\
          @group(1) @binding(1) var<storage, read_write> probe_out: array<Real>;\n\
          @compute @workgroup_size(1) fn probe() {{\n\
            load_design(0u);\n\
            let n = d.links + 2u;\n\
-           for (var c = 0u; c < 2u * n; c++) {{ ys[c] = probe_in[1u + c]; }}\n\
+           for (var c = 0u; c < state_len(); c++) {{ ys[c] = probe_in[1u + c]; }}\n\
            let ok = linearise(probe_in[0]);\n\
            probe_out[0] = select(Real(0.0), Real(1.0), ok);\n\
            var o = 1u;\n\
-           for (var c = 0u; c < 2u * n; c++) {{ probe_out[o] = dy[c]; o++; }}\n\
+           for (var c = 0u; c < state_len(); c++) {{ probe_out[o] = dy[c]; o++; }}\n\
            for (var c = 0u; c < n * (n + 1u) / 2u; c++) {{ probe_out[o] = mass[c]; o++; }}\n\
            for (var c = 0u; c < n * (n + 1u) / 2u; c++) {{ probe_out[o] = damping[c]; o++; }}\n\
            for (var c = 0u; c < n * n; c++) {{ probe_out[o] = stiffness[c]; o++; }}\n\
            evaluate(probe_in[0], MODE_NET_FORCE);\n\
            for (var c = 0u; c < n; c++) {{ probe_out[o] = rhs[c]; o++; }}\n\
+           for (var m = 0u; m < state_len() - 2u * n; m++) {{\n\
+             probe_out[o] = air_force[m]; probe_out[o + 1u] = air_angle[m];\n\
+             probe_out[o + 2u] = air_rate[m]; probe_out[o + 3u] = air_pressure[m]; o += 4u;\n\
+           }}\n\
          }}\n",
         shader::simulate_source(Precision::F64, links)
     );
@@ -170,4 +176,119 @@ fn the_kernels_linearisation_is_the_references() {
     }
     let shown: Vec<String> = worst.iter().map(|w| format!("{w:.1e}")).collect();
     println!("worst relative differences (f, M, K, P, P off the diagonal, Q − b): {shown:?}");
+}
+
+/// The same for pneumatic designs (docs/model.md §10): f with the muscles'
+/// ṗ, M, K, P, Q − b, and each muscle's couplings (∂Q/∂p, ∂ṗ/∂φ, ∂ṗ/∂φ̇,
+/// ∂ṗ/∂p), at random states with the pressures anywhere from the
+/// atmosphere's to above the supply and the valves anywhere in their
+/// schedule.
+#[test]
+fn the_kernels_pneumatic_linearisation_is_the_references() {
+    use pamsnake::model::pneumatic::P_A;
+    use pamsnake::model::Actuator;
+    let Some(gpu) = common::gpu_or_skip(
+        Precision::F64,
+        "the_kernels_pneumatic_linearisation_is_the_references",
+    ) else {
+        return;
+    };
+    let mut rng = Rng::new(43);
+    let names = [
+        "f (q, q̇)",
+        "ṗ",
+        "M",
+        "K",
+        "P",
+        "Q − b",
+        "∂Q/∂p",
+        "∂ṗ/∂φ",
+        "∂ṗ/∂φ̇",
+        "∂ṗ/∂p",
+    ];
+    let mut worst = [0.0f64; 10];
+    for links in [2, 3, 6, 16] {
+        let n = links + 2;
+        let muscles = 2 * (links - 1);
+        let mut scenario = Scenario::with_links(links);
+        scenario.model.actuator = Actuator::Pneumatic;
+        scenario.model.gait.omega = rng.range(2.0, 12.0);
+        let design = DesignF64::from(&DesignParams::new(&scenario, 0.0));
+        let mut cpu = Dynamics::<f64>::new(&scenario.model);
+        let eps = scenario.model.ground.eps;
+        let supply = P_A + scenario.model.pneumatic.supply;
+        for trial in 0..12 {
+            let speed = eps * [0.5, 3.0, 30.0, 1e4][trial % 4];
+            let mut y = state(&mut rng, n, speed);
+            for m in 0..muscles {
+                // Some vented, some at the supply, most between.
+                y.push(match (trial + m) % 5 {
+                    0 => P_A,
+                    1 => supply,
+                    _ => rng.range(P_A, supply + 50e3),
+                });
+            }
+            let t = rng.range(0.0, 4.0);
+            let got = device_linearisation(gpu.context(), &design, links, t, &y);
+            let mut f = vec![0.0; y.len()];
+            assert!(cpu.linearise(t, &y, &mut f));
+            assert_eq!(got[0], 1.0, "N={links}: the kernel could not factorise M");
+            let packed = |m: &[f64]| -> Vec<f64> {
+                (0..n)
+                    .flat_map(|a| (0..=a).map(move |b| m[a * n + b]))
+                    .collect()
+            };
+            let tri = n * (n + 1) / 2;
+            let (gf, rest) = got[1..].split_at(2 * n);
+            let (gpdot, rest) = rest.split_at(muscles);
+            let (gm, rest) = rest.split_at(tri);
+            let (gk, rest) = rest.split_at(tri);
+            let (gp, rest) = rest.split_at(n * n);
+            let (gq, air) = rest.split_at(n);
+            let lin_air = cpu.lin.air.clone();
+            let field = |k: usize| -> (Vec<f64>, Vec<f64>) {
+                let device = (0..muscles).map(|m| air[4 * m + k]).collect();
+                let host = lin_air
+                    .iter()
+                    .map(|a| [a.force, a.angle, a.rate, a.pressure][k])
+                    .collect();
+                (device, host)
+            };
+            let (force, angle, rate, pressure) = (field(0), field(1), field(2), field(3));
+            let diffs = [
+                apart(gf, &f[..2 * n]),
+                apart(gpdot, &f[2 * n..]),
+                apart(gm, &packed(cpu.mass())),
+                apart(gk, &packed(&cpu.lin.damping)),
+                apart(gp, &cpu.lin.stiffness),
+                apart(gq, cpu.net_force(t, &y).0),
+                apart(&force.0, &force.1),
+                apart(&angle.0, &angle.1),
+                apart(&rate.0, &rate.1),
+                apart(&pressure.0, &pressure.1),
+            ];
+            for (w, d) in worst.iter_mut().zip(diffs) {
+                *w = w.max(d);
+            }
+            for (k, d) in diffs.iter().enumerate() {
+                // Rounding alone (measured on lavapipe: the line printed
+                // below); ∂ṗ/∂φ, ∂ṗ/∂p and P's joint diagonal are forward
+                // differences, which divide the rounding by the step.
+                let bound = [
+                    1e-10, 1e-12, 1e-13, 1e-12, 1e-8, 1e-13, 1e-12, 1e-6, 1e-12, 1e-6,
+                ][k];
+                assert!(
+                    *d <= bound,
+                    "N={links} trial {trial}: {} differs by {d:e} of its scale",
+                    names[k]
+                );
+            }
+        }
+    }
+    let shown: Vec<String> = names
+        .iter()
+        .zip(worst)
+        .map(|(n, w)| format!("{n} {w:.1e}"))
+        .collect();
+    println!("worst relative differences: {shown:?}");
 }

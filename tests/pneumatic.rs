@@ -253,10 +253,6 @@ fn keys_of_the_other_actuator_and_values_that_break_the_model_are_refused() {
         &["simulate", "--set", air, "--set", "gait.duty=1"],
         "`gait.duty` must lie in (0, 1)",
     );
-    refused(
-        &["simulate", "--set", air, "--backend", "gpu"],
-        "runs on --backend cpu",
-    );
 }
 
 #[test]

@@ -4,6 +4,7 @@
 use crate::backends::Precision;
 use crate::integration::Outcome;
 use crate::metrics::METRICS;
+use crate::model::Actuator;
 use crate::rng::Rng;
 use crate::scenario::Scenario;
 
@@ -23,10 +24,34 @@ const BOUNDS: [(f64, f64); 6] = [
 /// a 1 ms grid). Every 16th design may take only 20 steps, so the batch
 /// always holds designs that end early (status step_limit) beside others.
 pub fn random_batch(seed: u64, count: usize, links: &[usize], duration: f64) -> Vec<Scenario> {
+    random_batch_of(seed, count, links, duration, &[Actuator::Pd])
+}
+
+/// [`random_batch`] cycling through `actuators` too (each actuator takes a
+/// whole cycle of `links`): a pneumatic design also draws its muscle,
+/// supply, valve and schedule from the bounds of `sweeps/pneumatic-optimize.toml`.
+pub fn random_batch_of(
+    seed: u64,
+    count: usize,
+    links: &[usize],
+    duration: f64,
+    actuators: &[Actuator],
+) -> Vec<Scenario> {
     let mut rng = Rng::new(seed);
     (0..count)
         .map(|i| {
             let mut s = Scenario::with_links(links[i % links.len()]);
+            let actuator = actuators[(i / links.len()) % actuators.len()];
+            if actuator == Actuator::Pneumatic {
+                s.model.actuator = actuator;
+                let a = &mut s.model.pneumatic;
+                a.r0 = rng.range(3.0, 8.0) / 1000.0;
+                a.braid = rng.range(15.0, 40.0).to_radians();
+                a.supply = rng.range(100e3, 600e3);
+                a.conductance = rng.range(0.02, 0.5) * 1e-8;
+                a.duty = rng.range(0.3, 0.7);
+                s.model.gait.omega = std::f64::consts::TAU * rng.range(0.25, 2.0);
+            }
             let r = &mut s.model.robot;
             loop {
                 let x: Vec<f64> = BOUNDS.iter().map(|&(lo, hi)| rng.range(lo, hi)).collect();

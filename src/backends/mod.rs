@@ -65,8 +65,6 @@ pub enum BackendError {
         "the GPU kernels run the stiff integrator; sim.integrator = \"rk4\" runs on --backend cpu"
     )]
     Rk4OnGpu,
-    #[error("the GPU kernels run the PD actuator; `actuator.kind = \"pneumatic\"` runs on --backend cpu (its WGSL twin is not written yet)")]
-    PneumaticOnGpu,
     #[error("the f32 kernel serves ε ≥ {min:e} m/s (ground.eps_mm_s ≥ {}), not ε = {eps:e} m/s: f32 cannot resolve velocities that small beside the links' own; use --precision f64", min * 1000.0)]
     F32Eps { eps: f64, min: f64 },
     #[error("the f32 kernel serves at most {max} links, not {links}: its roundoff grows with the links, and at 16 it moved net_speed by up to 6.6e-3 of the f64 reference's (measured on lavapipe), beyond its tolerance; use --precision f64")]
@@ -218,11 +216,9 @@ impl Evaluator for Fallback {
                     );
                     self.gpu = None;
                 }
-                Err(
-                    BackendError::TooManyLinks { .. }
-                    | BackendError::Rk4OnGpu
-                    | BackendError::PneumaticOnGpu,
-                ) => return self.cpu.evaluate(batch, progress),
+                Err(BackendError::TooManyLinks { .. } | BackendError::Rk4OnGpu) => {
+                    return self.cpu.evaluate(batch, progress)
+                }
                 Err(e) => return Err(e),
             }
         }

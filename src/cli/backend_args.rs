@@ -55,3 +55,23 @@ fn threads(s: &str) -> Result<u32, String> {
     crate::limits::check_threads(n as usize)?;
     Ok(n)
 }
+
+/// `--actuator` of bench and check: which actuators' designs to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Actuators {
+    Pd,
+    Pneumatic,
+    Both,
+}
+
+impl Actuators {
+    /// The actuators named, PD first.
+    pub fn list(self) -> Vec<crate::model::Actuator> {
+        use crate::model::Actuator;
+        match self {
+            Actuators::Pd => vec![Actuator::Pd],
+            Actuators::Pneumatic => vec![Actuator::Pneumatic],
+            Actuators::Both => vec![Actuator::Pd, Actuator::Pneumatic],
+        }
+    }
+}

@@ -7,6 +7,7 @@
 
 use std::time::Instant;
 
+use super::backend_args::Actuators;
 use crate::backends::cpu::{isa, CpuEvaluator, Isa};
 use crate::backends::gpu::GpuEvaluator;
 use crate::backends::{Evaluator, Precision};
@@ -38,28 +39,10 @@ pub struct Args {
     /// every width the CPU runs on one thread, and the widest on all.
     #[arg(long, value_parser = isa::parse_lanes)]
     pub lanes: Option<Isa>,
-    /// The actuators to measure: the PD law, the pneumatic muscles (CPU
-    /// only), or both, the paper's module first in each.
+    /// The actuators to measure: the PD law, the pneumatic muscles, or
+    /// both, the paper's module first in each.
     #[arg(long, value_enum, default_value = "both")]
     pub actuator: Actuators,
-}
-
-/// `--actuator`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Actuators {
-    Pd,
-    Pneumatic,
-    Both,
-}
-
-impl Actuators {
-    fn list(self) -> Vec<Actuator> {
-        match self {
-            Actuators::Pd => vec![Actuator::Pd],
-            Actuators::Pneumatic => vec![Actuator::Pneumatic],
-            Actuators::Both => vec![Actuator::Pd, Actuator::Pneumatic],
-        }
-    }
 }
 
 #[derive(serde::Serialize)]
@@ -219,10 +202,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let whole_steps = Schedule::new(&whole[0].model, &whole[0].sim).n_steps as f64;
             for (name, e, threads, isa) in evaluators.iter_mut() {
                 let gpu = name == "gpu";
-                if gpu
-                    && (integrator == Integrator::Rk4
-                        || actuator == Actuator::Pneumatic
-                        || links > crate::backends::gpu::MAX_LINKS)
+                if gpu && (integrator == Integrator::Rk4 || links > crate::backends::gpu::MAX_LINKS)
                 {
                     continue;
                 }

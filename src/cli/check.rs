@@ -1,8 +1,8 @@
 //! `pamsnake check`: a backend against the f64 reference on a random batch
 //! from the paper's bounds — what a user runs first on a new GPU.
 
-use super::backend_args::BackendArgs;
-use crate::backends::check::{compare, random_batch, tolerance};
+use super::backend_args::{Actuators, BackendArgs};
+use crate::backends::check::{compare, random_batch_of, tolerance};
 use crate::backends::cpu::{CpuEvaluator, Isa};
 use crate::backends::gpu::{F32_MAX_LINKS, F32_MIN_EPS, MAX_LINKS};
 use crate::backends::{BackendKind, Evaluator, Precision};
@@ -34,6 +34,11 @@ pub struct Args {
     /// Print the comparison as JSON.
     #[arg(long)]
     pub json: bool,
+    /// The actuators of the batch's designs: the PD law, the pneumatic
+    /// muscles (each drawing its muscle, valve and schedule too), or both
+    /// in turn.
+    #[arg(long, value_enum, default_value = "both")]
+    pub actuator: Actuators,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -52,7 +57,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     crate::limits::check_batch_memory("--designs", args.designs as u64, widest)
         .map_err(super::BadInput)?;
     // Bad input fails before a GPU is opened (which can take seconds).
-    let mut batch = random_batch(args.seed, args.designs, &links, args.duration_s);
+    let actuators = args.actuator.list();
+    let mut batch = random_batch_of(args.seed, args.designs, &links, args.duration_s, &actuators);
     if let Some((_, why)) = batch.iter().find_map(|s| s.validate().err()) {
         return Err(super::BadInput(format!(
             "--duration-s {} does not make valid designs: {why}",

@@ -80,7 +80,6 @@ pub fn run(cli: Cli) -> ExitCode {
                         BackendError::CpuIsF64
                             | BackendError::TooManyLinks { .. }
                             | BackendError::Rk4OnGpu
-                            | BackendError::PneumaticOnGpu
                             | BackendError::F32Eps { .. }
                             | BackendError::F32Links { .. }
                     )

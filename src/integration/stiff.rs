@@ -109,6 +109,10 @@ pub const NEWTON_SHRINK: f64 = 0.25;
 /// resolution (the divisor is the step actually taken, so roundoff of the
 /// angle does not matter).
 pub const ANGLE_STEP_F32: f64 = 1e-6;
+/// The relative pressure step of ṗ's forward difference for f32 kernels:
+/// f64's [`crate::model::dynamics::PRESSURE_STEP`] (1e-7) is below f32's
+/// resolution.
+pub const PRESSURE_STEP_F32: f64 = 1e-4;
 /// The first step (s); the controller takes it from there.
 pub const FIRST_STEP: f64 = 1e-5;
 /// A step shorter than this fraction of `max(t, 1 s)` cannot move time

@@ -99,6 +99,13 @@ const TOLERANCE: Tolerance = Tolerance {
     f64_other_steps: 1e-3,
     f32: 2e-3,
 };
+/// The air metrics' tolerance: the f32 kernel drew 2.3e-3 more air than the
+/// resolved reference for a pneumatic design that drew 0.1 NL
+/// (tests/gpu_agreement.rs, 30 pneumatic designs on lavapipe).
+const AIR_TOLERANCE: Tolerance = Tolerance {
+    f32: 5e-3,
+    ..TOLERANCE
+};
 
 /// Every metric, in the order of [`Metrics`]'s fields and of the files.
 pub const METRICS: [Metric; 14] = [
@@ -147,7 +154,13 @@ pub const METRICS: [Metric; 14] = [
         factor: 1000.0,
         sense: Sense::Minimize,
         floor: SPEED_FLOOR,
-        tolerance: TOLERANCE,
+        // f32: 3.4e-3 measured on a pneumatic N = 2 design slipping at
+        // 4e-4 mm/s, far inside friction's ε (1e-2 mm/s in f32); PD
+        // designs stay within 2e-3.
+        tolerance: Tolerance {
+            f32: 5e-3,
+            ..TOLERANCE
+        },
         get: |m| m.slip_rms,
     },
     Metric {
@@ -235,7 +248,7 @@ pub const METRICS: [Metric; 14] = [
         factor: 1000.0,
         sense: Sense::Minimize,
         floor: 1e-9,
-        tolerance: TOLERANCE,
+        tolerance: AIR_TOLERANCE,
         get: |m| m.air,
     },
     Metric {
@@ -247,7 +260,7 @@ pub const METRICS: [Metric; 14] = [
         factor: 1.0,
         sense: Sense::Minimize,
         floor: 1e-6,
-        tolerance: TOLERANCE,
+        tolerance: AIR_TOLERANCE,
         get: |m| m.exergy,
     },
     Metric {
@@ -259,7 +272,7 @@ pub const METRICS: [Metric; 14] = [
         factor: 1.0,
         sense: Sense::Minimize,
         floor: 1e-3,
-        tolerance: TOLERANCE,
+        tolerance: AIR_TOLERANCE,
         get: |m| m.exergy_cost_of_transport,
     },
     Metric {

@@ -409,12 +409,6 @@ impl Evaluator for GpuEvaluator {
         if batch.iter().any(|s| s.sim.integrator != Integrator::Stiff) {
             return Err(BackendError::Rk4OnGpu);
         }
-        if batch
-            .iter()
-            .any(|s| s.model.actuator != crate::model::Actuator::Pd)
-        {
-            return Err(BackendError::PneumaticOnGpu);
-        }
         let floor = self.tolerance_floor();
         if self.precision == Precision::F32 {
             if let Some(s) = batch.iter().find(|s| s.model.ground.eps < F32_MIN_EPS) {

@@ -9,11 +9,13 @@ use crate::integration::outcome::code;
 use crate::integration::stiff::FIRST_STEP;
 use crate::integration::{SampleGrid, SimSettings};
 use crate::metrics::{Accumulator, Sample};
-use crate::model::Params;
+use crate::model::pneumatic::{Air, P_A};
+use crate::model::{Actuator, Params};
 use crate::scenario::Scenario;
 
-/// State arrays are sized for the largest variant: 2 (16 + 2).
-pub const STATE_LEN: usize = 36;
+/// State arrays are sized for the largest variant: `[q, q̇]` of 16 + 2
+/// coordinates and the 2 · 15 muscle pressures of the pneumatic actuator.
+pub const STATE_LEN: usize = 2 * (16 + 2) + 2 * 15;
 
 /// One design for the kernel, in f64 before conversion to its precision:
 /// the model's numbers and the stiff integrator's settings.
@@ -29,6 +31,8 @@ pub struct DesignParams {
     pub gait: Option<&'static crate::model::recorded::RecordedGait>,
     /// Where its coefficients start in the chunk's coefficient buffer.
     pub gait_offset: u32,
+    /// The pneumatic actuator's numbers, if the design runs on air.
+    pub air: Option<Air<f64>>,
 }
 
 impl DesignParams {
@@ -45,6 +49,16 @@ impl DesignParams {
             max_steps: sim.max_steps.min(u32::MAX as u64) as u32,
             gait: s.model.gait.recorded,
             gait_offset: 0,
+            air: (s.model.actuator == Actuator::Pneumatic).then(|| Air::of(&s.model)),
+        }
+    }
+
+    /// The muscle pressures in the state (0 with the PD actuator).
+    pub fn pressures(&self) -> usize {
+        if self.air.is_some() {
+            2 * (self.links as usize - 1)
+        } else {
+            0
         }
     }
 }
@@ -121,6 +135,21 @@ macro_rules! gpu_layout {
             pub sample_s: $real,
             pub gait_omega0: $real,
             pub gait_span: $real,
+            pub k_e: $real,
+            pub area: $real,
+            pub muscle_a: $real,
+            pub muscle_b: $real,
+            pub eps_star: $real,
+            pub volume_scale: $real,
+            pub cos2: $real,
+            pub supply: $real,
+            pub conductance: $real,
+            pub critical_ratio: $real,
+            pub dead_volume: $real,
+            pub polytropic: $real,
+            pub duty: $real,
+            pub switch_phase: $real,
+            pub joint_damping: $real,
             pub links: u32,
             pub first: u32,
             pub last: u32,
@@ -128,12 +157,19 @@ macro_rules! gpu_layout {
             pub gait_harmonics: u32,
             pub gait_offset: u32,
             pub gait_repeat: u32,
-            pub gait_pad: u32,
+            pub pneumatic: u32,
         }
 
         impl From<&DesignParams> for $design {
             fn from(d: &DesignParams) -> Self {
                 let p = d.params.map(|x| x as $real);
+                // A PD design's air numbers are never read; the defaults'
+                // keep them finite.
+                let air = d
+                    .air
+                    .unwrap_or_else(|| Air::of(&crate::model::Model::default()));
+                let m = &air.muscle;
+                let r = |x: f64| x as $real;
                 Self {
                     h1: p.h1,
                     h2: p.h2,
@@ -159,6 +195,21 @@ macro_rules! gpu_layout {
                     sample_s: d.grid.sample_s as $real,
                     gait_omega0: d.gait.map_or(0.0, |g| g.fourier.omega0) as $real,
                     gait_span: d.gait.map_or(0.0, |g| g.fourier.span) as $real,
+                    k_e: r(m.k_e),
+                    area: r(m.area),
+                    muscle_a: r(m.a),
+                    muscle_b: r(m.b),
+                    eps_star: r(m.eps_star),
+                    volume_scale: r(m.volume_scale),
+                    cos2: r(m.cos2),
+                    supply: r(air.supply),
+                    conductance: r(air.conductance),
+                    critical_ratio: r(air.critical_ratio),
+                    dead_volume: r(air.dead_volume),
+                    polytropic: r(air.polytropic),
+                    duty: r(air.duty),
+                    switch_phase: r(air.switch_phase),
+                    joint_damping: r(air.joint_damping),
                     links: d.links,
                     first: d.grid.first as u32,
                     last: d.grid.last as u32,
@@ -166,7 +217,7 @@ macro_rules! gpu_layout {
                     gait_harmonics: d.gait.map_or(0, |g| g.fourier.harmonics as u32),
                     gait_offset: d.gait_offset,
                     gait_repeat: d.gait.map_or(0, |g| g.fourier.repeat as u32),
-                    gait_pad: 0,
+                    pneumatic: u32::from(d.air.is_some()),
                 }
             }
         }
@@ -195,11 +246,14 @@ macro_rules! gpu_layout {
             pub last_vn2: $real,
             pub last_power: $real,
             pub last_saturated: $real,
+            pub acc_air: $real,
+            pub last_air: $real,
             pub last_t: $real,
             pub max_vt: $real,
             pub max_tension: $real,
             pub max_contraction: $real,
             pub max_joint: $real,
+            pub max_pressure: $real,
             pub first_x: $real,
             pub first_y: $real,
             pub last_x: $real,
@@ -213,17 +267,22 @@ macro_rules! gpu_layout {
         }
 
         impl GpuState for $state {
-            /// At rest at the origin, before the first step (twin: the start
-            /// of `Stiff::run`).
+            /// At rest at the origin, the muscles at the atmosphere's
+            /// pressure, before the first step (twin: `Stiff::start`).
             fn initial(d: &DesignParams) -> Self {
-                Self {
+                let mut s = Self {
                     h: FIRST_STEP.min(d.grid.sample_s) as $real,
                     k: 1,
                     rhs: 1,
                     grew: 1,
                     status: code::RUNNING,
                     ..Self::zeroed()
+                };
+                let n = d.links as usize + 2;
+                for p in &mut s.y[2 * n..2 * n + d.pressures()] {
+                    *p = P_A as $real;
                 }
+                s
             }
         }
 
@@ -244,22 +303,21 @@ macro_rules! gpu_layout {
                             vn2: f(s.acc_vn2),
                             power: f(s.acc_power),
                             saturated: f(s.acc_saturated),
-                            // The kernels run the PD actuator alone.
-                            air: 0.0,
+                            air: f(s.acc_air),
                         },
                         last: Sample {
                             vt: f(s.last_vt),
                             vn2: f(s.last_vn2),
                             power: f(s.last_power),
                             saturated: f(s.last_saturated),
-                            air: 0.0,
+                            air: f(s.last_air),
                         },
                         last_t: f(s.last_t),
                         max_vt: f(s.max_vt),
                         max_tension: f(s.max_tension),
                         max_contraction: f(s.max_contraction),
                         max_joint: f(s.max_joint),
-                        max_pressure: 0.0,
+                        max_pressure: f(s.max_pressure),
                         first_com: [f(s.first_x), f(s.first_y)],
                         last_com: [f(s.last_x), f(s.last_y)],
                     },

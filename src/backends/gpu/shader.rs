@@ -39,6 +39,11 @@ pub fn shared_constants(precision: Precision, max_links: usize) -> String {
         Precision::F32 => ANGLE_STEP_F32,
     };
     let (sin_step, cos_step) = crate::model::dynamics::step_sin_cos(angle_step);
+    let (pressure_step, tiny) = match precision {
+        Precision::F64 => (crate::model::dynamics::PRESSURE_STEP, f64::MIN_POSITIVE),
+        Precision::F32 => (PRESSURE_STEP_F32, f32::MIN_POSITIVE as f64),
+    };
+    use crate::model::pneumatic as air;
     format!(
         "const MAX_LINKS: u32 = {max_links}u;\n\
          const MAX_HARMONICS: u32 = {max_harmonics}u;\n\
@@ -61,7 +66,16 @@ pub fn shared_constants(precision: Precision, max_links: usize) -> String {
          const UNDERFLOW: Real = {underflow};\n\
          const ANGLE_STEP: Real = {angle};\n\
          const SIN_STEP: Real = {sin_step};\n\
-         const COS_STEP: Real = {cos_step};\n",
+         const COS_STEP: Real = {cos_step};\n\
+         const PRESSURE_STEP: Real = {pressure_step};\n\
+         const REAL_TINY: Real = {tiny};\n\
+         const P_A: Real = {p_a};\n\
+         const R_T0: Real = {r_t0};\n\
+         const RHO0: Real = {rho0};\n\
+         const LAMINAR_RATIO: Real = {laminar};\n\
+         const LAMINAR_TAIL: Real = {tail};\n\
+         const PI: Real = {pi};\n\
+         const TAU: Real = {tau};\n",
         running = code::RUNNING,
         done = code::DONE,
         diverged = code::DIVERGED,
@@ -82,6 +96,15 @@ pub fn shared_constants(precision: Precision, max_links: usize) -> String {
         angle = real(angle_step),
         sin_step = real(sin_step),
         cos_step = real(cos_step),
+        pressure_step = real(pressure_step),
+        tiny = real(tiny),
+        p_a = real(air::P_A),
+        r_t0 = real(air::R_AIR * air::T0),
+        rho0 = real(air::RHO0),
+        laminar = real(air::LAMINAR_RATIO),
+        tail = real(1.0 - air::LAMINAR_RATIO),
+        pi = real(std::f64::consts::PI),
+        tau = real(std::f64::consts::TAU),
     )
 }
 
