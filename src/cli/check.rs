@@ -34,10 +34,12 @@ pub struct Args {
     /// Print the comparison as JSON.
     #[arg(long)]
     pub json: bool,
-    /// The actuators of the batch's designs: the PD law, the pneumatic
-    /// muscles (each drawing its muscle, valve and schedule too), or both
-    /// in turn.
-    #[arg(long, value_enum, default_value = "both")]
+    /// The actuators of the batch's designs: the PD law (the default), the
+    /// pneumatic muscles (each drawing its muscle, valve and schedule too),
+    /// or both in turn. Pneumatic designs whose step sequences part may
+    /// differ beyond the tolerances: the integrator's own error on them is
+    /// larger (README, "Backends").
+    #[arg(long, value_enum, default_value = "pd")]
     pub actuator: Actuators,
 }
 
