@@ -207,3 +207,29 @@ fn f32_kernel_matches_the_resolved_reference_on_pneumatic_designs() {
         "only {compared} designs compared: {unresolved:?} unresolved"
     );
 }
+
+/// The pneumatic defaults over the whole 10-s run, N = 2 (the paper's
+/// module) and N = 4: every metric of the f64 kernel within 1e-6 of the
+/// reference's, which tests/pneumatic.rs checks against an independent
+/// implementation (measured on lavapipe: the module takes the reference's
+/// 15 278 steps, 1.8e-12 apart; N = 4 parts by 3 steps in 22 000, 2.4e-8).
+#[test]
+fn f64_kernel_runs_the_pneumatic_defaults_as_the_reference() {
+    let Some(mut gpu) = common::gpu_or_skip(Precision::F64, "gpu_pneumatic_defaults") else {
+        return;
+    };
+    let batch: Vec<Scenario> = [2, 4]
+        .into_iter()
+        .map(|links| {
+            let mut s = Scenario::with_links(links);
+            s.model.actuator = Actuator::Pneumatic;
+            s
+        })
+        .collect();
+    let (a, reference) = compared(&mut gpu, &batch);
+    assert!(a.same_steps >= 1, "{a:?}");
+    assert!(reference.iter().all(|o| o.metrics.max_pressure > 290e3));
+    for m in a.metrics.iter().chain(&a.metrics_other) {
+        assert!(m.max_rel <= 1e-6, "{} differs by {:e}", m.metric, m.max_rel);
+    }
+}
