@@ -1,22 +1,11 @@
 //! `[experiment]`: the measured signals a fit matches, read from a tracking
 //! file, and the simulated traces they are compared with.
 
+pub use super::signals::{Kind, SIDE_NAMES};
+use crate::model::Actuator;
 use crate::report::trajectory::simulate_recording;
 use crate::scenario::gait::{self, Table};
 use crate::scenario::{ConfigError, Scenario, Source};
-
-/// Signal kinds a fit can match, with their file unit.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Kind {
-    /// Joint j's angle φj (deg).
-    Joint(usize),
-    /// Forward speed v_t (mm/s).
-    Speed,
-    /// The centre of mass's path (mm): measured as displacement from the
-    /// window's first sample, simulated placed so that its mean over the
-    /// window is the measured path's ([`Trace::com_shift`]).
-    Com,
-}
 
 /// One measured signal in file units over the window.
 #[derive(Clone, Debug)]
@@ -31,11 +20,7 @@ pub struct Signal {
 impl Signal {
     /// The unit residuals and misfits are stated in.
     pub fn unit(&self) -> &'static str {
-        match self.kind {
-            Kind::Joint(_) => "deg",
-            Kind::Speed => "mm/s",
-            Kind::Com => "mm",
-        }
+        self.kind.unit()
     }
 }
 
@@ -96,8 +81,9 @@ pub fn known_keys(
 }
 
 impl Experiment {
-    /// Reads `[experiment]` of `source`; `joints` is the robot's N − 1.
-    pub fn parse(source: &Source, joints: usize) -> Result<Self, ConfigError> {
+    /// Reads `[experiment]` of `source`; `joints` is the robot's N − 1 and
+    /// `actuator` its actuator (pressures exist only with the pneumatic one).
+    pub fn parse(source: &Source, joints: usize, actuator: Actuator) -> Result<Self, ConfigError> {
         let root = source.root();
         let table = root
             .get("experiment")
@@ -210,27 +196,18 @@ impl Experiment {
         }
         let mut signals = Vec::new();
         for (name, weight) in wanted {
-            let kind = match name.as_str() {
-                "vt" => Kind::Speed,
-                "com" => Kind::Com,
-                s => match s.strip_prefix("phi").and_then(|j| j.parse::<usize>().ok()) {
-                    Some(j) if (1..=joints).contains(&j) => Kind::Joint(j),
-                    _ => {
-                        let names: Vec<String> = (1..=joints)
-                            .map(|j| format!("phi{j}"))
-                            .chain(["vt".into(), "com".into()])
-                            .collect();
-                        return Err(source.error(
-                            table,
-                            "signals",
-                            format!(
-                                "unknown signal `{name}`; the signals are {}",
-                                names.join(", ")
-                            ),
-                        ));
-                    }
-                },
-            };
+            let kind = Kind::parse(&name, joints, actuator)
+                .map_err(|why| source.error(table, "signals", why))?;
+            if let Some(twin) = signals.iter().find(|s: &&Signal| s.kind == kind) {
+                return Err(source.error(
+                    table,
+                    "signals",
+                    format!(
+                        "`{name}` and `{}` are the same signal: name it once",
+                        twin.name
+                    ),
+                ));
+            }
             let mut column = |col: &str| -> Result<Vec<f64>, ConfigError> {
                 let (x, note) =
                     gait::table::fill_gaps(&data, &t_file, &data.column(layout.header(col))?)?;
@@ -238,19 +215,18 @@ impl Experiment {
                 Ok(x)
             };
             let values: Vec<[f64; 2]> = match kind {
-                Kind::Joint(j) => {
-                    let a = column(&layout.joint_name(j))?;
-                    let k = layout.radians().to_degrees();
-                    inside.iter().map(|&i| [a[i] * k, 0.0]).collect()
-                }
-                Kind::Speed => {
-                    let v = column("vt_mm_s")?;
-                    inside.iter().map(|&i| [v[i], 0.0]).collect()
-                }
                 Kind::Com => {
                     let (x, y) = (column("cm_x_mm")?, column("cm_y_mm")?);
                     let o = inside[0];
                     inside.iter().map(|&i| [x[i] - x[o], y[i] - y[o]]).collect()
+                }
+                _ => {
+                    let a = column(&kind.columns(&layout)[0])?;
+                    let k = match kind {
+                        Kind::Joint(_) => layout.radians().to_degrees(),
+                        _ => 1.0,
+                    };
+                    inside.iter().map(|&i| [a[i] * k, 0.0]).collect()
                 }
             };
             signals.push(Signal {
@@ -282,7 +258,7 @@ impl Experiment {
     pub fn residual_count(&self) -> usize {
         self.signals
             .iter()
-            .map(|s| s.values.len() * if s.kind == Kind::Com { 2 } else { 1 })
+            .map(|s| s.values.len() * s.kind.components())
             .sum()
     }
 }
@@ -297,6 +273,9 @@ pub struct Trace {
     /// Per instant, per joint, right and left: muscle and spring lengths (m).
     pub lm: Vec<Vec<[f64; 2]>>,
     pub ls: Vec<Vec<[f64; 2]>>,
+    /// Per instant, per joint, right and left: the muscles' gauge pressure
+    /// (Pa); empty per instant with the PD actuator.
+    pub p: Vec<Vec<[f64; 2]>>,
     pub com: Vec<[f64; 2]>,
     pub vt: Vec<f64>,
 }
@@ -315,6 +294,7 @@ impl Trace {
                 .push(s.chains.iter().map(|c| [c[0].lm, c[1].lm]).collect());
             tr.ls
                 .push(s.chains.iter().map(|c| [c[0].ls, c[1].ls]).collect());
+            tr.p.push(s.muscles.iter().map(|m| [m[0].gauge, m[1].gauge]).collect());
             tr.com.push(s.com);
             tr.vt.push(s.vt);
         });
@@ -346,6 +326,19 @@ impl Trace {
             Kind::Speed => times
                 .iter()
                 .map(|&t| [self.at(t, |k| self.vt[k]) * 1000.0, 0.0])
+                .collect(),
+            Kind::Muscle(j, s) => times
+                .iter()
+                .map(|&t| [self.at(t, |k| self.lm[k][j - 1][s]) * 1000.0, 0.0])
+                .collect(),
+            Kind::Spring(j, s) => times
+                .iter()
+                .map(|&t| [self.at(t, |k| self.ls[k][j - 1][s]) * 1000.0, 0.0])
+                .collect(),
+            // Checked when the experiment is read: a PD trace has no pressures.
+            Kind::Pressure(j, s) => times
+                .iter()
+                .map(|&t| [self.at(t, |k| self.p[k][j - 1][s]) / 1000.0, 0.0])
                 .collect(),
             Kind::Com => {
                 let shift = self.com_shift(exp, signal, offset);

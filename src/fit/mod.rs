@@ -12,38 +12,18 @@
 
 pub mod experiment;
 pub mod report;
+pub mod signals;
 pub mod synthetic;
+pub mod variables;
 
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
 pub use experiment::{Experiment, Kind, Signal, Trace, OFFSET_KEY};
+pub use variables::Variable;
 
-use crate::scenario::{
-    key_by_name, nearest, ConfigError, KeySpec, Scenario, Setting, Source, KEYS,
-};
+use crate::scenario::{ConfigError, Scenario, Setting, Source};
 use crate::search::{cmaes::CmaEs, de::DifferentialEvolution, Fitness, Optimizer};
-
-/// One fitted quantity: a scenario key (file units) or the experiment's
-/// time offset, with its bounds.
-#[derive(Clone, Debug)]
-pub struct Variable {
-    /// `section.key`, or [`OFFSET_KEY`].
-    pub name: String,
-    /// None for the time offset.
-    pub key: Option<&'static KeySpec>,
-    pub lo: f64,
-    pub hi: f64,
-}
-
-impl Variable {
-    pub fn value(&self, u: f64) -> f64 {
-        self.lo + u * (self.hi - self.lo)
-    }
-    pub fn unit(&self, x: f64) -> f64 {
-        ((x - self.lo) / (self.hi - self.lo)).clamp(0.0, 1.0)
-    }
-}
 
 /// How the search runs (`[fit]`).
 #[derive(Clone, Debug)]
@@ -150,7 +130,8 @@ impl FitStudy {
         let loaded = Scenario::build(&base)?;
         let start = loaded.scenario;
         let mut warnings = loaded.warnings;
-        let experiment = Experiment::parse(source, start.model.robot.links - 1)?;
+        let experiment =
+            Experiment::parse(source, start.model.robot.links - 1, start.model.actuator)?;
         warnings.extend(experiment.notes.iter().cloned());
         let fit = source
             .root()
@@ -229,103 +210,7 @@ impl FitStudy {
                 _ => settings.seed = n as u64,
             }
         }
-        let vars = fit
-            .get("variables")
-            .and_then(|i| i.as_table_like())
-            .ok_or_else(|| {
-                source.error(
-                    source.root(),
-                    "fit",
-                    "[fit.variables] is missing: name the keys to fit with bounds, e.g. \"ground.mu_f\" = [0.01, 0.2]",
-                )
-            })?;
-        let var_table = fit.get("variables").and_then(|i| i.as_table());
-        let at = |name: &str, msg: String| match var_table {
-            Some(t) => source.error(t, name, msg),
-            None => ConfigError::at(&source.origin, None, msg),
-        };
-        let mut variables = Vec::new();
-        for (name, item) in vars.iter() {
-            let key = if name == OFFSET_KEY || name == "offset_s" {
-                None
-            } else {
-                let key = key_by_name(name).ok_or_else(|| {
-                    let paths: Vec<String> = KEYS.iter().map(|k| k.path()).collect();
-                    let hint = nearest(name, paths.iter().map(|s| s.as_str()))
-                        .map(|s| format!(" (did you mean `{s}`?)"))
-                        .unwrap_or_default();
-                    at(
-                        name,
-                        format!(
-                            "`{name}` is not a scenario key{hint}; fit variables are scenario keys such as ground.mu_f, control.kp_nm_per_rad, or {OFFSET_KEY}"
-                        ),
-                    )
-                })?;
-                if key.kind != crate::scenario::Kind::Real {
-                    return Err(at(
-                        name,
-                        format!("`{}` is not a real number and cannot be fitted", key.path()),
-                    ));
-                }
-                Some(key)
-            };
-            let [lo, hi] = item
-                .as_value()
-                .and_then(crate::scenario::pair)
-                .ok_or_else(|| at(name, format!("`{name}` must be bounds [low, high]")))?;
-            if !(lo < hi) {
-                return Err(at(
-                    name,
-                    format!("the bounds of `{name}` are inverted or empty: [{lo}, {hi}] (want low < high)"),
-                ));
-            }
-            if let Some(k) = key {
-                if k.section == "sim" {
-                    return Err(at(
-                        name,
-                        format!("`{}` is a simulation setting, not a property of the robot or the ground: set it in the scenario (the fit's own tolerance is `fit.tolerance`)", k.path()),
-                    ));
-                }
-                if let Some(why) = crate::space::Variable::range_error(k, lo, hi, &start) {
-                    return Err(at(name, why));
-                }
-            }
-            let path = key
-                .map(|k| k.path())
-                .unwrap_or_else(|| OFFSET_KEY.to_string());
-            if variables.iter().any(|v: &Variable| v.name == path) {
-                return Err(at(name, format!("`{path}` is named twice")));
-            }
-            variables.push(Variable {
-                name: path,
-                key,
-                lo,
-                hi,
-            });
-        }
-        if variables.is_empty() {
-            return Err(at("", "[fit.variables] names no variable".into()));
-        }
-        // Bounds that reach invalid scenarios (a negative friction
-        // coefficient, say) are refused now, not met as failed simulations.
-        for corner in [0.0, 1.0] {
-            let mut settings = base.clone();
-            for v in &variables {
-                if let Some(k) = v.key {
-                    settings.push(Setting::new(k, v.lo + corner * (v.hi - v.lo), "fit"));
-                }
-            }
-            if let Err((path, message)) = Scenario::assemble(&settings).validate() {
-                let name = variables
-                    .iter()
-                    .find(|v| v.name == path)
-                    .map_or("", |v| v.name.as_str());
-                return Err(at(
-                    name,
-                    format!("the bounds allow invalid designs: {message}"),
-                ));
-            }
-        }
+        let variables = variables::parse(source, fit, &base, &start)?;
         // Every simulated sample must lie inside the simulated span.
         let (olo, ohi) = variables
             .iter()
@@ -424,8 +309,7 @@ impl FitStudy {
             .iter()
             .flat_map(|s| {
                 let n = s.values.len();
-                let per = if s.kind == Kind::Com { 2 } else { 1 };
-                std::iter::repeat_n(s.weight / (n as f64 * total), n * per)
+                std::iter::repeat_n(s.weight / (n as f64 * total), n * s.kind.components())
             })
             .collect()
     }
@@ -687,7 +571,7 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
         .iter()
         .zip(&noise)
         .flat_map(|(s, &sd)| {
-            let per = if s.kind == Kind::Com { 2 } else { 1 };
+            let per = s.kind.components();
             // A centre-of-mass RMS is of the distance: each component has half its variance.
             let sd = if per == 2 { sd / 2f64.sqrt() } else { sd };
             std::iter::repeat_n(sd, s.values.len() * per)

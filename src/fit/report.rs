@@ -119,11 +119,6 @@ pub fn write_residuals(path: &Path, study: &FitStudy, r: &FitResult) -> std::io:
     crate::store::make_way(path)?;
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
     let mut header = vec!["t_s".to_string(), "t_sim_s".to_string()];
-    let unit = |k: Kind| match k {
-        Kind::Joint(_) => "deg",
-        Kind::Speed => "mm_s",
-        Kind::Com => "mm",
-    };
     for s in &exp.signals {
         let comps: Vec<String> = match s.kind {
             Kind::Com => vec!["com_dx".into(), "com_dy".into()],
@@ -131,7 +126,7 @@ pub fn write_residuals(path: &Path, study: &FitStudy, r: &FitResult) -> std::io:
         };
         for c in comps {
             for what in ["measured", "simulated", "residual"] {
-                header.push(format!("{c}_{what}_{}", unit(s.kind)));
+                header.push(format!("{c}_{what}_{}", s.kind.unit_suffix()));
             }
         }
     }
@@ -147,8 +142,7 @@ pub fn write_residuals(path: &Path, study: &FitStudy, r: &FitResult) -> std::io:
     for (i, (t, ts)) in exp.t.iter().zip(exp.sim_times(r.offset)).enumerate() {
         let mut row = vec![format!("{t}"), format!("{ts}")];
         for (s, sim) in exp.signals.iter().zip(&sims) {
-            let comps = if s.kind == Kind::Com { 2 } else { 1 };
-            for (&m, &x) in s.values[i].iter().zip(&sim[i]).take(comps) {
+            for (&m, &x) in s.values[i].iter().zip(&sim[i]).take(s.kind.components()) {
                 row.extend([format!("{m}"), format!("{x}"), format!("{}", x - m)]);
             }
         }
@@ -162,16 +156,25 @@ pub fn write_residuals(path: &Path, study: &FitStudy, r: &FitResult) -> std::io:
 }
 
 /// A figure like the paper's Fig. 5: joint 1's measured and simulated angle
-/// with the target, the muscle and spring lengths, the forward speed, and
-/// the centre of mass's displacement, over the experiment's window.
+/// (with the target, in PD mode), the muscle and spring lengths, the
+/// forward speed, and the centre of mass's displacement, over the
+/// experiment's window; with the pneumatic actuator also joint 1's muscle
+/// pressures, and muscle and spring lengths in panels of their own. Every
+/// measured signal of joint 1 is drawn over its simulated twin.
 pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<(), PlotError> {
     register_font();
     let exp = &study.experiment;
     let tr = &r.trace;
+    let pneumatic = tr.p.first().is_some_and(|p| !p.is_empty());
     crate::store::make_way(path)?;
-    let root = BitMapBackend::new(path, (1400, 1000)).into_drawing_area();
+    let size = if pneumatic {
+        (1400, 1500)
+    } else {
+        (1400, 1000)
+    };
+    let root = BitMapBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE)?;
-    let panels = root.split_evenly((2, 2));
+    let panels = root.split_evenly((if pneumatic { 3 } else { 2 }, 2));
     let t_exp: Vec<f64> = exp.sim_times(r.offset).collect();
     let (t0, t1) = (t_exp[0], t_exp[t_exp.len() - 1]);
     let window: Vec<usize> = (0..tr.t.len())
@@ -204,47 +207,120 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
             color: BLUE,
             points: sim(&|k| tr.phi[k][0].to_degrees()),
         },
-        Series {
+    ];
+    if !pneumatic {
+        // The pneumatic actuator follows valves, not a target angle.
+        angle.push(Series {
             label: "target",
             color: RED,
             points: sim(&|k| tr.phi_des[k][0].to_degrees()),
-        },
-    ];
+        });
+    }
     angle.retain(|s| !s.points.is_empty());
+    let title = if pneumatic {
+        "Joint 1 angle: measured, simulated (fit)"
+    } else {
+        "Joint 1 angle: measured, simulated (fit), target"
+    };
     panel(
         &panels[0],
-        "Joint 1 angle: measured, simulated (fit), target",
+        title,
         "simulated time t (s)",
         "phi1 (deg)",
         &angle,
     )?;
-    let len = |side: usize, muscle: bool| {
-        sim(&move |k| {
-            1000.0
-                * if muscle {
-                    tr.lm[k][0][side]
-                } else {
-                    tr.ls[k][0][side]
-                }
-        })
-    };
-    panel(
-        &panels[1],
-        "Joint 1 muscle and spring lengths (simulated, fit)",
-        "simulated time t (s)",
-        "length (mm)",
-        &[
-            ("muscle R", BLUE, 0, true),
-            ("muscle L", RED, 1, true),
-            ("spring R", CYAN, 0, false),
-            ("spring L", MAGENTA, 1, false),
-        ]
-        .map(|(label, color, side, muscle)| Series {
+    // Joint 1's per-side quantities: measured (black, grey, brown, green)
+    // where it is, and simulated (coloured).
+    let measured_colors = [
+        BLACK,
+        RGBColor(120, 120, 120),
+        RGBColor(140, 80, 20),
+        RGBColor(60, 120, 60),
+    ];
+    type PerSide = (&'static str, &'static str, RGBColor, Kind);
+    let sides = |what: &[PerSide], value: &dyn Fn(Kind, usize) -> f64| {
+        // Measured first, so that the simulated lines are drawn over them.
+        let mut out: Vec<Series> = Vec::new();
+        for &(_, label, _, kind) in what {
+            let points = measured(kind, 0);
+            if !points.is_empty() {
+                out.push(Series {
+                    label,
+                    color: measured_colors[out.len() % measured_colors.len()],
+                    points,
+                });
+            }
+        }
+        out.extend(what.iter().map(|&(label, _, color, kind)| Series {
             label,
             color,
-            points: len(side, muscle),
-        }),
-    )?;
+            points: sim(&|k| value(kind, k)),
+        }));
+        out
+    };
+    let value = |kind: Kind, k: usize| match kind {
+        Kind::Muscle(j, s) => 1000.0 * tr.lm[k][j - 1][s],
+        Kind::Spring(j, s) => 1000.0 * tr.ls[k][j - 1][s],
+        Kind::Pressure(j, s) => tr.p[k][j - 1][s] / 1000.0,
+        _ => f64::NAN,
+    };
+    let muscles: [PerSide; 2] = [
+        ("muscle R", "muscle R measured", BLUE, Kind::Muscle(1, 0)),
+        ("muscle L", "muscle L measured", RED, Kind::Muscle(1, 1)),
+    ];
+    let springs: [PerSide; 2] = [
+        ("spring R", "spring R measured", CYAN, Kind::Spring(1, 0)),
+        ("spring L", "spring L measured", MAGENTA, Kind::Spring(1, 1)),
+    ];
+    let mut next = 1;
+    if pneumatic {
+        let pressures: [PerSide; 2] = [
+            (
+                "pressure R",
+                "pressure R measured",
+                BLUE,
+                Kind::Pressure(1, 0),
+            ),
+            (
+                "pressure L",
+                "pressure L measured",
+                RED,
+                Kind::Pressure(1, 1),
+            ),
+        ];
+        panel(
+            &panels[1],
+            "Joint 1 muscle gauge pressures (simulated, fit; measured)",
+            "simulated time t (s)",
+            "gauge pressure (kPa)",
+            &sides(&pressures, &value),
+        )?;
+        panel(
+            &panels[2],
+            "Joint 1 muscle lengths (simulated, fit; measured)",
+            "simulated time t (s)",
+            "length (mm)",
+            &sides(&muscles, &value),
+        )?;
+        panel(
+            &panels[3],
+            "Joint 1 spring lengths (simulated, fit; measured)",
+            "simulated time t (s)",
+            "length (mm)",
+            &sides(&springs, &value),
+        )?;
+        next = 4;
+    } else {
+        let both = [muscles, springs].concat();
+        panel(
+            &panels[1],
+            "Joint 1 muscle and spring lengths (simulated, fit; measured)",
+            "simulated time t (s)",
+            "length (mm)",
+            &sides(&both, &value),
+        )?;
+        next += 1;
+    }
     let mut speed = vec![
         Series {
             label: "measured",
@@ -259,7 +335,7 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
     ];
     speed.retain(|s| !s.points.is_empty());
     panel(
-        &panels[2],
+        &panels[next],
         "Forward speed",
         "simulated time t (s)",
         "v_t (mm/s)",
@@ -304,7 +380,7 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
     ];
     com.retain(|s| !s.points.is_empty());
     panel(
-        &panels[3],
+        &panels[next + 1],
         "Centre of mass path (measured from its first sample; simulated on its mean)",
         "x (mm)",
         "y (mm)",

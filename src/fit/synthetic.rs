@@ -74,3 +74,93 @@ pub fn experiment_csv(
     }
     Some(out)
 }
+
+/// Standard deviations of the noise of a record of the muscles (file units):
+/// joint angles and muscle and spring lengths from a tracker following the
+/// junction points, and gauge pressures from transducers on the muscles.
+#[derive(Clone, Copy, Debug)]
+pub struct MuscleNoise {
+    pub angle_deg: f64,
+    pub length_mm: f64,
+    pub pressure_kpa: f64,
+}
+
+/// The headers of [`muscle_csv`]'s file: time, per joint the angle, then
+/// per joint and side (right, left) the muscle and spring lengths, then,
+/// with pressures, per joint and side the gauge pressure.
+pub fn muscle_headers(joints: usize, pressures: bool) -> Vec<String> {
+    use super::signals::SIDE_NAMES;
+    let mut h = vec!["Time".to_string()];
+    h.extend((1..=joints).map(|j| format!("Angle {j}")));
+    for j in 1..=joints {
+        for side in SIDE_NAMES {
+            h.push(format!("Muscle {j} {side}"));
+            h.push(format!("Spring {j} {side}"));
+        }
+    }
+    if pressures {
+        for j in 1..=joints {
+            for side in SIDE_NAMES {
+                h.push(format!("Pressure {j} {side}"));
+            }
+        }
+    }
+    h
+}
+
+/// A record of `truth`'s muscles sampled every `dt` s, as a tracker and
+/// pressure transducers would write it (`,`-delimited, a units row): the
+/// recording starts at simulated time `start_s` and its clock reads 0
+/// there, so the experiment's `offset_s` that maps it onto the simulation
+/// is `start_s`. Pressures are written when the actuator is pneumatic.
+/// Gaussian noise `noise`, seed `seed`. None if the simulation fails.
+pub fn muscle_csv(
+    truth: &Scenario,
+    dt: f64,
+    noise: MuscleNoise,
+    seed: u64,
+    start_s: f64,
+) -> Option<String> {
+    let trace = Trace::of(truth)?;
+    let joints = truth.model.robot.links - 1;
+    let pressures = truth.model.actuator == crate::model::Actuator::Pneumatic;
+    let mut rng = Rng::new(seed);
+    let mut out = muscle_headers(joints, pressures).join(",") + "\n";
+    let mut units = vec!["s".to_string()];
+    units.extend(std::iter::repeat_n("deg".to_string(), joints));
+    units.extend(std::iter::repeat_n("mm".to_string(), 4 * joints));
+    if pressures {
+        units.extend(std::iter::repeat_n("kPa".to_string(), 2 * joints));
+    }
+    out += &(units.join(",") + "\n");
+    let rows = ((truth.sim.duration - start_s) / dt + 1e-9).floor() as usize;
+    for i in 0..=rows {
+        let t_file = i as f64 * dt;
+        let t = start_s + t_file;
+        let mut row = vec![format!("{t_file:.4}")];
+        let mut noisy =
+            |x: f64, sd: f64, digits: usize| format!("{:.digits$}", x + sd * rng.normal());
+        for j in 0..joints {
+            let phi = trace.at(t, |k| trace.phi[k][j]).to_degrees();
+            row.push(noisy(phi, noise.angle_deg, 4));
+        }
+        for j in 0..joints {
+            for s in 0..2 {
+                let lm = trace.at(t, |k| trace.lm[k][j][s]) * 1000.0;
+                let ls = trace.at(t, |k| trace.ls[k][j][s]) * 1000.0;
+                row.push(noisy(lm, noise.length_mm, 4));
+                row.push(noisy(ls, noise.length_mm, 4));
+            }
+        }
+        if pressures {
+            for j in 0..joints {
+                for s in 0..2 {
+                    let p = trace.at(t, |k| trace.p[k][j][s]) / 1000.0;
+                    row.push(noisy(p, noise.pressure_kpa, 3));
+                }
+            }
+        }
+        out += &(row.join(",") + "\n");
+    }
+    Some(out)
+}
