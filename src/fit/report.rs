@@ -393,56 +393,22 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
 /// Where the profile figure clips Δχ².
 const CLIP: f64 = 25.0;
 
-/// Each variable's misfit slice across its bounds as Δχ² (the misfit's
-/// rise in units of the estimated noise), the fit and ±1σ marked.
+/// Each variable's misfit slice as Δχ² (the misfit's rise in units of the
+/// estimated noise), the fit and ±1σ marked: across its bounds (top), and
+/// across the fit ± 3σ (below; the slice's points there), where a well
+/// determined variable's valley is narrower than a pixel of the bounds.
 pub fn profile_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<(), PlotError> {
     register_font();
     let d = study.variables.len();
     let cols = d.min(3);
     let rows = d.div_ceil(cols);
     crate::store::make_way(path)?;
-    let root = BitMapBackend::new(path, (470 * cols as u32, 380 * rows as u32)).into_drawing_area();
+    let root =
+        BitMapBackend::new(path, (470 * cols as u32, 2 * 380 * rows as u32)).into_drawing_area();
     root.fill(&WHITE)?;
-    let panels = root.split_evenly((rows, cols));
-    for ((v, e), area) in study.variables.iter().zip(&r.estimates).zip(&panels) {
-        // Δχ², clipped so that the region near the fit stays readable.
-        let profile: Vec<(f64, f64)> = e
-            .profile
-            .iter()
-            .filter(|p| p.2.is_finite())
-            .map(|p| (p.0, p.2.min(CLIP)))
-            .collect();
-        let (lo, hi) = (0.0, CLIP);
-        let bar = |x: f64| vec![(x, lo), (x, hi)];
-        let mut series = vec![
-            Series {
-                label: "misfit slice",
-                color: BLUE,
-                points: profile,
-            },
-            Series {
-                label: "Δχ² = 1",
-                color: BLACK,
-                points: vec![(v.lo, 1.0), (v.hi, 1.0)],
-            },
-            Series {
-                label: "fit",
-                color: RED,
-                points: bar(e.value),
-            },
-        ];
-        if e.sigma.is_finite() && e.sigma < v.hi - v.lo {
-            series.push(Series {
-                label: "fit − 1σ",
-                color: MAGENTA,
-                points: bar(e.value - e.sigma),
-            });
-            series.push(Series {
-                label: "fit + 1σ",
-                color: MAGENTA,
-                points: bar(e.value + e.sigma),
-            });
-        }
+    let panels = root.split_evenly((2 * rows, cols));
+    for (i, (v, e)) in study.variables.iter().zip(&r.estimates).enumerate() {
+        let (row, col) = (i / cols, i % cols);
         let title = if e.not_identifiable.is_some() {
             format!("{} (not identifiable)", v.name)
         } else {
@@ -452,16 +418,78 @@ pub fn profile_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
             Some(k) => format!("{} ({})", k.name, key_unit(k.name)),
             None => "time offset (s)".to_string(),
         };
+        let sigma = (e.sigma.is_finite() && e.sigma < v.hi - v.lo).then_some(e.sigma);
+        let whole = slice_series(e, (v.lo, v.hi), sigma);
         panel(
-            area,
+            &panels[2 * row * cols + col],
             &title,
             &x_label,
             "Δχ² from the fit (dimensionless)",
-            &series,
+            &whole,
         )?;
+        if let Some(sigma) = sigma {
+            // The ±3σ grid's end points, with a hair of slack for rounding.
+            let near = (e.value - 3.01 * sigma, e.value + 3.01 * sigma);
+            let zoom = slice_series(e, near, Some(sigma));
+            if zoom[0].points.len() >= 2 {
+                panel(
+                    &panels[(2 * row + 1) * cols + col],
+                    &format!("{} near the fit (± 3σ)", v.name),
+                    &x_label,
+                    "Δχ² from the fit (dimensionless)",
+                    &zoom,
+                )?;
+            }
+        }
     }
     root.present()?;
     Ok(())
+}
+
+/// The series of one slice panel over `range`: the slice's points there
+/// (Δχ² clipped at [`CLIP`]), Δχ² = 1, the fit and, with σ, fit ± 1σ.
+fn slice_series(
+    e: &super::Estimate,
+    range: (f64, f64),
+    sigma: Option<f64>,
+) -> Vec<Series<'static>> {
+    let profile: Vec<(f64, f64)> = e
+        .profile
+        .iter()
+        .filter(|p| p.2.is_finite() && p.0 >= range.0 && p.0 <= range.1)
+        .map(|p| (p.0, p.2.min(CLIP)))
+        .collect();
+    let bar = |x: f64| vec![(x, 0.0), (x, CLIP)];
+    let mut series = vec![
+        Series {
+            label: "misfit slice",
+            color: BLUE,
+            points: profile,
+        },
+        Series {
+            label: "Δχ² = 1",
+            color: BLACK,
+            points: vec![(range.0, 1.0), (range.1, 1.0)],
+        },
+        Series {
+            label: "fit",
+            color: RED,
+            points: bar(e.value),
+        },
+    ];
+    if let Some(sigma) = sigma {
+        series.push(Series {
+            label: "fit − 1σ",
+            color: MAGENTA,
+            points: bar(e.value - sigma),
+        });
+        series.push(Series {
+            label: "fit + 1σ",
+            color: MAGENTA,
+            points: bar(e.value + sigma),
+        });
+    }
+    series
 }
 
 /// A key's unit as its name states it (`kp_nm_per_rad` → N·m/rad), or
