@@ -301,3 +301,71 @@ fn signals_and_variables_the_actuator_lacks_exit_2_naming_them() {
         assert!(err.contains(&at), "case {i} does not name {at}: {err}");
     }
 }
+
+/// `sweeps/fit/pneumatic/` runs as the README says: its fit recovers the
+/// truth's C (0.05) and r0 (5.6 mm) within 3σ (the shipped record measured
+/// −2.0σ and −1.8σ), its misfit is no worse than the truth's, it writes
+/// every output and its fitted.toml is a pneumatic scenario pamsnake
+/// simulates, with the fitted values.
+#[test]
+fn the_shipped_pneumatic_example_recovers_its_truth() {
+    let out = tempfile::tempdir().unwrap();
+    let (code, err) = pamsnake_fit(Path::new("sweeps/fit/pneumatic/fit.toml"), out.path());
+    assert_eq!(code, Some(0), "{err}");
+    for f in [
+        "fitted.toml",
+        "residuals.csv",
+        "summary.txt",
+        "fit.png",
+        "profiles.png",
+    ] {
+        assert!(out.path().join(f).is_file(), "{f}");
+    }
+    let fitted = std::fs::read_to_string(out.path().join("fitted.toml")).unwrap();
+    // "# valve.c_dm3_s_bar = 0.0493… ± 3.366e-4"
+    let estimate = |key: &str| -> (f64, f64) {
+        let line = fitted
+            .lines()
+            .find(|l| l.starts_with(&format!("# {key} = ")))
+            .unwrap_or_else(|| panic!("{key} in\n{fitted}"));
+        let rest = line.split(" = ").nth(1).unwrap();
+        let mut parts = rest.split(" ± ");
+        let v: f64 = parts.next().unwrap().parse().unwrap();
+        let s: f64 = parts.next().unwrap().parse().unwrap();
+        (v, s)
+    };
+    for (key, truth) in [("valve.c_dm3_s_bar", 0.05), ("muscle.r0_mm", 5.6)] {
+        let (v, s) = estimate(key);
+        assert!(
+            (v - truth).abs() <= 3.0 * s && s < 0.05 * truth,
+            "{key}: {v} ± {s}, truth {truth}"
+        );
+    }
+    let study = FitStudy::load(Path::new("sweeps/fit/pneumatic/fit.toml"), &[]).unwrap();
+    let at_truth = study.evaluate(&[0.05, 5.6, START_S]).unwrap().1.total;
+    let misfit: f64 = fitted
+        .lines()
+        .next()
+        .and_then(|l| l.rsplit(' ').next())
+        .and_then(|m| m.parse().ok())
+        .unwrap();
+    assert!(
+        misfit <= at_truth,
+        "misfit {misfit} at the fit, {at_truth} at the truth"
+    );
+    let sim = Command::new(env!("CARGO_BIN_EXE_pamsnake"))
+        .arg("simulate")
+        .arg(out.path().join("fitted.toml"))
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let scenario = Scenario::load(Some(&out.path().join("fitted.toml")), &[])
+        .unwrap()
+        .scenario;
+    let (c, _) = estimate("valve.c_dm3_s_bar");
+    assert!((scenario.model.pneumatic.conductance * 1e8 - c).abs() < 1e-12);
+}
