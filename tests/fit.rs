@@ -274,7 +274,7 @@ fn bad_studies_exit_2_with_the_reason() {
         (
             "signals = { phi1 = 1.0 }",
             "signals = { phi9 = 1.0 }",
-            "unknown signal `phi9`",
+            "signal `phi9` names joint 9, and the robot has one joint, 1",
         ),
         (
             "cm_x_mm = \"CoM x\"",
