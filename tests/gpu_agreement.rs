@@ -128,9 +128,9 @@ fn f64_kernel_matches_the_reference_on_pneumatic_designs() {
 /// (1e-8), where an f64 integration at the f32 kernel's tolerance floor
 /// (1e-5) resolves them: a design whose reference at 1e-5 and at 1e-8 differ
 /// by more than the f32 tolerance is left out, as no precision could agree
-/// there at that tolerance (measured: half the designs; and stick–slip at
-/// the Coulomb limit moves two slow N = 2 designs' mean_vt by 15–18%
-/// between 1e-6 and 1e-8 alone).
+/// there at that tolerance (measured: half the designs; and two slow N = 2
+/// designs move their mean_vt by 15–18% between 1e-6 and 1e-8 alone,
+/// README "Pneumatic actuation").
 #[test]
 fn f32_kernel_matches_the_resolved_reference_on_pneumatic_designs() {
     use pamsnake::backends::check::tolerance;
