@@ -142,7 +142,7 @@ var<private> sol: array<Real, MAX_DOFS>;
 // the linearisation (twin: `AirCoupling`, written by `linearise` only, so
 // they stay those of (t_n, y_n) as P does), with each muscle's eliminated
 // pivot 1/(1 − hγ ∂ṗ/∂p) of the step being tried.
-var<private> pressure_rate: array<Real, MAX_MUSCLES>;
+var<private> pressure_rates: array<Real, MAX_MUSCLES>;
 var<private> air_force: array<Real, MAX_MUSCLES>;     // ∂Q_φj/∂p
 var<private> air_angle: array<Real, MAX_MUSCLES>;     // ∂ṗ/∂φj
 var<private> air_rate: array<Real, MAX_MUSCLES>;      // ∂ṗ/∂φ̇j
@@ -325,10 +325,12 @@ fn mass_flow(p_u: Real, p_d: Real) -> Real {
     return select(-magnitude, magnitude, p_u >= p_d);
 }
 
-// twin: `mdot_in` — net mass flow into a muscle at p whose valve weighs the
-// supply u and the atmosphere 1 − u.
-fn mdot_in(u: Real, p: Real) -> Real {
-    return u * mass_flow(d.supply, p) + (1.0 - u) * mass_flow(P_A, p);
+// twin: `valve_flow` — (net mass flow into a muscle at p whose valve weighs
+// the supply u and the atmosphere 1 − u, air drawn from the supply), the
+// supply's flow computed once for both.
+fn valve_flow(u: Real, p: Real) -> vec2<Real> {
+    let supply = mass_flow(d.supply, p);
+    return vec2<Real>(u * supply + (1.0 - u) * mass_flow(P_A, p), u * max(supply, 0.0));
 }
 
 // twin: `smoothstep` — S(s) = 3s² − 2s³ on s clamped to [0, 1].
@@ -365,21 +367,25 @@ struct MuscleState {
     rate_ddot: Real,
 }
 
-// twin: `muscle_state` — the chain at span `span` (changing at `ddot`) and
-// pressure p under command u, its supply draw and the polytropic ṗ with the
-// volume change solved in closed form (`pressure_rate`).
-fn muscle_state(span: Real, ddot: Real, p: Real, u: Real) -> MuscleState {
-    let chain = chain_pneumatic(span, p);
-    let mdot = mdot_in(u, p);
-    let v = muscle_volume(chain.eps) + d.dead_volume;
-    let vm_prime = muscle_volume_slope(chain.eps);
+// twin: `pressure_rate` — the polytropic (ṗ, ∂ṗ/∂ḋ) of gas in V = V_m(ε) +
+// V_dead with the volume change solved in closed form.
+fn pressure_rate(p: Real, mdot: Real, v: Real, vm_prime: Real, eps_d: Real, eps_p: Real, ddot: Real) -> vec2<Real> {
     let n = d.polytropic;
     let npv = n * p / v;
-    let denominator = 1.0 + npv * vm_prime * chain.eps_p;
-    let rate_ddot = -(npv * vm_prime * chain.eps_d) / denominator;
-    let rate = (n * R_T0 * mdot / v - npv * vm_prime * chain.eps_d * ddot) / (1.0 + npv * vm_prime * chain.eps_p);
-    let drawn = u * max(mass_flow(d.supply, p), 0.0);
-    return MuscleState(chain, drawn, rate, rate_ddot);
+    let denominator = 1.0 + npv * vm_prime * eps_p;
+    let rate_ddot = -(npv * vm_prime * eps_d) / denominator;
+    let rate = (n * R_T0 * mdot / v - npv * vm_prime * eps_d * ddot) / denominator;
+    return vec2<Real>(rate, rate_ddot);
+}
+
+// twin: `muscle_state` — the chain at span `span` (changing at `ddot`) and
+// pressure p under command u, its valve's flows and ṗ.
+fn muscle_state(span: Real, ddot: Real, p: Real, u: Real) -> MuscleState {
+    let chain = chain_pneumatic(span, p);
+    let flow = valve_flow(u, p);
+    let v = muscle_volume(chain.eps) + d.dead_volume;
+    let rate = pressure_rate(p, flow.x, v, muscle_volume_slope(chain.eps), chain.eps_d, chain.eps_p, ddot);
+    return MuscleState(chain, flow.y, rate.x, rate.y);
 }
 
 // What one muscle's state adds to the probe (twin: the per-chain terms of
@@ -403,7 +409,7 @@ fn observe_muscle(ms: MuscleState, span: Real, slope: Real, u: Real, phi_dot: Re
 
 // twin: `Dynamics::add_muscles` — each joint's muscles on the valve
 // schedule at its phase ψj = ωt + (j − 1)β (the right fills from ψ ≡ π, the
-// left from ψ ≡ 0), their pull on Q_φj, their ṗ into `pressure_rate`, and
+// left from ψ ≡ 0), their pull on Q_φj, their ṗ into `pressure_rates`, and
 // the joint's viscous damping. With `linearise`: K gains the damping, P the
 // pull's forward difference in φj at fixed pressures, and the air_*
 // couplings each muscle's.
@@ -431,7 +437,7 @@ fn add_muscles(t: Real, linearise: bool) {
             let tension = state[side].chain.tension;
             rhs[c] -= tension * sd[side].y;
             pull += tension * sd[side].y;
-            pressure_rate[m] = state[side].rate;
+            pressure_rates[m] = state[side].rate;
             observe_muscle(state[side], sd[side].x, sd[side].y, cmd[side], phi_dot, p);
         }
         if (linearise) {
@@ -882,7 +888,7 @@ fn evaluate(t: Real, mode: u32) -> bool {
         dy[c] = ys[n + c];
         dy[n + c] = rhs[c];
     }
-    for (var c = 2u * n; c < state_len(); c++) { dy[c] = pressure_rate[c - 2u * n]; }
+    for (var c = 2u * n; c < state_len(); c++) { dy[c] = pressure_rates[c - 2u * n]; }
     return true;
 }
 
@@ -1009,7 +1015,7 @@ fn stiff_attempt(t: Real, h: Real) -> vec3<Real> {
             // E (g_p + hγ ∂ṗ/∂φ g_q) / (1 − hγ ∂ṗ/∂p).
             for (var m = 0u; m < muscles; m++) {
                 let s = 2u * n + m;
-                dy[s] = base[s] + hg * pressure_rate[m] - ys[s];
+                dy[s] = base[s] + hg * pressure_rates[m] - ys[s];
                 let c = 3u + m / 2u;
                 sol[c] += air_force[m] * (dy[s] + hg * air_angle[m] * dy[c]) * air_pivot[m];
             }

@@ -369,26 +369,27 @@ pub fn mass_flow<R: Real>(p_u: R, p_d: R, c: R, b_c: R) -> R {
     R::select(p_u.ge(p_d), magnitude, -magnitude)
 }
 
-/// Mass flow (kg/s) into a muscle at p from a reservoir at p_source:
-/// positive when air enters, negative when it leaves.
-#[inline(always)]
-pub fn flow_into<R: Real>(p_source: R, p: R, c: R, b_c: R) -> R {
-    mass_flow(p_source, p, c, b_c)
+/// What a muscle's valve lets through (kg/s).
+#[derive(Clone, Copy, Debug)]
+pub struct ValveFlow<R> {
+    /// Net mass flow into the muscle (negative while exhausting).
+    pub mdot: R,
+    /// Air drawn from the supply: what the compressor delivers (a muscle
+    /// above the supply does not give any back).
+    pub drawn: R,
 }
 
-/// Net mass flow into a muscle at p whose valve gives the supply P_s the
-/// weight u ∈ [0, 1] and the atmosphere 1 − u:
-/// `ṁ_in = u ṁ(P_s → p) + (1 − u) ṁ(P_a → p)` (negative while exhausting).
+/// The flows of a muscle at p whose valve gives the supply P_s the weight
+/// u ∈ [0, 1] and the atmosphere 1 − u:
+/// `ṁ_in = u ṁ(P_s → p) + (1 − u) ṁ(P_a → p)` and the draw
+/// `u max(ṁ(P_s → p), 0)`, the supply's flow computed once for both.
 #[inline(always)]
-pub fn mdot_in<R: Real>(u: R, p: R, p_s: R, c: R, b_c: R) -> R {
-    u * flow_into(p_s, p, c, b_c) + (R::splat(1.0) - u) * flow_into(R::splat(P_A), p, c, b_c)
-}
-
-/// Air drawn from the supply (kg/s), `u max(ṁ(P_s → p), 0)`: what the
-/// compressor delivers (a muscle above the supply does not give any back).
-#[inline(always)]
-pub fn air_draw_rate<R: Real>(u: R, p: R, p_s: R, c: R, b_c: R) -> R {
-    u * flow_into(p_s, p, c, b_c).max(R::zero())
+pub fn valve_flow<R: Real>(u: R, p: R, p_s: R, c: R, b_c: R) -> ValveFlow<R> {
+    let supply = mass_flow(p_s, p, c, b_c);
+    ValveFlow {
+        mdot: u * supply + (R::splat(1.0) - u) * mass_flow(R::splat(P_A), p, c, b_c),
+        drawn: u * supply.max(R::zero()),
+    }
 }
 
 /// Isothermal exergy of a kilogram of supply air, `R T0 ln(P_s/P_a)` (J/kg).
@@ -403,6 +404,8 @@ pub fn exergy_per_kg(p_s: f64) -> f64 {
 /// `ṗ = (n R T0 ṁ_in / V − (n p / V) V_m' ε_d ḋ) / (1 + (n p / V) V_m' ε_p)`.
 ///
 /// `vm_prime` is `dV_m/dε` at the chain's ε, `ddot` the span's rate ḋ.
+/// Returns ṗ and `∂ṗ/∂ḋ = −(n p / V) V_m' ε_d / (1 + (n p / V) V_m' ε_p)`
+/// (ṗ is affine in ḋ), which share the denominator.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn pressure_rate<R: Real>(
@@ -414,10 +417,13 @@ pub fn pressure_rate<R: Real>(
     eps_p: R,
     ddot: R,
     n: R,
-) -> R {
+) -> (R, R) {
     let npv = n * p / v;
-    (n * R::splat(R_AIR * T0) * mdot_in / v - npv * vm_prime * eps_d * ddot)
-        / (R::splat(1.0) + npv * vm_prime * eps_p)
+    let denominator = R::splat(1.0) + npv * vm_prime * eps_p;
+    let rate_ddot = -(npv * vm_prime * eps_d) / denominator;
+    let rate =
+        (n * R::splat(R_AIR * T0) * mdot_in / v - npv * vm_prime * eps_d * ddot) / denominator;
+    (rate, rate_ddot)
 }
 
 /// `S(s) = 3s² − 2s³` with s clamped to [0, 1]: the valve's opening curve.
@@ -587,7 +593,7 @@ pub struct MuscleState<R: Real> {
     pub u: R,
     /// Mass flow into the muscle (kg/s; negative: exhaust).
     pub mdot: R,
-    /// Air drawn from the supply (kg/s), [`air_draw_rate`].
+    /// Air drawn from the supply (kg/s), [`ValveFlow::drawn`].
     pub drawn: R,
     /// ṗ (Pa/s).
     pub rate: R,
@@ -611,20 +617,25 @@ pub fn muscle_state<R: Real>(
 ) -> MuscleState<R> {
     let m = &air.muscle;
     let chain = chain_pneumatic(d, p, k, ls0, m);
-    let mdot = mdot_in(u, p, air.supply, air.conductance, air.critical_ratio);
+    let flow = valve_flow(u, p, air.supply, air.conductance, air.critical_ratio);
     let v = muscle_volume(m, chain.eps) + air.dead_volume;
     let vm_prime = muscle_volume_slope(m, chain.eps);
-    let n = air.polytropic;
-    let npv = n * p / v;
-    let denominator = R::splat(1.0) + npv * vm_prime * chain.eps_p;
-    let rate_ddot = -(npv * vm_prime * chain.eps_d) / denominator;
-    let rate = pressure_rate(p, mdot, v, vm_prime, chain.eps_d, chain.eps_p, ddot, n);
+    let (rate, rate_ddot) = pressure_rate(
+        p,
+        flow.mdot,
+        v,
+        vm_prime,
+        chain.eps_d,
+        chain.eps_p,
+        ddot,
+        air.polytropic,
+    );
     MuscleState {
         pressure: p,
         chain,
         u,
-        mdot,
-        drawn: air_draw_rate(u, p, air.supply, air.conductance, air.critical_ratio),
+        mdot: flow.mdot,
+        drawn: flow.drawn,
         rate,
         rate_ddot,
     }

@@ -247,7 +247,7 @@ fn a_sealed_muscle_keeps_p_v_to_the_n() {
         let (c, v) = volume(d, p);
         assert!(c.active, "t={t}: the chain left the active range");
         let slope = muscle_volume_slope(&mp, c.eps);
-        pressure_rate(p, 0.0, v, slope, c.eps_d, c.eps_p, ddot, n)
+        pressure_rate(p, 0.0, v, slope, c.eps_d, c.eps_p, ddot, n).0
     };
     let invariant = |t: f64, p: f64| p * volume(span(t).0, p).1.powf(n);
     // A soft muscle (low gauge pressure) so that ε, V and p swing wide.
@@ -291,7 +291,19 @@ fn a_fixed_volume_fills_linearly_while_choked_then_settles_at_the_supply() {
     let (ps, c, bc) = (P_A + SUPPLY_GAUGE_PA, CONDUCTANCE, CRITICAL_RATIO);
     assert!(P_A / ps < bc, "the test needs choked filling from P_a");
     for n in [1.0, POLYTROPIC_INDEX] {
-        let fill = |p: f64| pressure_rate(p, mdot_in(1.0, p, ps, c, bc), v, 0.0, 0.0, 0.0, 0.0, n);
+        let fill = |p: f64| {
+            pressure_rate(
+                p,
+                valve_flow(1.0, p, ps, c, bc).mdot,
+                v,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                n,
+            )
+            .0
+        };
         // Choked: ṁ = C ρ0 P_s, so ṗ = n R T0 C ρ0 P_s / V, a straight line.
         let slope = n * R_AIR * T0 * c * RHO0 * ps / v;
         let (mut last, mut choked, mut settled) = (P_A, 0, f64::NAN);
@@ -309,7 +321,19 @@ fn a_fixed_volume_fills_linearly_while_choked_then_settles_at_the_supply() {
 
         // Venting through the exhaust, choked while P_a/p ≤ b_c:
         // ṁ = −C ρ0 p, so p = P_s exp(−n R T0 C ρ0 t / V).
-        let vent = |p: f64| pressure_rate(p, mdot_in(0.0, p, ps, c, bc), v, 0.0, 0.0, 0.0, 0.0, n);
+        let vent = |p: f64| {
+            pressure_rate(
+                p,
+                valve_flow(0.0, p, ps, c, bc).mdot,
+                v,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                n,
+            )
+            .0
+        };
         let rate = n * R_AIR * T0 * c * RHO0 / v;
         let (mut last, mut choked, mut settled) = (ps, 0, f64::NAN);
         rk4(vent, ps, 1e-5, 30_000, |t, p| {
@@ -357,11 +381,11 @@ fn flow_function_and_flow_directions() {
     assert_eq!(mass_flow(2e5, 2e5, c, bc), 0.0);
     // Filling draws from the supply; exhausting returns nothing to it.
     let p = 2e5;
-    assert!(mdot_in(1.0, p, ps, c, bc) > 0.0 && mdot_in(0.0, p, ps, c, bc) < 0.0);
-    assert_eq!(air_draw_rate(1.0, p, ps, c, bc), flow_into(ps, p, c, bc));
-    assert_eq!(air_draw_rate(0.7, ps + 1e4, ps, c, bc), 0.0);
-    assert_eq!(air_draw_rate(0.0, p, ps, c, bc), 0.0);
-    let choked = flow_into(ps, P_A, c, bc);
+    assert!(valve_flow(1.0, p, ps, c, bc).mdot > 0.0 && valve_flow(0.0, p, ps, c, bc).mdot < 0.0);
+    assert_eq!(valve_flow(1.0, p, ps, c, bc).drawn, mass_flow(ps, p, c, bc));
+    assert_eq!(valve_flow(0.7, ps + 1e4, ps, c, bc).drawn, 0.0);
+    assert_eq!(valve_flow(0.0, p, ps, c, bc).drawn, 0.0);
+    let choked = mass_flow(ps, P_A, c, bc);
     assert!((choked - c * RHO0 * ps).abs() <= 1e-15 * choked);
     // Isothermal exergy: ∫ from P_a to P_s of R T0 / p dp, by the midpoint rule.
     let n = 100_000;
@@ -464,7 +488,7 @@ fn everything<R: Real>(m: &MuscleParams<R>, d: R, p: R, u: R, phase: R) -> Vec<R
     let ch = chain_pneumatic(d, p, k, ls0, m);
     let v = muscle_volume(m, ch.eps) + R::splat(DEAD_VOLUME);
     let slope = muscle_volume_slope(m, ch.eps);
-    let mdot = mdot_in(u, p, ps, c, bc);
+    let mdot = valve_flow(u, p, ps, c, bc).mdot;
     let duty = R::splat(0.4);
     let w = R::splat(PI * SWITCH_S * 10.0);
     let [right, left] = valve_commands(phase, duty, w);
@@ -484,7 +508,7 @@ fn everything<R: Real>(m: &MuscleParams<R>, d: R, p: R, u: R, phase: R) -> Vec<R
         psi(p / ps, bc),
         mass_flow(ps, p, c, bc),
         mdot,
-        air_draw_rate(u, p, ps, c, bc),
+        valve_flow(u, p, ps, c, bc).drawn,
         pressure_rate(
             p,
             mdot,
@@ -494,7 +518,8 @@ fn everything<R: Real>(m: &MuscleParams<R>, d: R, p: R, u: R, phase: R) -> Vec<R
             ch.eps_p,
             R::splat(0.03),
             R::splat(1.2),
-        ),
+        )
+        .0,
         right,
         left,
         wrap_phase(phase),
