@@ -3,6 +3,8 @@
 //! parameter the data cannot see is reported as not identifiable; bad
 //! studies are refused with exit code 2.
 
+mod fit_common;
+
 use std::path::Path;
 use std::process::Command;
 
@@ -77,47 +79,9 @@ fn friction_and_gain_are_recovered_within_the_reported_uncertainty() {
             "\"ground.mu_n\" = [0.2, 1.2]\n\"ground.mu_f\" = [0.01, 0.2]\n\"control.kp_nm_per_rad\" = [5.0, 60.0]",
             &format!("population = 8\ngenerations = 8\nprofile_points = 5\nseed = {seed}"),
         );
-        let s = FitStudy::load(Path::new(&path), &[]).unwrap();
-        let r = fit::fit(&s, |_| {});
-        assert!(!r.worse_than_start, "seed {seed}");
-        let at_truth = s.evaluate(&want).unwrap().1.total;
-        // The least-squares minimum lies at or below the truth's misfit;
-        // Δχ² = 1 of slack, in the mean weighted squared residual.
-        let dof = (s.experiment.residual_count() - want.len()) as f64;
-        lines.push(format!(
-            "seed {seed}: misfit {:.6} at the fit, {at_truth:.6} at the truth",
-            r.misfit.total
-        ));
-        assert!(
-            r.misfit.total.powi(2) <= at_truth.powi(2) * (1.0 + 1.0 / dof),
-            "seed {seed}: the fit's misfit {} exceeds the truth's {at_truth}:\n{}",
-            r.misfit.total,
-            fit::report::summary(&s, &r)
-        );
-        for ((e, &w), v) in r.estimates.iter().zip(&want).zip(&s.variables) {
-            assert!(
-                e.not_identifiable.is_none(),
-                "seed {seed} {}: {:?}",
-                v.name,
-                e.not_identifiable
-            );
-            assert!(
-                e.sigma.is_finite() && 2.0 * e.sigma < e.value.abs(),
-                "seed {seed} {}: {} ± {} does not exclude 0 at 2σ",
-                v.name,
-                e.value,
-                e.sigma
-            );
-            total += 1;
-            let z = (e.value - w) / e.sigma;
-            if z.abs() <= 2.0 {
-                inside += 1;
-            }
-            lines.push(format!(
-                "  {}: {:.5} ± {:.3e} (true {w}, {z:+.2}σ)",
-                v.name, e.value, e.sigma
-            ));
-        }
+        let (i, t) = fit_common::recovered(&path, &want, seed, &mut lines);
+        inside += i;
+        total += t;
     }
     let report = format!("{inside}/{total} within 2σ:\n{}", lines.join("\n"));
     eprintln!("{report}");

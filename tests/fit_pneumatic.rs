@@ -5,11 +5,13 @@
 //! variables the scenario's actuator does not have are refused with exit
 //! code 2.
 
+mod fit_common;
+
 use std::path::Path;
 use std::process::Command;
 
 use pamsnake::fit::synthetic::{muscle_csv, MuscleNoise};
-use pamsnake::fit::{self, FitStudy};
+use pamsnake::fit::FitStudy;
 use pamsnake::scenario::Scenario;
 
 const NOISE: MuscleNoise = MuscleNoise {
@@ -97,45 +99,9 @@ fn valve_conductance_and_bladder_radius_are_recovered_within_the_reported_uncert
             "{ lm1_right = 1.0, lm1_left = 1.0, p1_right = 0.0225, p1_left = 0.0225 }",
             "\"valve.c_dm3_s_bar\" = [0.02, 0.3]\n\"muscle.r0_mm\" = [3.0, 8.0]\n\"experiment.offset_s\" = [0.0, 0.3]",
         );
-        let s = FitStudy::load(Path::new(&path), &[]).unwrap();
-        let r = fit::fit(&s, |_| {});
-        assert!(!r.worse_than_start, "seed {seed}");
-        let at_truth = s.evaluate(&want).unwrap().1.total;
-        let dof = (s.experiment.residual_count() - want.len()) as f64;
-        lines.push(format!(
-            "seed {seed}: misfit {:.6} at the fit, {at_truth:.6} at the truth",
-            r.misfit.total
-        ));
-        assert!(
-            r.misfit.total.powi(2) <= at_truth.powi(2) * (1.0 + 1.0 / dof),
-            "seed {seed}: the fit's misfit {} exceeds the truth's {at_truth}:\n{}",
-            r.misfit.total,
-            fit::report::summary(&s, &r)
-        );
-        for ((e, &w), v) in r.estimates.iter().zip(&want).zip(&s.variables) {
-            assert!(
-                e.not_identifiable.is_none(),
-                "seed {seed} {}: {:?}",
-                v.name,
-                e.not_identifiable
-            );
-            assert!(
-                e.sigma.is_finite() && 2.0 * e.sigma < e.value.abs(),
-                "seed {seed} {}: {} ± {} does not exclude 0 at 2σ",
-                v.name,
-                e.value,
-                e.sigma
-            );
-            let z = (e.value - w) / e.sigma;
-            total += 1;
-            if z.abs() <= 2.0 {
-                inside += 1;
-            }
-            lines.push(format!(
-                "  {}: {:.5} ± {:.3e} (true {w}, {z:+.2}σ)",
-                v.name, e.value, e.sigma
-            ));
-        }
+        let (i, t) = fit_common::recovered(&path, &want, seed, &mut lines);
+        inside += i;
+        total += t;
     }
     let report = format!("{inside}/{total} within 2σ:\n{}", lines.join("\n"));
     eprintln!("{report}");
