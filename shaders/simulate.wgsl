@@ -267,6 +267,14 @@ struct PneumaticChain {
     eps_p: Real,
     out_of_stroke: bool,
     is_active: bool,  // `active`, a reserved word in WGSL
+    follows: bool,
+    pressurised: bool,
+}
+
+// twin: `PneumaticChain::same_case` — whether ṗ is smooth between the two
+// chains' states (it jumps where ε_d or ε_p switch on or off).
+fn same_case(a: PneumaticChain, b: PneumaticChain) -> bool {
+    return a.follows == b.follows && a.pressurised == b.pressurised;
 }
 
 // twin: `chain_pneumatic` — the muscle in series with the spring at span
@@ -304,6 +312,8 @@ fn chain_pneumatic(span: Real, p: Real) -> PneumaticChain {
         select(Real(0.0), -(g_p / g_eps), root_case),
         out_of_stroke,
         !(slack || passive),
+        root_case,
+        pressurised,
     );
 }
 
@@ -444,6 +454,11 @@ fn add_muscles(t: Real, linearise: bool) {
             let taken = (phi + ANGLE_STEP) - phi;
             let sin_m = sin_phi * COS_STEP + cos_phi * SIN_STEP;
             let cos_m = cos_phi * COS_STEP - sin_phi * SIN_STEP;
+            // ṗ's slopes: forward differences, or backward where the
+            // forward point lies in another chain case (`same_case`).
+            let taken_back = phi - (phi - ANGLE_STEP);
+            let sin_b = sin_phi * COS_STEP - cos_phi * SIN_STEP;
+            let cos_b = cos_phi * COS_STEP + sin_phi * SIN_STEP;
             var pull_moved: Real = 0.0;
             for (var side = 0u; side < 2u; side++) {
                 let m = 2u * (j - 1u) + side;
@@ -453,13 +468,25 @@ fn add_muscles(t: Real, linearise: bool) {
                 let sd2 = chain_span(s, sin_m, cos_m);
                 let moved = muscle_state(sd2.x, sd2.y * phi_dot, p, cmd[side]);
                 pull_moved += moved.chain.tension * sd2.y;
-                let raised = p + max(abs(p), P_A) * PRESSURE_STEP;
-                let rise = raised - p;
+                let sd0 = chain_span(s, sin_b, cos_b);
+                let moved_back = muscle_state(sd0.x, sd0.y * phi_dot, p, cmd[side]);
+                let step = max(abs(p), P_A) * PRESSURE_STEP;
+                let raised = p + step;
+                let lowered = p - step;
                 let pumped = muscle_state(sd[side].x, sd[side].y * phi_dot, raised, cmd[side]);
+                let bled = muscle_state(sd[side].x, sd[side].y * phi_dot, lowered, cmd[side]);
                 air_force[m] = -(sd[side].y * d.k * d.lm0 * here.chain.eps_p);
-                air_angle[m] = (moved.rate - here.rate) / taken;
+                air_angle[m] = select(
+                    (here.rate - moved_back.rate) / taken_back,
+                    (moved.rate - here.rate) / taken,
+                    same_case(here.chain, moved.chain),
+                );
                 air_rate[m] = here.rate_ddot * sd[side].y;
-                air_pressure[m] = (pumped.rate - here.rate) / rise;
+                air_pressure[m] = select(
+                    (here.rate - bled.rate) / (p - lowered),
+                    (pumped.rate - here.rate) / (raised - p),
+                    same_case(here.chain, pumped.chain),
+                );
             }
             stiffness[c * n + c] += (pull_moved - pull) / taken;
         }

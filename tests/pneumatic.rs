@@ -332,3 +332,84 @@ fn every_metric_is_within_1e_4_of_a_tight_run_in_pneumatic_mode() {
         }
     }
 }
+
+/// At rest each muscle is at P_a on its chain's case boundary, where ṗ
+/// jumps (on the stop ε_p = 0; once pressurised the muscle contracts as it
+/// fills and ṗ drops ~300×). The linearisation's ∂ṗ/∂p must be the slope
+/// inside the rest state's case, not the jump's difference quotient
+/// (−5.6e8 /s here), which made Newton accept its first, vanishing update
+/// and the first step inject 45 Pa of air (a slow design's mean_vt off
+/// 29%). Closed forms: the right muscle fills choked from the supply
+/// (P_a/P_s < b_c), so ṁ and ṗ do not depend on p; the left one is vented,
+/// on the laminar end of ψ, `∂ṁ/∂p = −C ρ0 ψ(0.999)/0.001`, and
+/// `∂ṗ/∂p = n R T0 ∂ṁ/∂p / (A0 lm0 + V_dead)`.
+#[test]
+fn pressure_slopes_at_rest_are_taken_inside_the_chains_case() {
+    use pamsnake::model::pneumatic::{psi, LAMINAR_RATIO, RHO0, R_AIR, T0};
+    use pamsnake::model::Dynamics;
+    let s = pneumatic(2);
+    let a = &s.model.pneumatic;
+    let n = 4;
+    let mut y = vec![0.0; 2 * n];
+    y.extend([P_A, P_A]);
+    let mut dy = vec![0.0; y.len()];
+    let mut dynamics = Dynamics::<f64>::new(&s.model);
+    assert!(dynamics.linearise(0.0, &y, &mut dy));
+    let scale = dy[2 * n] / P_A;
+    assert!(
+        scale > 10.0,
+        "the right valve fills at rest: ṗ = {}",
+        dy[2 * n]
+    );
+    let right = dynamics.lin.air[0].pressure;
+    assert!(right.abs() <= 1e-9 * scale, "right: ∂ṗ/∂p = {right:e}");
+    let area = std::f64::consts::PI * a.r0 * a.r0;
+    let volume = area * s.model.robot.lm0 + a.dead_volume;
+    let slope =
+        -(a.conductance * RHO0 * psi(LAMINAR_RATIO, a.critical_ratio)) / (1.0 - LAMINAR_RATIO);
+    let expected = a.polytropic * R_AIR * T0 * slope / volume;
+    let left = dynamics.lin.air[1].pressure;
+    assert!(
+        (left - expected).abs() <= 1e-6 * expected.abs(),
+        "left: ∂ṗ/∂p = {left:e}, closed form {expected:e}"
+    );
+}
+
+/// Away from the defaults, at the default tolerance: 30 random designs of
+/// the pneumatic studies' box (N = 2 and 4, 2 s; `random_batch_of`, seed
+/// 2026) against the same designs at rtol = atol = 1e-9. Measured: mean_vt
+/// within 4.1e-3 on all, beyond 1e-3 on one, beyond 1e-4 on 7 (before ṗ's
+/// slopes stayed inside the chain's case: 0.29, 4 and 14). What remains is
+/// the start: the state leaves the stop's case in the first step, whose
+/// error the controller bounds to about the tolerance (~1 Pa), and a slow
+/// design's heading remembers it (1 Pa of initial air moves design 24's
+/// mean_vt by 3.8e-3; docs/model.md §10).
+#[test]
+fn random_pneumatic_designs_are_near_a_tight_run_at_the_default_tolerance() {
+    use pamsnake::backends::check::random_batch_of;
+    let mut batch = random_batch_of(2026, 30, &[2, 4], 2.0, &[Actuator::Pneumatic]);
+    for s in &mut batch {
+        s.sim.max_steps = 10_000_000;
+    }
+    let mut cpu = CpuEvaluator::new(None, Isa::widest());
+    let loose = cpu.evaluate(&batch, &mut |_| {}).unwrap();
+    for s in &mut batch {
+        (s.sim.rtol, s.sim.atol) = (1e-9, 1e-9);
+    }
+    let tight = cpu.evaluate(&batch, &mut |_| {}).unwrap();
+    let mut errors: Vec<f64> = loose
+        .iter()
+        .zip(&tight)
+        .map(|(a, r)| {
+            ok(a);
+            ok(r);
+            (a.metrics.mean_vt - r.metrics.mean_vt).abs() / r.metrics.mean_vt.abs()
+        })
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    let shown: Vec<String> = errors.iter().map(|e| format!("{e:.1e}")).collect();
+    eprintln!("mean_vt's relative errors, sorted: {}", shown.join(" "));
+    assert!(errors[29] <= 1e-2, "worst {:e}", errors[29]);
+    assert!(errors[27] <= 1e-3, "third worst {:e}", errors[27]);
+    assert!(errors[20] <= 1e-4, "tenth worst {:e}", errors[20]);
+}

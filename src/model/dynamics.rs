@@ -624,6 +624,9 @@ impl<R: Real> Dynamics<R> {
                     sin_phi * cos_step + cos_phi * sin_step,
                     cos_phi * cos_step - sin_phi * sin_step,
                 );
+                // ṗ's slopes are one-sided differences taken forward, or
+                // backward where the forward point lies in another chain
+                // case (ṗ jumps there: `PneumaticChain::same_case`).
                 let mut pull_moved = R::zero();
                 for idx in 0..2 {
                     let m = 2 * (j - 1) + idx;
@@ -632,18 +635,48 @@ impl<R: Real> Dynamics<R> {
                         self.probe.chains[j - 1][idx].d,
                         self.probe.chains[j - 1][idx].dd,
                     );
+                    let at = |d: R, dd: R, pressure: R| {
+                        muscle_state(&air, d, dd * phi_dot, pressure, u[idx], p.k, p.ls0)
+                    };
+                    // A one-sided difference of ṗ from `state` to `ahead`,
+                    // or from `behind()` where `ahead` is in another case
+                    // (computed only then).
+                    let one_sided =
+                        |ahead: &MuscleState<R>,
+                         forward: R,
+                         behind: &dyn Fn() -> (MuscleState<R>, R)| {
+                            let slope = (ahead.rate - state.rate) / forward;
+                            let same = state.chain.same_case(&ahead.chain);
+                            if same.all() {
+                                return slope;
+                            }
+                            let (behind, back) = behind();
+                            R::select(same, slope, (state.rate - behind.rate) / back)
+                        };
                     let (d2, dd2) = chain::span(SIDES[idx], stepped_sin, stepped_cos, p.w, p.h2);
-                    let moved = muscle_state(&air, d2, dd2 * phi_dot, pressure, u[idx], p.k, p.ls0);
+                    let moved = at(d2, dd2, pressure);
                     pull_moved += moved.chain.tension * dd2;
-                    let raised = pressure
-                        + pressure.abs().max(R::splat(pneumatic::P_A)) * R::splat(PRESSURE_STEP);
-                    let rise = raised - pressure;
-                    let pumped = muscle_state(&air, d, dd * phi_dot, raised, u[idx], p.k, p.ls0);
+                    let angle = one_sided(&moved, taken, &|| {
+                        let (back_sin, back_cos) = (
+                            sin_phi * cos_step - cos_phi * sin_step,
+                            cos_phi * cos_step + sin_phi * sin_step,
+                        );
+                        let (d0, dd0) = chain::span(SIDES[idx], back_sin, back_cos, p.w, p.h2);
+                        let taken_back = q[2 + j] - (q[2 + j] - R::splat(ANGLE_STEP));
+                        (at(d0, dd0, pressure), taken_back)
+                    });
+                    let step =
+                        pressure.abs().max(R::splat(pneumatic::P_A)) * R::splat(PRESSURE_STEP);
+                    let raised = pressure + step;
+                    let slope = one_sided(&at(d, dd, raised), raised - pressure, &|| {
+                        let lowered = pressure - step;
+                        (at(d, dd, lowered), pressure - lowered)
+                    });
                     self.lin.air[m] = AirCoupling {
                         force: -(dd * p.k * air.muscle.lm0 * state.chain.eps_p),
-                        angle: (moved.rate - state.rate) / taken,
+                        angle,
                         rate: state.rate_ddot * dd,
-                        pressure: (pumped.rate - state.rate) / rise,
+                        pressure: slope,
                     };
                 }
                 self.lin.stiffness[c * n + c] += (pull_moved - pull) / taken;

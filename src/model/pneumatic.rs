@@ -261,6 +261,23 @@ pub struct PneumaticChain<R: Real> {
     pub passive: R::Mask,
     /// Neither slack nor passive: the muscle sets the tension.
     pub active: R::Mask,
+    /// The third case: ε follows the span (ε_d ≠ 0).
+    pub follows: R::Mask,
+    /// Above the atmosphere: in the third case ε follows p too (ε_p ≠ 0).
+    pub pressurised: R::Mask,
+}
+
+impl<R: Real> PneumaticChain<R> {
+    /// Whether `other` is in this chain's case, so that ṗ is smooth from
+    /// one to the other: ṗ jumps where ε_d or ε_p switch on or off (a
+    /// muscle leaving its stop, running out of stroke, filling from the
+    /// atmosphere), and a difference quotient across such a jump is not a
+    /// slope (docs/model.md §10).
+    #[inline(always)]
+    pub fn same_case(&self, other: &Self) -> R::Mask {
+        let same = |a: R::Mask, b: R::Mask| (a & b) | (!a & !b);
+        same(self.follows, other.follows) & same(self.pressurised, other.pressurised)
+    }
 }
 
 impl PneumaticChain<f64> {
@@ -341,6 +358,8 @@ pub fn chain_pneumatic<R: Real>(
         slack,
         passive,
         active: !(slack | passive),
+        follows: root_case,
+        pressurised,
     }
 }
 
@@ -654,6 +673,8 @@ impl<R: Real> Default for PneumaticChain<R> {
             slack: R::Mask::splat(true),
             passive: no,
             active: no,
+            follows: no,
+            pressurised: no,
         }
     }
 }
