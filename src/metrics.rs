@@ -4,7 +4,7 @@ use crate::model::{pneumatic, Actuator, Model, Params, Probe};
 use crate::real::Real;
 
 mod registry;
-pub use registry::{metric, names, Metric, Sense, Tolerance, METRICS};
+pub use registry::{metric, names, Metric, Sense, Tolerance, AIR_FLOOR, METRICS};
 
 /// Every metric of docs/model.md §6, in SI units.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -128,9 +128,7 @@ fn f64_kernel_matches_the_reference_on_pneumatic_designs() {
 /// (1e-8), where an f64 integration at the f32 kernel's tolerance floor
 /// (1e-5) resolves them: a design whose reference at 1e-5 and at 1e-8 differ
 /// by more than the f32 tolerance is left out, as no precision could agree
-/// there at that tolerance (measured: half the designs; and two slow N = 2
-/// designs move their mean_vt by 15–18% between 1e-6 and 1e-8 alone,
-/// README "Pneumatic actuation").
+/// there at that tolerance (measured: 4 of the 30 that run to the end).
 #[test]
 fn f32_kernel_matches_the_resolved_reference_on_pneumatic_designs() {
     use pamsnake::backends::check::tolerance;
@@ -178,7 +176,13 @@ fn f32_kernel_matches_the_resolved_reference_on_pneumatic_designs() {
             continue;
         }
         compared += 1;
+        // A trickle's exergy cost of transport has no scale of its own
+        // (its air is below the air metrics' floor: registry, AIR_FLOOR).
+        let trickle = t.metrics.air < pamsnake::metrics::AIR_FLOOR;
         for (k, m) in METRICS.iter().enumerate() {
+            if trickle && m.name == "exergy_cost_of_transport" {
+                continue;
+            }
             let (x, y) = ((m.get)(&g.metrics), (m.get)(&t.metrics));
             let rel = m.relative_difference(x, y);
             if rel > worst[k].0 {
@@ -200,10 +204,11 @@ fn f32_kernel_matches_the_resolved_reference_on_pneumatic_designs() {
     eprintln!(
         "f32 pneumatic: {compared} designs compared, unresolved by the reference: {unresolved:?}"
     );
-    // Measured: 15 of 30 resolved (the integrator's error at 1e-5 reaches
-    // 1e-2 on the others; README, "Backends").
+    // Measured: 26 of 30 resolved (the integrator's error at 1e-5 reaches
+    // 1e-2 on the others; README, "Backends"); 15 before ṗ's slopes stayed
+    // in the chain's case.
     assert!(
-        compared >= 12,
+        compared >= 20,
         "only {compared} designs compared: {unresolved:?} unresolved"
     );
 }
@@ -212,7 +217,7 @@ fn f32_kernel_matches_the_resolved_reference_on_pneumatic_designs() {
 /// module) and N = 4: every metric of the f64 kernel within 1e-6 of the
 /// reference's, which tests/pneumatic.rs checks against an independent
 /// implementation (measured on lavapipe: the module takes the reference's
-/// 15 278 steps, 1.8e-12 apart; N = 4 parts by 3 steps in 22 000, 2.4e-8).
+/// 15 260 steps, 1.8e-12 apart; N = 4 parts by 3 steps in 22 000, 2.4e-8).
 #[test]
 fn f64_kernel_runs_the_pneumatic_defaults_as_the_reference() {
     let Some(mut gpu) = common::gpu_or_skip(Precision::F64, "gpu_pneumatic_defaults") else {

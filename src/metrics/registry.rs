@@ -102,6 +102,14 @@ const TOLERANCE: Tolerance = Tolerance {
 /// The air metrics' tolerance: the f32 kernel drew 2.3e-3 more air than the
 /// resolved reference for a pneumatic design that drew 0.1 NL
 /// (tests/gpu_agreement.rs, 30 pneumatic designs on lavapipe).
+///
+/// Their floor, [`AIR_FLOOR`]: a draw below one normal millilitre in the
+/// window (the module draws 121 NmL in its 3-s window) is a trickle into
+/// muscles held at the supply, set by a p_s − p of a fraction of a pascal,
+/// which f32 resolves to 0.03 Pa only: for such a design (valves that do not
+/// switch in a 0.24-s window) the f32 kernel drew 1.24 NµL (3%) more than
+/// the reference's 40.7 NµL.
+pub const AIR_FLOOR: f64 = 1e-6;
 const AIR_TOLERANCE: Tolerance = Tolerance {
     f32: 5e-3,
     ..TOLERANCE
@@ -247,7 +255,7 @@ pub const METRICS: [Metric; 14] = [
         meaning: "air drawn from the supply, normal litres (pneumatic)",
         factor: 1000.0,
         sense: Sense::Minimize,
-        floor: 1e-9,
+        floor: AIR_FLOOR,
         tolerance: AIR_TOLERANCE,
         get: |m| m.air,
     },
@@ -259,7 +267,8 @@ pub const METRICS: [Metric; 14] = [
         meaning: "isothermal exergy of that air, what a compressor supplies (pneumatic)",
         factor: 1.0,
         sense: Sense::Minimize,
-        floor: 1e-6,
+        // The exergy of AIR_FLOOR at the default supply (0.137 J).
+        floor: 0.1,
         tolerance: AIR_TOLERANCE,
         get: |m| m.exergy,
     },
