@@ -681,7 +681,9 @@ impl Scenario {
         }
         let mut warnings = self.plausibility();
         let residual = r.equality_residual();
-        if residual != 0.0 {
+        // A file's decimals round h2, lm0 and ls0 on their own: a residual of
+        // a few of their ulps is the constraint holding, not a design choice.
+        if residual.abs() > 8.0 * f64::EPSILON * (r.lm0 + r.ls0) {
             warnings.push(format!(
                 "2·h2 − lm0 − ls0 = {:.6} mm ≠ 0: the chains are {} at rest (the design constraint 2·h2 = lm0 + ls0 does not hold)",
                 residual * 1000.0,
