@@ -454,11 +454,6 @@ fn add_muscles(t: Real, linearise: bool) {
             let taken = (phi + ANGLE_STEP) - phi;
             let sin_m = sin_phi * COS_STEP + cos_phi * SIN_STEP;
             let cos_m = cos_phi * COS_STEP - sin_phi * SIN_STEP;
-            // ṗ's slopes: forward differences, or backward where the
-            // forward point lies in another chain case (`same_case`).
-            let taken_back = phi - (phi - ANGLE_STEP);
-            let sin_b = sin_phi * COS_STEP - cos_phi * SIN_STEP;
-            let cos_b = cos_phi * COS_STEP + sin_phi * SIN_STEP;
             var pull_moved: Real = 0.0;
             for (var side = 0u; side < 2u; side++) {
                 let m = 2u * (j - 1u) + side;
@@ -468,25 +463,26 @@ fn add_muscles(t: Real, linearise: bool) {
                 let sd2 = chain_span(s, sin_m, cos_m);
                 let moved = muscle_state(sd2.x, sd2.y * phi_dot, p, cmd[side]);
                 pull_moved += moved.chain.tension * sd2.y;
-                let sd0 = chain_span(s, sin_b, cos_b);
-                let moved_back = muscle_state(sd0.x, sd0.y * phi_dot, p, cmd[side]);
                 let step = max(abs(p), P_A) * PRESSURE_STEP;
                 let raised = p + step;
-                let lowered = p - step;
                 let pumped = muscle_state(sd[side].x, sd[side].y * phi_dot, raised, cmd[side]);
-                let bled = muscle_state(sd[side].x, sd[side].y * phi_dot, lowered, cmd[side]);
                 air_force[m] = -(sd[side].y * d.k * d.lm0 * here.chain.eps_p);
-                air_angle[m] = select(
-                    (here.rate - moved_back.rate) / taken_back,
-                    (moved.rate - here.rate) / taken,
-                    same_case(here.chain, moved.chain),
-                );
                 air_rate[m] = here.rate_ddot * sd[side].y;
-                air_pressure[m] = select(
-                    (here.rate - bled.rate) / (p - lowered),
-                    (pumped.rate - here.rate) / (raised - p),
-                    same_case(here.chain, pumped.chain),
-                );
+                // ṗ's slopes (twin: `one_sided`): forward differences, or
+                // backward where the forward point lies in another chain
+                // case, computed only then.
+                air_angle[m] = (moved.rate - here.rate) / taken;
+                if (!same_case(here.chain, moved.chain)) {
+                    let sd0 = chain_span(s, sin_phi * COS_STEP - cos_phi * SIN_STEP, cos_phi * COS_STEP + sin_phi * SIN_STEP);
+                    let back = muscle_state(sd0.x, sd0.y * phi_dot, p, cmd[side]);
+                    air_angle[m] = (here.rate - back.rate) / (phi - (phi - ANGLE_STEP));
+                }
+                air_pressure[m] = (pumped.rate - here.rate) / (raised - p);
+                if (!same_case(here.chain, pumped.chain)) {
+                    let lowered = p - step;
+                    let bled = muscle_state(sd[side].x, sd[side].y * phi_dot, lowered, cmd[side]);
+                    air_pressure[m] = (here.rate - bled.rate) / (p - lowered);
+                }
             }
             stiffness[c * n + c] += (pull_moved - pull) / taken;
         }

@@ -61,31 +61,17 @@ fn study(dir: &Path, truth: &str, seed: u64, signals: &str, variables: &str, fit
 #[test]
 fn friction_and_gain_are_recovered_within_the_reported_uncertainty() {
     // More seeds for a closer look: PAMSNAKE_FIT_SEEDS=16 (docs/fitting.md).
-    let seeds: u64 = std::env::var("PAMSNAKE_FIT_SEEDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(8);
     let truth = "[robot]\nlinks = 4\n[ground]\nmu_n = 0.6\nmu_f = 0.07\n[control]\nkp_nm_per_rad = 22.0\n[sim]\nduration_s = 3.0\nsettle_s = 0.5\n";
-    let want = [0.6, 0.07, 22.0];
-    let (mut inside, mut total) = (0, 0);
-    let mut lines = Vec::new();
-    for seed in 1..=seeds {
-        let dir = tempfile::tempdir().unwrap();
-        let path = study(
-            dir.path(),
+    fit_common::covered(8, &[0.6, 0.07, 22.0], |dir, seed| {
+        study(
+            dir,
             truth,
             seed,
             "{ phi1 = 1.0, phi2 = 1.0, phi3 = 1.0, com = 1.0, vt = 0.2 }",
             "\"ground.mu_n\" = [0.2, 1.2]\n\"ground.mu_f\" = [0.01, 0.2]\n\"control.kp_nm_per_rad\" = [5.0, 60.0]",
             &format!("population = 8\ngenerations = 8\nprofile_points = 5\nseed = {seed}"),
-        );
-        let (i, t) = fit_common::recovered(&path, &want, seed, &mut lines);
-        inside += i;
-        total += t;
-    }
-    let report = format!("{inside}/{total} within 2σ:\n{}", lines.join("\n"));
-    eprintln!("{report}");
-    assert!(10 * inside >= 9 * total, "{report}");
+        )
+    });
 }
 
 #[test]

@@ -82,30 +82,16 @@ fn pamsnake_fit(path: &Path, out: &Path) -> (Option<i32>, String) {
 /// along their ridge), docs/fitting.md §10.
 #[test]
 fn valve_conductance_and_bladder_radius_are_recovered_within_the_reported_uncertainty() {
-    let seeds: u64 = std::env::var("PAMSNAKE_FIT_SEEDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(2);
-    let want = [0.05, 5.6, START_S];
-    let (mut inside, mut total) = (0, 0);
-    let mut lines = Vec::new();
-    for seed in 1..=seeds {
-        let dir = tempfile::tempdir().unwrap();
-        let path = study(
-            dir.path(),
+    fit_common::covered(2, &[0.05, 5.6, START_S], |dir, seed| {
+        study(
+            dir,
             TRUTH,
             START,
             seed,
             "{ lm1_right = 1.0, lm1_left = 1.0, p1_right = 0.0225, p1_left = 0.0225 }",
             "\"valve.c_dm3_s_bar\" = [0.02, 0.3]\n\"muscle.r0_mm\" = [3.0, 8.0]\n\"experiment.offset_s\" = [0.0, 0.3]",
-        );
-        let (i, t) = fit_common::recovered(&path, &want, seed, &mut lines);
-        inside += i;
-        total += t;
-    }
-    let report = format!("{inside}/{total} within 2σ:\n{}", lines.join("\n"));
-    eprintln!("{report}");
-    assert!(10 * inside >= 9 * total, "{report}");
+        )
+    });
 }
 
 /// A trajectory `pamsnake simulate --trajectory` wrote, read as the

@@ -83,6 +83,27 @@ pub const fn step_sin_cos(step: f64) -> (f64, f64) {
     (step * (1.0 - step * step / 6.0), 1.0 - step * step / 2.0)
 }
 
+/// ṗ's one-sided difference from `here` to `ahead` (a step `forward`
+/// away), or from `behind()` (its state and the step back) in the lanes
+/// where `ahead` is in another chain case, since ṗ jumps between cases
+/// ([`pneumatic::PneumaticChain::same_case`]); `behind` runs only if a lane
+/// needs it.
+#[inline(always)]
+fn one_sided<R: Real>(
+    here: &MuscleState<R>,
+    ahead: &MuscleState<R>,
+    forward: R,
+    behind: impl FnOnce() -> (MuscleState<R>, R),
+) -> R {
+    let slope = (ahead.rate - here.rate) / forward;
+    let same = here.chain.same_case(&ahead.chain);
+    if same.all() {
+        return slope;
+    }
+    let (behind, back) = behind();
+    R::select(same, slope, (here.rate - behind.rate) / back)
+}
+
 /// What one evaluation computes (see the public methods that name them).
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Mode {
@@ -638,25 +659,10 @@ impl<R: Real> Dynamics<R> {
                     let at = |d: R, dd: R, pressure: R| {
                         muscle_state(&air, d, dd * phi_dot, pressure, u[idx], p.k, p.ls0)
                     };
-                    // A one-sided difference of ṗ from `state` to `ahead`,
-                    // or from `behind()` where `ahead` is in another case
-                    // (computed only then).
-                    let one_sided =
-                        |ahead: &MuscleState<R>,
-                         forward: R,
-                         behind: &dyn Fn() -> (MuscleState<R>, R)| {
-                            let slope = (ahead.rate - state.rate) / forward;
-                            let same = state.chain.same_case(&ahead.chain);
-                            if same.all() {
-                                return slope;
-                            }
-                            let (behind, back) = behind();
-                            R::select(same, slope, (state.rate - behind.rate) / back)
-                        };
                     let (d2, dd2) = chain::span(SIDES[idx], stepped_sin, stepped_cos, p.w, p.h2);
                     let moved = at(d2, dd2, pressure);
                     pull_moved += moved.chain.tension * dd2;
-                    let angle = one_sided(&moved, taken, &|| {
+                    let angle = one_sided(&state, &moved, taken, || {
                         let (back_sin, back_cos) = (
                             sin_phi * cos_step - cos_phi * sin_step,
                             cos_phi * cos_step + sin_phi * sin_step,
@@ -668,7 +674,7 @@ impl<R: Real> Dynamics<R> {
                     let step =
                         pressure.abs().max(R::splat(pneumatic::P_A)) * R::splat(PRESSURE_STEP);
                     let raised = pressure + step;
-                    let slope = one_sided(&at(d, dd, raised), raised - pressure, &|| {
+                    let slope = one_sided(&state, &at(d, dd, raised), raised - pressure, || {
                         let lowered = pressure - step;
                         (at(d, dd, lowered), pressure - lowered)
                     });

@@ -54,3 +54,25 @@ pub fn recovered(path: &str, want: &[f64], seed: u64, lines: &mut Vec<String>) -
     }
     (inside, total)
 }
+
+/// Fits the study `study(dir, seed)` writes for each noise record 1 ..= S
+/// (S from PAMSNAKE_FIT_SEEDS, else `seeds`), each [`recovered`], and
+/// asserts that at least 90% of all estimates lie within 2σ of `want`.
+pub fn covered(seeds: u64, want: &[f64], study: impl Fn(&Path, u64) -> String) {
+    let seeds: u64 = std::env::var("PAMSNAKE_FIT_SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(seeds);
+    let (mut inside, mut total) = (0, 0);
+    let mut lines = Vec::new();
+    for seed in 1..=seeds {
+        let dir = tempfile::tempdir().unwrap();
+        let path = study(dir.path(), seed);
+        let (i, t) = recovered(&path, want, seed, &mut lines);
+        inside += i;
+        total += t;
+    }
+    let report = format!("{inside}/{total} within 2σ:\n{}", lines.join("\n"));
+    eprintln!("{report}");
+    assert!(10 * inside >= 9 * total, "{report}");
+}

@@ -291,19 +291,12 @@ fn a_fixed_volume_fills_linearly_while_choked_then_settles_at_the_supply() {
     let (ps, c, bc) = (P_A + SUPPLY_GAUGE_PA, CONDUCTANCE, CRITICAL_RATIO);
     assert!(P_A / ps < bc, "the test needs choked filling from P_a");
     for n in [1.0, POLYTROPIC_INDEX] {
-        let fill = |p: f64| {
-            pressure_rate(
-                p,
-                valve_flow(1.0, p, ps, c, bc).mdot,
-                v,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                n,
-            )
-            .0
+        // ṗ of the fixed volume V whose valve weighs the supply u.
+        let rate_at = |u: f64, p: f64| {
+            let mdot = valve_flow(u, p, ps, c, bc).mdot;
+            pressure_rate(p, mdot, v, 0.0, 0.0, 0.0, 0.0, n).0
         };
+        let fill = |p: f64| rate_at(1.0, p);
         // Choked: ṁ = C ρ0 P_s, so ṗ = n R T0 C ρ0 P_s / V, a straight line.
         let slope = n * R_AIR * T0 * c * RHO0 * ps / v;
         let (mut last, mut choked, mut settled) = (P_A, 0, f64::NAN);
@@ -321,19 +314,7 @@ fn a_fixed_volume_fills_linearly_while_choked_then_settles_at_the_supply() {
 
         // Venting through the exhaust, choked while P_a/p ≤ b_c:
         // ṁ = −C ρ0 p, so p = P_s exp(−n R T0 C ρ0 t / V).
-        let vent = |p: f64| {
-            pressure_rate(
-                p,
-                valve_flow(0.0, p, ps, c, bc).mdot,
-                v,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                n,
-            )
-            .0
-        };
+        let vent = |p: f64| rate_at(0.0, p);
         let rate = n * R_AIR * T0 * c * RHO0 / v;
         let (mut last, mut choked, mut settled) = (ps, 0, f64::NAN);
         rk4(vent, ps, 1e-5, 30_000, |t, p| {
