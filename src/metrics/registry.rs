@@ -99,17 +99,16 @@ const TOLERANCE: Tolerance = Tolerance {
     f64_other_steps: 1e-3,
     f32: 2e-3,
 };
-/// The air metrics' tolerance: the f32 kernel drew 2.3e-3 more air than the
-/// resolved reference for a pneumatic design that drew 0.1 NL
-/// (tests/gpu_agreement.rs, 30 pneumatic designs on lavapipe).
-///
-/// Their floor, [`AIR_FLOOR`]: a draw below one normal millilitre in the
+/// The air metrics' floor (normal m³): a draw below one normal millilitre in the
 /// window (the module draws 121 NmL in its 3-s window) is a trickle into
 /// muscles held at the supply, set by a p_s − p of a fraction of a pascal,
 /// which f32 resolves to 0.03 Pa only: for such a design (valves that do not
 /// switch in a 0.24-s window) the f32 kernel drew 1.24 NµL (3%) more than
 /// the reference's 40.7 NµL.
 pub const AIR_FLOOR: f64 = 1e-6;
+/// The air metrics' tolerance: the f32 kernel drew up to 2.0e-3 more air
+/// than the resolved reference (tests/gpu_agreement.rs, 26 of 30 pneumatic
+/// designs on lavapipe; 2.3e-3 over 15 before ṗ's slopes were fixed).
 const AIR_TOLERANCE: Tolerance = Tolerance {
     f32: 5e-3,
     ..TOLERANCE
