@@ -8,8 +8,8 @@ mod fit_common;
 use std::path::Path;
 use std::process::Command;
 
-use pamsnake::fit::synthetic::{experiment_csv, Noise};
-use pamsnake::fit::{self, FitStudy};
+use pamsnake::fit::synthetic::{experiment_csv, experiment_csv_seen, Noise};
+use pamsnake::fit::{self, FitStudy, Transform};
 use pamsnake::scenario::Scenario;
 
 const NOISE: Noise = Noise {
@@ -48,30 +48,40 @@ fn study(dir: &Path, truth: &str, seed: u64, signals: &str, variables: &str, fit
     path.display().to_string()
 }
 
-/// A 2σ interval covers 95% of the time when σ is right. Over 8 noisy
-/// records of one robot (3 estimates each) at least 90% of the estimates
-/// must lie within 2σ of the truth, every σ must mean something (the 2σ
-/// interval excludes 0, and the variable is identifiable), and every fit
-/// must reach the truth's misfit (within Δχ² = 1): a fit stuck in a worse
-/// local minimum fails even if its σ happens to cover the truth.
-/// Seeds 1–8 give 23/24. Over 16 seeds (PAMSNAKE_FIT_SEEDS=16) it is 42/48
-/// and fails: seed 11 is a genuine 3σ tail, and seed 15's fit lands in a
-/// narrow dimple of the misfit whose local σ is far too small
-/// (docs/fitting.md §6–7).
+/// The PD coverage study's record `seed` in `dir`: a 4-link robot with
+/// μn 0.6, μf 0.07, kp 22 N·m/rad, its angles, path and speed at 25 Hz,
+/// fitted for the three from the defaults.
+fn coverage_study(dir: &Path, seed: u64) -> String {
+    let truth = "[robot]\nlinks = 4\n[ground]\nmu_n = 0.6\nmu_f = 0.07\n[control]\nkp_nm_per_rad = 22.0\n[sim]\nduration_s = 3.0\nsettle_s = 0.5\n";
+    study(
+        dir,
+        truth,
+        seed,
+        "{ phi1 = 1.0, phi2 = 1.0, phi3 = 1.0, com = 1.0, vt = 0.2 }",
+        "\"ground.mu_n\" = [0.2, 1.2]\n\"ground.mu_f\" = [0.01, 0.2]\n\"control.kp_nm_per_rad\" = [5.0, 60.0]",
+        &format!("population = 8\ngenerations = 8\nprofile_points = 5\nseed = {seed}"),
+    )
+}
+
+/// A 95% interval holds the truth 95% of the time when it is right. Over 8
+/// noisy records of one robot (3 estimates each) at least 90% of the
+/// reported (profile) intervals must hold the truth, every interval must
+/// mean something (it excludes 0, and the variable is identifiable), and
+/// every fit must reach the truth's misfit (within Δχ² = 1): a fit stuck in
+/// a worse local minimum fails even if its interval happens to cover the
+/// truth. docs/fitting.md §6 has the counts.
 #[test]
 fn friction_and_gain_are_recovered_within_the_reported_uncertainty() {
     // More seeds for a closer look: PAMSNAKE_FIT_SEEDS=16 (docs/fitting.md).
-    let truth = "[robot]\nlinks = 4\n[ground]\nmu_n = 0.6\nmu_f = 0.07\n[control]\nkp_nm_per_rad = 22.0\n[sim]\nduration_s = 3.0\nsettle_s = 0.5\n";
-    fit_common::covered(8, &[0.6, 0.07, 22.0], |dir, seed| {
-        study(
-            dir,
-            truth,
-            seed,
-            "{ phi1 = 1.0, phi2 = 1.0, phi3 = 1.0, com = 1.0, vt = 0.2 }",
-            "\"ground.mu_n\" = [0.2, 1.2]\n\"ground.mu_f\" = [0.01, 0.2]\n\"control.kp_nm_per_rad\" = [5.0, 60.0]",
-            &format!("population = 8\ngenerations = 8\nprofile_points = 5\nseed = {seed}"),
-        )
-    });
+    fit_common::covered(8, &[0.6, 0.07, 22.0], coverage_study);
+}
+
+/// The same over 32 records: the measure of calibration (slow: about
+/// 15 minutes on 2 cores; `cargo test --release --test fit -- --ignored`).
+#[test]
+#[ignore = "slow: 32 fits with profiles, ~15 min on 2 cores"]
+fn the_reported_intervals_cover_over_32_records() {
+    fit_common::covered(32, &[0.6, 0.07, 22.0], coverage_study);
 }
 
 #[test]
@@ -163,6 +173,7 @@ fn the_shipped_example_runs_and_writes_everything() {
     assert!(err.contains("blank cell(s) in \"Angle 1\""), "{err}");
     for f in [
         "fitted.toml",
+        "fit.json",
         "residuals.csv",
         "summary.txt",
         "fit.png",
@@ -170,6 +181,33 @@ fn the_shipped_example_runs_and_writes_everything() {
     ] {
         assert!(out.path().join(f).is_file(), "{f}");
     }
+    // fit.json says what the summary says, for programs.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("fit.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["command"][1], "fit");
+    assert_eq!(json["uncertainty"], "profile");
+    let vars = json["variables"].as_array().unwrap();
+    assert_eq!(vars.len(), 4);
+    for v in vars {
+        let (lo, hi) = (
+            v["interval"]["two_sigma"][0].as_f64(),
+            v["interval"]["two_sigma"][1].as_f64(),
+        );
+        let x = v["estimate"].as_f64().unwrap();
+        assert!(lo.unwrap() <= x && x <= hi.unwrap(), "{v}");
+        assert!(v["intervals"]["linear"].is_object(), "{v}");
+        assert_eq!(
+            v["identifiable"].as_bool(),
+            Some(v["reason"].is_null()),
+            "{v}"
+        );
+    }
+    // μb is seen only as a lower limit (docs/fitting.md §5).
+    assert_eq!(vars[2]["name"], "ground.mu_b");
+    assert_eq!(vars[2]["identifiable"], false, "{}", vars[2]);
+    assert_eq!(json["transform"]["frame"], "rigid");
+    assert_eq!(json["signals"].as_array().unwrap().len(), 5);
     // fitted.toml is a scenario pamsnake simulates.
     let sim = Command::new(env!("CARGO_BIN_EXE_pamsnake"))
         .arg("simulate")
@@ -231,6 +269,47 @@ fn bad_studies_exit_2_with_the_reason() {
             "cm_x_mm = \"CoM q\"",
             "no column \"CoM q\"",
         ),
+        // A mapping in another unit than the study reads names the key to write.
+        (
+            "[experiment]\n",
+            "[experiment]\ntime_unit = \"ms\"\n",
+            "`columns.t_s` maps a column in s, but with `time_unit = \"ms\"` this study reads `t_ms`: write `t_ms = \"Time\"`, or set `time_unit = \"s\"`",
+        ),
+        (
+            "[experiment]\n",
+            "[experiment]\nlength_unit = \"px\"\npx_per_mm = 3.5\n",
+            "`columns.cm_x_mm` maps a column in mm, but with `length_unit = \"px\"` this study reads `cm_x_px`",
+        ),
+        (
+            "cm_x_mm = \"CoM x\"",
+            "cm_xx_mm = \"CoM x\"",
+            "`columns.cm_xx_mm` names nothing this study reads",
+        ),
+        (
+            "[experiment]\n",
+            "[experiment]\npx_per_mm = 3.5\n",
+            "`px_per_mm` converts a record in pixels: add `length_unit = \"px\"`",
+        ),
+        (
+            "[experiment]\n",
+            "[experiment]\nlength_unit = \"px\"\ncom_frame = \"rigid\"\n",
+            "a record in pixels with no `px_per_mm` needs its scale fitted",
+        ),
+        (
+            "[experiment]\n",
+            "[experiment]\ncom_frame = \"affine\"\n",
+            "`com_frame` must be one of \"shift\", \"rigid\", \"scaled\"",
+        ),
+        (
+            "generations = 0",
+            "generations = 0\nuncertainty = \"jackknife\"",
+            "`fit.uncertainty` must be one of \"profile\", \"bootstrap\", \"linear\"",
+        ),
+        (
+            "generations = 0",
+            "generations = 0\nbootstrap = 3",
+            "`fit.bootstrap` must be at least 8, not 3",
+        ),
     ];
     for (i, (from, to, want)) in cases.iter().enumerate() {
         let mut t = text.replace(from, to);
@@ -250,4 +329,105 @@ fn bad_studies_exit_2_with_the_reason() {
         assert_eq!(o.status.code(), Some(2), "case {i}: {err}");
         assert!(err.contains(want), "case {i}: {err}");
     }
+}
+
+/// Fits `truth`'s record as a camera at `camera` saw it (the study's
+/// `[experiment]` gets `extra` keys, its column names `length` units):
+/// the frame's test below.
+fn seen_fit(camera: Transform, length: &str, extra: &str) -> (FitStudy, fit::FitResult) {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = "[robot]\nlinks = 3\n[ground]\nmu_n = 0.6\nmu_f = 0.07\n[sim]\nduration_s = 2.0\nsettle_s = 0.5\n";
+    let path = study(
+        dir.path(),
+        truth,
+        4,
+        "{ phi1 = 1.0, phi2 = 1.0, com = 4.0 }",
+        "\"ground.mu_n\" = [0.2, 1.2]\n\"ground.mu_f\" = [0.01, 0.2]",
+        "population = 6\ngenerations = 4\nstarts = 1\nprofile_points = 3\nuncertainty = \"linear\"",
+    );
+    let t = Scenario::load(Some(&dir.path().join("truth.toml")), &[])
+        .unwrap()
+        .scenario;
+    let csv = experiment_csv_seen(&t, 0.04, NOISE, 4, 10..12, camera).unwrap();
+    std::fs::write(dir.path().join("exp.csv"), csv).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let text = text
+        .replace("[experiment]\n", &format!("[experiment]\n{extra}"))
+        .replace("cm_x_mm", &format!("cm_x_{length}"))
+        .replace("cm_y_mm", &format!("cm_y_{length}"))
+        .replace("vt_mm_s", &format!("vt_{length}_s"));
+    std::fs::write(&path, text).unwrap();
+    let s = FitStudy::load(Path::new(&path), &[]).unwrap();
+    let r = fit::fit(&s, |_| {});
+    (s, r)
+}
+
+/// A tracker's record is in the camera's frame. The same noisy path seen
+/// rotated by 30° and shifted by (250, 140) mm must give the aligned
+/// record's estimates (within 2% of σ: the file's 4 decimals round the
+/// two differently) and report the camera's transform composed with the
+/// aligned record's; in pixels at a known scale, the same estimates; with `com_frame = "shift"` the moved
+/// record cannot be fitted.
+#[test]
+fn a_record_in_the_cameras_frame_gives_the_aligned_records_estimates() {
+    let camera = Transform {
+        rotation: 30f64.to_radians(),
+        scale: 1.0,
+        shift: [250.0, 140.0],
+    };
+    let (_, aligned) = seen_fit(Transform::IDENTITY, "mm", "");
+    let (_, moved) = seen_fit(camera, "mm", "");
+    let same = |r: &fit::FitResult, within: f64, what: &str| {
+        for (a, m) in aligned.estimates.iter().zip(&r.estimates) {
+            assert!(
+                (a.value - m.value).abs() <= within * a.sigma,
+                "{what}: {} against {} (σ {})",
+                m.value,
+                a.value,
+                a.sigma
+            );
+        }
+    };
+    same(&moved, 0.02, "rotated and shifted");
+    // The reported transform is the camera's composed with the aligned
+    // record's own (the fitted robot's heading and origin are not the
+    // truth's exactly), to rounding.
+    let (a, t) = (aligned.transform.unwrap(), moved.transform.unwrap());
+    assert!(
+        (t.rotation - a.rotation - camera.rotation).abs() < 2e-4,
+        "{t:?} {a:?}"
+    );
+    let want = camera.apply(a.shift);
+    assert!(
+        (t.shift[0] - want[0]).abs() < 0.02 && (t.shift[1] - want[1]).abs() < 0.02,
+        "{t:?} {want:?}"
+    );
+    assert_eq!(t.scale, 1.0);
+    assert!(a.rotation.to_degrees().abs() < 10.0, "{a:?}");
+    // Pixels, 4 per mm: given, the same estimates; unknown, the scale is fitted.
+    let px = Transform {
+        scale: 4.0,
+        ..camera
+    };
+    let (_, known) = seen_fit(px, "px", "length_unit = \"px\"\npx_per_mm = 4.0\n");
+    same(&known, 0.02, "pixels at a known scale");
+    // Without px_per_mm the scale is fitted, and reported in px; it is
+    // weakly determined by a short path (here it trades against the
+    // robot's travel: docs/fitting.md §1), so only its report is checked.
+    let (s, fitted) = seen_fit(px, "px", "length_unit = \"px\"\n");
+    let t = fitted.transform.unwrap();
+    assert!(t.scale.is_finite() && t.scale > 0.0, "{t:?}");
+    let text = fit::report::summary(&s, &fitted);
+    assert!(text.contains("centre of mass frame (scaled)"), "{text}");
+    assert!(text.contains("px (RMS)"), "{text}");
+    // A shift alone cannot turn the path: its misfit stays above the
+    // noise's (measured: 0.081 against 0.063 mm RMS; this 2-s path is short).
+    let (_, shifted) = seen_fit(camera, "mm", "com_frame = \"shift\"\n");
+    let com = |r: &fit::FitResult| r.misfit.per_signal[2];
+    assert!(
+        com(&shifted) > 1.2 * com(&moved),
+        "{} against {}",
+        com(&shifted),
+        com(&moved)
+    );
 }

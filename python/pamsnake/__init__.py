@@ -18,6 +18,7 @@ message; a GPU that cannot be used raises ``RuntimeError``.
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 from pathlib import Path
@@ -34,6 +35,7 @@ __all__ = [
     "Scenario",
     "describe_backend",
     "evaluate",
+    "fit",
     "keys",
     "optimize",
     "outcome_columns",
@@ -393,3 +395,38 @@ def sweep(
     r["out"] = Path(r["out"])
     r["results"] = r["out"] / "results.csv"
     return r
+
+
+def fit(
+    study: PathLike,
+    *,
+    out: Optional[PathLike] = None,
+    overrides: Any = None,
+    force: bool = False,
+    quiet: bool = False,
+) -> Dict[str, Any]:
+    """Runs ``pamsnake fit STUDY --out OUT --set K=V … [--force] [--quiet]``:
+    the same code and files (fitted.toml, fit.json, residuals.csv,
+    summary.txt, fit.png, profiles.png; without ``out``, ``fit-out``).
+    Returns fit.json's document as a dict — per variable ``start``,
+    ``estimate``, ``sigma``, ``interval`` (``one_sigma``, ``two_sigma``,
+    ``open``), ``intervals`` by method, ``identifiable`` and ``reason``; per
+    signal the misfit and noise; the camera ``transform``; the command and
+    version — with ``"out": Path`` added. A fit no better than its start
+    raises :class:`RuntimeError` (its outputs are written, to look at); bad
+    input raises :class:`ConfigError` with the command's message."""
+    argv = ["fit", os.fspath(study)]
+    if out is not None:
+        argv += ["--out", os.fspath(out)]
+    for o in _overrides(overrides):
+        argv += ["--set", o]
+    if force:
+        argv.append("--force")
+    if quiet:
+        argv.append("--quiet")
+    r = dict(_native.run_command(argv))
+    d = Path(r["out"])
+    with open(d / "fit.json") as f:
+        doc = json.load(f)
+    doc["out"] = d
+    return doc

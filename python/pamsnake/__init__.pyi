@@ -92,3 +92,12 @@ def sweep(
     threads: Optional[int] = None,
     lanes: Union[int, str, None] = None,
 ) -> Dict[str, Any]: ...
+
+def fit(
+    study: _Path,
+    *,
+    out: Optional[_Path] = None,
+    overrides: Union[Mapping[str, _Value], Sequence[str], str, None] = None,
+    force: bool = False,
+    quiet: bool = False,
+) -> Dict[str, Any]: ...

@@ -881,8 +881,8 @@ fn simulate<'py>(
 
 // ---------------------------------------------------------------- optimize and sweep
 
-/// Runs `pamsnake optimize …` or `pamsnake sweep …` (the words after the
-/// program name) on a thread: the first Ctrl-C stops it after the current
+/// Runs `pamsnake optimize …`, `pamsnake sweep …` or `pamsnake fit …` (the
+/// words after the program name) on a thread: the first Ctrl-C stops it after the current
 /// generation or chunk, with its outputs written, and raises
 /// `KeyboardInterrupt`; a second one raises at once.
 #[pyfunction]
@@ -940,10 +940,16 @@ fn run_command<'py>(py: Python<'py>, argv: Vec<String>) -> PyResult<Bound<'py, P
                     )));
                 }
             }
+            Command::Fit(args) => {
+                let out = args.out.clone();
+                on_thread(py, on_signal, move || pamsnake::cli::fit::run(args))?
+                    .map_err(|e| command_error(py, &e))?;
+                d.set_item("out", out)?;
+            }
             _ => {
                 return Err(raise_config(
                     py,
-                    "run_command runs `optimize` or `sweep`",
+                    "run_command runs `optimize`, `sweep` or `fit`",
                     None,
                     None,
                 ))

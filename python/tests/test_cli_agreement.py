@@ -155,3 +155,33 @@ def test_command_errors_are_config_errors(tmp_path):
         pamsnake.optimize(out=tmp_path / "used", overrides=TINY, backend="cpu")
     with pytest.raises(pamsnake.ConfigError, match="cannot read"):
         pamsnake.sweep(tmp_path / "missing.toml", out=tmp_path / "y", backend="cpu")
+
+
+def test_fit_returns_what_fit_json_holds(cli, tmp_path):
+    """`pamsnake.fit` runs the command and returns its fit.json: estimates
+    inside their intervals, the summary's numbers, the camera transform."""
+    src = ROOT / "sweeps" / "fit"
+    (tmp_path / "experiment.csv").write_bytes((src / "experiment.csv").read_bytes())
+    text = (src / "fit.toml").read_text()
+    text = text.replace("population = 10\ngenerations = 12", "population = 4\ngenerations = 2\npolish = 2\nuncertainty = \"linear\"")
+    assert "uncertainty" in text
+    study = tmp_path / "fit.toml"
+    study.write_text(text)
+    r = pamsnake.fit(study, out=tmp_path / "out", quiet=True)
+    assert r["out"] == tmp_path / "out"
+    with open(tmp_path / "out" / "fit.json") as f:
+        doc = json.load(f)
+    assert r["variables"] == doc["variables"]
+    assert r["uncertainty"] == "linear"
+    names = [v["name"] for v in r["variables"]]
+    assert names == ["ground.mu_n", "ground.mu_f", "ground.mu_b", "control.kp_nm_per_rad"]
+    summary = (tmp_path / "out" / "summary.txt").read_text()
+    for v in r["variables"]:
+        lo, hi = v["interval"]["two_sigma"]
+        assert lo <= v["estimate"] <= hi
+        assert f"{v['estimate']:.5f}" in summary
+    assert r["transform"]["frame"] == "rigid"
+    assert r["command"][:2] == ["pamsnake", "fit"]
+    with pytest.raises(pamsnake.ConfigError, match="names nothing this study reads"):
+        study.write_text(text.replace("cm_x_mm", "cm_q_mm"))
+        pamsnake.fit(study, out=tmp_path / "out2", quiet=True)

@@ -9,12 +9,12 @@ use crate::fit::{self, report, FitStudy};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Study file (TOML): a scenario, [experiment] and [fit.variables].
+    /// Study file (TOML): a scenario, `[experiment]` and `[fit.variables]`.
     pub study: PathBuf,
     /// Override a scenario key, e.g. `--set sim.duration_s=4` (repeatable).
     #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
     pub set: Vec<String>,
-    /// Folder for fitted.toml, residuals.csv, summary.txt and the figures.
+    /// Folder for fitted.toml, fit.json, residuals.csv, summary.txt and the figures.
     #[arg(long, value_name = "DIR", default_value = "fit-out")]
     pub out: PathBuf,
     /// Print no progress.
@@ -65,6 +65,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     .context("writing fitted.toml")?;
     report::write_residuals(&out("residuals.csv"), &study, &result)
         .context("writing residuals.csv")?;
+    let json = fit::json::fit_json(&study, &result, &command(&args));
+    crate::store::write_json(&args.out, "fit.json", &json).map_err(anyhow::Error::msg)?;
     if result.trace.t.is_empty() {
         anyhow::bail!("the best point found does not simulate: no figures drawn");
     }
@@ -73,13 +75,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     report::profile_figure(&out("profiles.png"), &study, &result)
         .map_err(|e| anyhow::anyhow!("drawing profiles.png: {e}"))?;
     outln!(
-        "wrote {}/{{fitted.toml, residuals.csv, summary.txt, fit.png, profiles.png}}",
+        "wrote {}/{{fitted.toml, fit.json, residuals.csv, summary.txt, fit.png, profiles.png}}",
         args.out.display()
     );
     if result.worse_than_start {
         return Err(NotImproved(not_improved(&args, &result)).into());
     }
     Ok(())
+}
+
+/// The command line that ran the fit, as `fit.json` records it.
+fn command(args: &Args) -> Vec<String> {
+    let mut words = vec![
+        "pamsnake".to_string(),
+        "fit".to_string(),
+        args.study.display().to_string(),
+    ];
+    for s in &args.set {
+        words.extend(["--set".to_string(), s.clone()]);
+    }
+    words.extend(["--out".to_string(), args.out.display().to_string()]);
+    words
 }
 
 /// Exit code 3's message: the outputs are written (to look at), but they are not a fit.

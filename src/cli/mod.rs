@@ -4,7 +4,7 @@ pub mod backend_args;
 mod bench;
 mod check;
 mod devices;
-mod fit;
+pub mod fit;
 pub mod optimize;
 mod simulate;
 pub mod sweep;

@@ -1,6 +1,7 @@
 //! `[experiment]`: the measured signals a fit matches, read from a tracking
 //! file, and the simulated traces they are compared with.
 
+pub use super::frame::{FrameKind, Transform};
 pub use super::signals::{Kind, SIDE_NAMES};
 use crate::model::Actuator;
 use crate::report::trajectory::simulate_recording;
@@ -13,14 +14,18 @@ pub struct Signal {
     pub name: String,
     pub kind: Kind,
     pub weight: f64,
-    /// Per sample one value, or `[x, y]` for the centre of mass.
+    /// Per sample one value, or `[x, y]` for the centre of mass (in the
+    /// record's frame).
     pub values: Vec<[f64; 2]>,
+    /// The unit of its values, residuals and misfits: the kind's, or `px`
+    /// for a centre of mass in pixels with no `px_per_mm`.
+    pub unit: &'static str,
 }
 
 impl Signal {
     /// The unit residuals and misfits are stated in.
     pub fn unit(&self) -> &'static str {
-        self.kind.unit()
+        self.unit
     }
 }
 
@@ -36,6 +41,12 @@ pub struct Experiment {
     pub offset: f64,
     pub window: [f64; 2],
     pub signals: Vec<Signal>,
+    /// How the simulated centre of mass is carried into the record's frame.
+    pub frame: FrameKind,
+    /// The record's length unit as written (`mm` or `px`), and its scale
+    /// when given: lengths are converted to mm on reading.
+    pub length_unit: &'static str,
+    pub px_per_mm: Option<f64>,
     /// Gaps filled while reading.
     pub notes: Vec<String>,
 }
@@ -44,11 +55,14 @@ pub struct Experiment {
 pub const OFFSET_KEY: &str = "experiment.offset_s";
 
 /// Keys `[experiment]` accepts.
-const KEYS: [&str; 8] = [
+const KEYS: [&str; 11] = [
     "file",
     "columns",
     "time_unit",
     "angle_unit",
+    "length_unit",
+    "px_per_mm",
+    "com_frame",
     "signals",
     "window_s",
     "offset_s",
@@ -80,6 +94,71 @@ pub fn known_keys(
     Ok(())
 }
 
+/// `length_unit`, `px_per_mm` and `com_frame` of `[experiment]`, checked
+/// together: a record in pixels needs its scale, given or fitted.
+fn frame_keys(
+    source: &Source,
+    table: &toml_edit::Table,
+) -> Result<(&'static str, Option<f64>, FrameKind), ConfigError> {
+    let length_unit = match table.get("length_unit").map(|v| v.as_str()) {
+        None => "mm",
+        Some(Some("mm")) => "mm",
+        Some(Some("px")) => "px",
+        Some(_) => {
+            return Err(source.error(
+                table,
+                "length_unit",
+                "`length_unit` must be \"mm\" or \"px\" (the unit of the record's positions and lengths)",
+            ))
+        }
+    };
+    let px_per_mm = match table.get("px_per_mm") {
+        None => None,
+        Some(v) => Some(
+            v.as_value()
+                .and_then(crate::scenario::number)
+                .filter(|k| *k > 0.0 && k.is_finite())
+                .ok_or_else(|| {
+                    source.error(
+                        table,
+                        "px_per_mm",
+                        "`px_per_mm` must be a positive number: the record's pixels per millimetre of the floor",
+                    )
+                })?,
+        ),
+    };
+    if px_per_mm.is_some() && length_unit != "px" {
+        return Err(source.error(
+            table,
+            "px_per_mm",
+            "`px_per_mm` converts a record in pixels: add `length_unit = \"px\"`",
+        ));
+    }
+    let raw_px = length_unit == "px" && px_per_mm.is_none();
+    let frame = match table.get("com_frame") {
+        None if raw_px => FrameKind::Scaled,
+        None => FrameKind::Rigid,
+        Some(v) => v.as_str().and_then(FrameKind::parse).ok_or_else(|| {
+            source.error(
+                table,
+                "com_frame",
+                format!(
+                    "`com_frame` must be one of {}: the transform that carries the simulated centre of mass into the record's frame",
+                    FrameKind::NAMES.map(|n| format!("\"{n}\"")).join(", ")
+                ),
+            )
+        })?,
+    };
+    if raw_px && frame != FrameKind::Scaled {
+        return Err(source.error(
+            table,
+            "com_frame",
+            "a record in pixels with no `px_per_mm` needs its scale fitted: write `com_frame = \"scaled\"`, or give `px_per_mm`",
+        ));
+    }
+    Ok((length_unit, px_per_mm, frame))
+}
+
 impl Experiment {
     /// Reads `[experiment]` of `source`; `joints` is the robot's N − 1 and
     /// `actuator` its actuator (pressures exist only with the pneumatic one).
@@ -105,6 +184,16 @@ impl Experiment {
         })?;
         let file = gait::resolve(source, file);
         let layout = gait::layout(source, table)?;
+        let (length_unit, px_per_mm, frame) = frame_keys(source, table)?;
+        // A mapped name no signal of this robot reads, or one in another
+        // unit than the study's, is refused (a mapped column the chosen
+        // signals do not use is fine: a layout may list the file's columns,
+        // pressures too, which a PD study refuses as signals, saying why).
+        let mut read = vec![layout.time_name()];
+        read.extend(
+            Kind::all(joints, Actuator::Pneumatic).flat_map(|k| k.columns(&layout, length_unit)),
+        );
+        layout.check_read(source, table, &read)?;
         let data = Table::read(&file)?;
         let mut notes = Vec::new();
         let t_file = layout.times(&data)?;
@@ -208,23 +297,41 @@ impl Experiment {
                     ),
                 ));
             }
+            let columns = kind.columns(&layout, length_unit);
             let mut column = |col: &str| -> Result<Vec<f64>, ConfigError> {
                 let (x, note) =
                     gait::table::fill_gaps(&data, &t_file, &data.column(layout.header(col))?)?;
                 notes.extend(note);
                 Ok(x)
             };
+            let raw_px = length_unit == "px" && px_per_mm.is_none();
+            if raw_px && kind.is_length() && kind != Kind::Com {
+                return Err(source.error(
+                    table,
+                    "signals",
+                    format!(
+                        "`{name}` is a length, and the record is in pixels with no `px_per_mm`: give `px_per_mm` (only the centre of mass path can have its scale fitted)"
+                    ),
+                ));
+            }
+            // Lengths in mm; pixels stay pixels only for a path whose scale is fitted.
+            let scale = match (kind.is_length(), px_per_mm) {
+                (true, Some(k)) => 1.0 / k,
+                _ => 1.0,
+            };
             let values: Vec<[f64; 2]> = match kind {
                 Kind::Com => {
-                    let (x, y) = (column("cm_x_mm")?, column("cm_y_mm")?);
-                    let o = inside[0];
-                    inside.iter().map(|&i| [x[i] - x[o], y[i] - y[o]]).collect()
+                    let (x, y) = (column(&columns[0])?, column(&columns[1])?);
+                    inside
+                        .iter()
+                        .map(|&i| [x[i] * scale, y[i] * scale])
+                        .collect()
                 }
                 _ => {
-                    let a = column(&kind.columns(&layout)[0])?;
+                    let a = column(&columns[0])?;
                     let k = match kind {
                         Kind::Joint(_) => layout.radians().to_degrees(),
-                        _ => 1.0,
+                        _ => scale,
                     };
                     inside.iter().map(|&i| [a[i] * k, 0.0]).collect()
                 }
@@ -234,6 +341,11 @@ impl Experiment {
                 kind,
                 weight,
                 values,
+                unit: if raw_px && kind == Kind::Com {
+                    "px"
+                } else {
+                    kind.unit()
+                },
             });
         }
         notes.sort();
@@ -245,6 +357,9 @@ impl Experiment {
             offset,
             window,
             signals,
+            frame,
+            length_unit,
+            px_per_mm,
             notes,
         })
     }
@@ -341,32 +456,30 @@ impl Trace {
                 .map(|&t| [self.at(t, |k| self.p[k][j - 1][s]) / 1000.0, 0.0])
                 .collect(),
             Kind::Com => {
-                let shift = self.com_shift(exp, signal, offset);
-                times
-                    .iter()
-                    .map(|&t| {
-                        let c = |i: usize| self.at(t, |k| self.com[k][i]) * 1000.0 + shift[i];
-                        [c(0), c(1)]
-                    })
+                let t = self.com_transform(exp, signal, offset);
+                self.com_path(exp, offset)
+                    .into_iter()
+                    .map(|p| t.apply(p))
                     .collect()
             }
         }
     }
 
-    /// What to add to the simulated centre of mass (mm, the simulation's
-    /// frame) to compare it with the measured path: the difference of the
-    /// two paths' means over the window's samples. The tracker's origin is
-    /// known only to within its noise; referring both paths to one noisy
-    /// sample (the first) would add that sample's error to every residual,
-    /// correlated, and the reported σ would not see it (docs/fitting.md).
-    pub fn com_shift(&self, exp: &Experiment, signal: &Signal, offset: f64) -> [f64; 2] {
-        let n = signal.values.len() as f64;
-        let mut shift = [0.0; 2];
-        for (t, m) in exp.sim_times(offset).zip(&signal.values) {
-            for (i, s) in shift.iter_mut().enumerate() {
-                *s += (m[i] - self.at(t, |k| self.com[k][i]) * 1000.0) / n;
-            }
-        }
-        shift
+    /// The simulated centre of mass (mm, the model's frame) at the
+    /// experiment's samples.
+    pub fn com_path(&self, exp: &Experiment, offset: f64) -> Vec<[f64; 2]> {
+        exp.sim_times(offset)
+            .map(|t| [0, 1].map(|i| self.at(t, |k| self.com[k][i]) * 1000.0))
+            .collect()
+    }
+
+    /// The best transform of the simulated path into the record's frame
+    /// (`exp.frame`, closed form): the tracker's origin, axes and (for a
+    /// pixel record) scale are nuisance constants fitted with the rest. A
+    /// path referred to one noisy sample (its first) instead would add that
+    /// sample's error to every residual, correlated, and the reported σ
+    /// would not see it (docs/fitting.md).
+    pub fn com_transform(&self, exp: &Experiment, signal: &Signal, offset: f64) -> Transform {
+        Transform::fit(exp.frame, &self.com_path(exp, offset), &signal.values)
     }
 }

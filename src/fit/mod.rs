@@ -11,15 +11,20 @@
 //! that is smooth in the parameters. docs/fitting.md says why each choice.
 
 pub mod experiment;
+pub mod frame;
+pub mod json;
+pub mod polish;
 pub mod report;
 pub mod signals;
 pub mod synthetic;
+pub mod uncertainty;
 pub mod variables;
 
-use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
-pub use experiment::{Experiment, Kind, Signal, Trace, OFFSET_KEY};
+pub use experiment::{Experiment, FrameKind, Kind, Signal, Trace, Transform, OFFSET_KEY};
+pub use polish::{Polished, Stop};
+pub use uncertainty::{Interval, Method};
 pub use variables::Variable;
 
 use crate::scenario::{ConfigError, Scenario, Setting, Source};
@@ -46,6 +51,10 @@ pub struct Settings {
     /// fitted scenario keeps the scenario's own tolerances.
     pub tolerance: f64,
     pub seed: u64,
+    /// The interval reported as the fit's own (default: profile).
+    pub uncertainty: Method,
+    /// Refits of the parametric bootstrap (default 40).
+    pub bootstrap: usize,
 }
 
 impl Default for Settings {
@@ -59,6 +68,8 @@ impl Default for Settings {
             profile_points: 21,
             tolerance: DEFAULT_TOLERANCE,
             seed: 1,
+            uncertainty: Method::Profile,
+            bootstrap: 40,
         }
     }
 }
@@ -68,19 +79,8 @@ impl Default for Settings {
 /// adaptive steps change, at 1e-8 by ~1e-9, for 10–20% more time).
 pub const DEFAULT_TOLERANCE: f64 = 1e-8;
 
-/// Finite-difference step of the Jacobians (the polish's forward, the
-/// covariance's central), unit coordinates (docs/fitting.md: the truncation error is
-/// ~1e-3 of the derivative there, the residuals' roughness at the fit's
-/// tolerance ~1e-5 of it).
-const STEP: f64 = 1e-3;
-
 /// Two starts of the polish are distinct when this far apart (unit coordinates, Euclidean).
 const SEPARATION: f64 = 0.1;
-
-/// A start has converged when the Gauss–Newton step predicts, or an accepted
-/// step gains, less than this fraction of the mean weighted squared
-/// residual (Δχ² < 0.01).
-const CONVERGED: f64 = 0.01;
 
 /// A scenario, an experiment and what to fit.
 #[derive(Clone, Debug)]
@@ -94,8 +94,10 @@ pub struct FitStudy {
     pub warnings: Vec<String>,
 }
 
-const FIT_KEYS: [&str; 9] = [
+const FIT_KEYS: [&str; 11] = [
     "variables",
+    "uncertainty",
+    "bootstrap",
     "optimizer",
     "population",
     "generations",
@@ -164,6 +166,19 @@ impl FitStudy {
                 };
                 continue;
             }
+            if k == "uncertainty" {
+                settings.uncertainty = item.as_str().and_then(Method::parse).ok_or_else(|| {
+                    source.error(
+                        fit,
+                        k,
+                        format!(
+                            "`fit.uncertainty` must be one of {}",
+                            Method::NAMES.map(|n| format!("\"{n}\"")).join(", ")
+                        ),
+                    )
+                })?;
+                continue;
+            }
             if k == "tolerance" {
                 settings.tolerance = item
                     .as_value()
@@ -192,6 +207,7 @@ impl FitStudy {
                 "population" => 4,
                 "starts" => 1,
                 "profile_points" => 3,
+                "bootstrap" => 8,
                 _ => 0,
             };
             if n < least {
@@ -207,6 +223,7 @@ impl FitStudy {
                 "polish" => settings.polish = n,
                 "starts" => settings.starts = n,
                 "profile_points" => settings.profile_points = n,
+                "bootstrap" => settings.bootstrap = n,
                 _ => settings.seed = n as u64,
             }
         }
@@ -371,48 +388,19 @@ pub struct Estimate {
     /// Standard error (file units) from the linearised residuals; +∞ where
     /// the Jacobian cannot determine it.
     pub sigma: f64,
-    /// The misfit slice across the bounds: (value, misfit, Δχ²).
+    /// The reported intervals (`fit.uncertainty`'s), None where they could
+    /// not be made (a singular Jacobian, too few refits).
+    pub interval: Option<Interval>,
+    /// The other methods' intervals where they were computed: (method, interval).
+    pub other: Vec<(Method, Interval)>,
+    /// The misfit slice across the bounds, the others held: (value, misfit, Δχ²).
     pub profile: Vec<(f64, f64, f64)>,
+    /// The profile's points, the others re-optimised (empty unless profiled),
+    /// and the Δχ² of its 1σ level.
+    pub profiled: Vec<(f64, f64, f64)>,
+    pub level: f64,
     /// Why the data cannot determine it, if so.
     pub not_identifiable: Option<String>,
-}
-
-/// Why one start of the polish stopped.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Stop {
-    /// The Gauss–Newton step predicts, or the last step gained, less than
-    /// Δχ² = 0.01.
-    Converged,
-    /// No damped step lowered the misfit (a kink or the integrator's noise
-    /// floor): a local minimum as far as the residuals can tell.
-    NoBetterStep,
-    /// `fit.polish` iterations ran out first.
-    IterationLimit,
-    /// A simulation of the Jacobian failed.
-    Failed,
-}
-
-impl Stop {
-    pub fn describe(self) -> &'static str {
-        match self {
-            Stop::Converged => "converged",
-            Stop::NoBetterStep => "no step lowers the misfit",
-            Stop::IterationLimit => "NOT CONVERGED (iteration limit `fit.polish`)",
-            Stop::Failed => "a simulation failed",
-        }
-    }
-}
-
-/// One start of the polish: from a good point of the global search.
-#[derive(Clone, Debug)]
-pub struct Polished {
-    /// Where it started and ended (file units), with the total misfits there.
-    pub from: Vec<f64>,
-    pub from_misfit: f64,
-    pub to: Vec<f64>,
-    pub misfit: f64,
-    pub iterations: usize,
-    pub stop: Stop,
 }
 
 /// What a fit found.
@@ -435,10 +423,18 @@ pub struct FitResult {
     pub noise: Vec<f64>,
     /// The polish's starts, in the order of their search misfits.
     pub starts: Vec<Polished>,
+    /// The fitted transform of the centre of mass path into the record's
+    /// frame, if a path was measured.
+    pub transform: Option<Transform>,
+    /// Lower misfits than the fit's that a profile found: (variable, value,
+    /// misfit). The fit is then not the minimum along that variable.
+    pub lower: Vec<(usize, f64, f64)>,
+    /// Simulations of the uncertainty alone (intervals and slices).
+    pub uncertainty_simulations: usize,
 }
 
 /// A simulation with no result scores this.
-const FAILED: f64 = f64::INFINITY;
+pub(crate) const FAILED: f64 = f64::INFINITY;
 
 /// Runs the search, the polish, the uncertainties and the profiles.
 pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
@@ -513,7 +509,7 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
     let polished: Vec<(Polished, Vec<f64>, usize)> = candidates
         .par_iter()
         .map(|(u, s)| {
-            let (run, u_end, n) = polish(study, u, study.settings.polish);
+            let (run, u_end, n) = polish::polish(study, u, study.settings.polish, None);
             let run = Polished {
                 from: to_x(u),
                 from_misfit: *s,
@@ -552,128 +548,31 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
     });
     sims += 1;
     // Noise per signal: the best fit's RMS with n/(n − p) for the p fitted
-    // constants (the d variables, and the centre of mass path's x and y
-    // offsets).
+    // constants (the d variables, and the centre of mass frame's).
     let n = study.experiment.residual_count() as f64;
-    let offsets = 2 * study
+    let constants = study
         .experiment
         .signals
         .iter()
         .filter(|s| s.kind == Kind::Com)
-        .count();
-    let dof = (n / (n - (d + offsets) as f64).max(1.0)).sqrt();
-    let noise: Vec<f64> = misfit.per_signal.iter().map(|r| r * dof).collect();
-    // Sandwich covariance of the weighted least squares:
-    // (JᵀAJ)⁻¹ JᵀAΣAJ (JᵀAJ)⁻¹, Σ the per-signal noise variance.
-    let sigma_of_residual: Vec<f64> = study
+        .count()
+        * study.experiment.frame.parameters();
+    let dof = (n - (d + constants) as f64).max(1.0);
+    let noise: Vec<f64> = misfit
+        .per_signal
+        .iter()
+        .map(|r| r * (n / dof).sqrt())
+        .collect();
+    let transform = study
         .experiment
         .signals
         .iter()
-        .zip(&noise)
-        .flat_map(|(s, &sd)| {
-            let per = s.kind.components();
-            // A centre-of-mass RMS is of the distance: each component has half its variance.
-            let sd = if per == 2 { sd / 2f64.sqrt() } else { sd };
-            std::iter::repeat_n(sd, s.values.len() * per)
-        })
-        .collect();
-    let weights = study.weights();
-    let covariance = |h: &[f64]| -> Option<Vec<f64>> {
-        let j = jacobian(study, &best_u, h)?;
-        // j holds √a ∂r/∂u; Σ_w = a σ² on the diagonal.
-        let jtj = j.transpose() * &j;
-        let mut meat = DMatrix::zeros(d, d);
-        for (row, (a, s)) in weights.iter().zip(&sigma_of_residual).enumerate() {
-            let jr = j.row(row);
-            meat += jr.transpose() * jr * (a * s * s);
-        }
-        let inv = jtj
-            .try_inverse()
-            .filter(|m| m.iter().all(|v| v.is_finite()))?;
-        let cov = &inv * meat * &inv;
-        Some(
-            vars.iter()
-                .enumerate()
-                .map(|(i, v)| {
-                    let var_u = cov[(i, i)];
-                    if var_u >= 0.0 {
-                        var_u.sqrt() * (v.hi - v.lo)
-                    } else {
-                        f64::INFINITY
-                    }
-                })
-                .collect(),
-        )
-    };
-    // Central differences of step STEP: the secant over ±1σ instead
-    // (iterated from the tangent's σ) was tried and covered worse — at a
-    // kink it settles on a narrower valley (docs/fitting.md).
-    let sigmas = covariance(&vec![STEP; d]).unwrap_or_else(|| vec![f64::INFINITY; d]);
-    sims += 2 * d;
-    // Slices: each variable across its bounds, the others at the fit.
-    // Δχ² of a slice: the rise of the fit's own objective Σ a r² (the
-    // misfit squared) in units of its mean per residual at the fit,
-    // ss/(n − p). With weights proportional to 1/noise² this is the usual
-    // Δχ²; with others it still measures the misfit the fit minimised (a χ²
-    // weighted by the noise instead had minima elsewhere, and slices dipped
-    // below the fit).
-    let unit = misfit.total.powi(2) / (n - (d + offsets) as f64).max(1.0);
-    let chi2 = |m: &Misfit| -> f64 { (m.total.powi(2) - misfit.total.powi(2)) / unit };
-    let points = study.settings.profile_points;
-    let mut estimates = Vec::new();
-    for (i, v) in vars.iter().enumerate() {
-        // Across the bounds (is it flat?) and across fit ± 3σ (its shape near the fit).
-        let mut grid: Vec<f64> = (0..points)
-            .map(|k| k as f64 / (points - 1) as f64)
-            .collect();
-        let su = sigmas[i] / (v.hi - v.lo);
-        if su.is_finite() && su < 0.5 {
-            let (a, b) = (
-                (best_u[i] - 3.0 * su).max(0.0),
-                (best_u[i] + 3.0 * su).min(1.0),
-            );
-            grid.extend((0..points).map(|k| a + (b - a) * k as f64 / (points - 1) as f64));
-            grid.sort_by(f64::total_cmp);
-        }
-        let profile: Vec<(f64, f64, f64)> = grid
-            .par_iter()
-            .map(|&ui| {
-                let mut u = best_u.clone();
-                u[i] = ui;
-                let x = to_x(&u);
-                match study.evaluate(&x) {
-                    Some((_, m)) => (x[i], m.total, chi2(&m)),
-                    None => (x[i], f64::NAN, f64::NAN),
-                }
-            })
-            .collect();
-        sims += grid.len();
-        let rise = profile
-            .iter()
-            .map(|p| p.2)
-            .filter(|x| x.is_finite())
-            .fold(0.0, f64::max);
-        let not_identifiable = if rise < 1.0 {
-            Some(format!(
-                "flat profile: across [{}, {}] the misfit changes by less than the noise (Δχ² ≤ {rise:.2} < 1)",
-                v.lo, v.hi
-            ))
-        } else if !(sigmas[i] < 0.5 * (v.hi - v.lo)) {
-            Some(format!(
-                "the data fix only a combination with other variables: σ = {:.3e} exceeds half the bounds' width",
-                sigmas[i]
-            ))
-        } else {
-            None
-        };
-        estimates.push(Estimate {
-            start: start_x[i],
-            value: best_x[i],
-            sigma: sigmas[i],
-            profile,
-            not_identifiable,
-        });
-    }
+        .find(|s| s.kind == Kind::Com)
+        .filter(|_| !trace.t.is_empty())
+        .map(|s| trace.com_transform(&study.experiment, s, offset));
+    let sims_before = sims;
+    let (estimates, lower, used) = assess(study, &best_u, &misfit, &trace, offset, dof, &noise);
+    sims += used;
     let worse_than_start = match &start_misfit {
         Some(m) => !(misfit.total < m.total),
         None => false,
@@ -689,7 +588,177 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
         simulations: sims,
         noise,
         starts,
+        transform,
+        lower,
+        uncertainty_simulations: sims - sims_before,
     }
+}
+
+/// Every variable's intervals and slice at the fit `best_u`: the linearised
+/// σ always, the profile or the bootstrap as `fit.uncertainty` asks, and
+/// the slice across the bounds that decides identifiability. Returns the
+/// estimates, lower misfits the profiles met, and the simulations used.
+fn assess(
+    study: &FitStudy,
+    best_u: &[f64],
+    misfit: &Misfit,
+    trace: &Trace,
+    offset: f64,
+    dof: f64,
+    noise: &[f64],
+) -> (Vec<Estimate>, Vec<(usize, f64, f64)>, usize) {
+    let vars = &study.variables;
+    let d = vars.len();
+    // Per residual: a centre-of-mass RMS is of the distance, so each
+    // component has half its variance.
+    let per_residual: Vec<f64> = study
+        .experiment
+        .signals
+        .iter()
+        .zip(noise)
+        .flat_map(|(s, &sd)| {
+            let per = s.kind.components();
+            let sd = if per == 2 { sd / 2f64.sqrt() } else { sd };
+            std::iter::repeat_n(sd, s.values.len() * per)
+        })
+        .collect();
+    let at = uncertainty::At {
+        study,
+        u: best_u,
+        misfit,
+        trace,
+        offset,
+        dof,
+        noise: &per_residual,
+    };
+    let mut sims = 2 * d;
+    let linear = uncertainty::linear(&at);
+    let width = |i: usize| vars[i].hi - vars[i].lo;
+    let sigmas: Vec<f64> = (0..d)
+        .map(|i| {
+            linear
+                .as_ref()
+                .map_or(f64::INFINITY, |l| l.sandwich[i] * width(i))
+        })
+        .collect();
+    let best_x = study.to_x(best_u);
+    let linear_interval = |i: usize| {
+        let (x, s) = (best_x[i], sigmas[i]);
+        s.is_finite().then_some(Interval {
+            one: [x - s, x + s],
+            two: [x - 2.0 * s, x + 2.0 * s],
+            open: [false; 2],
+        })
+    };
+    let refits = if study.settings.uncertainty == Method::Bootstrap {
+        let (r, n) = uncertainty::bootstrap(&at, study.settings.bootstrap, study.settings.seed);
+        sims += n;
+        r
+    } else {
+        Vec::new()
+    };
+    let mut lower = Vec::new();
+    let mut estimates = Vec::new();
+    for (i, v) in vars.iter().enumerate() {
+        let (slice, n) = slice(&at, i, sigmas[i]);
+        sims += n;
+        let mut profiled = Vec::new();
+        let mut level = 1.0;
+        let mut other: Vec<(Method, Interval)> = Vec::new();
+        let interval = match study.settings.uncertainty {
+            Method::Linear => linear_interval(i),
+            Method::Bootstrap => uncertainty::percentiles(&refits, i),
+            Method::Profile => {
+                level = linear.as_ref().map_or(1.0, |l| {
+                    let r = (l.sandwich[i] / l.curvature[i]).powi(2);
+                    if r.is_finite() && r > 0.0 {
+                        r
+                    } else {
+                        1.0
+                    }
+                });
+                let su = linear.as_ref().map_or(f64::INFINITY, |l| l.sandwich[i]);
+                let p = uncertainty::profile(&at, i, su, level);
+                sims += p.simulations;
+                if let Some((x, m)) = p.below {
+                    lower.push((i, x, m));
+                }
+                profiled = p.points;
+                Some(p.interval)
+            }
+        };
+        if study.settings.uncertainty != Method::Linear {
+            other.extend(linear_interval(i).map(|iv| (Method::Linear, iv)));
+        }
+        let rise = slice
+            .iter()
+            .map(|p| p.2)
+            .filter(|x| x.is_finite())
+            .fold(0.0, f64::max);
+        let not_identifiable = if rise < level {
+            Some(format!(
+                "flat profile: across [{}, {}] the misfit changes by less than the noise (Δχ² ≤ {rise:.2} < {level:.2})",
+                v.lo, v.hi
+            ))
+        } else if let Some(iv) = interval.filter(|iv| iv.open[0] || iv.open[1]) {
+            // Raue et al. 2009: practically not identifiable when the
+            // likelihood-based interval extends without end on a side.
+            Some(match iv.open {
+                [true, true] => "the profile stays below its 2σ level to both bounds: the data fix it only in combination with other variables".to_string(),
+                [true, false] => format!("the data give only an upper limit ({:.5}): the profile stays below its 2σ level down to the bound {}", iv.two[1], v.lo),
+                _ => format!("the data give only a lower limit ({:.5}): the profile stays below its 2σ level up to the bound {}", iv.two[0], v.hi),
+            })
+        } else if !(sigmas[i] < 0.5 * width(i)) && study.settings.uncertainty != Method::Profile {
+            Some(format!(
+                "the data fix only a combination with other variables: σ = {:.3e} exceeds half the bounds' width",
+                sigmas[i]
+            ))
+        } else {
+            None
+        };
+        estimates.push(Estimate {
+            start: study.start_values()[i],
+            value: best_x[i],
+            sigma: sigmas[i],
+            interval,
+            other,
+            profile: slice,
+            profiled,
+            level,
+            not_identifiable,
+        });
+    }
+    (estimates, lower, sims)
+}
+
+/// Variable `i`'s misfit slice, the others held at the fit: across its
+/// bounds (is it flat?) and across the fit ± 3σ (its shape near the fit),
+/// `profile_points` each; (value, misfit, Δχ²) and the simulations used.
+fn slice(at: &uncertainty::At, i: usize, sigma: f64) -> (Vec<(f64, f64, f64)>, usize) {
+    let v = &at.study.variables[i];
+    let points = at.study.settings.profile_points;
+    let mut grid: Vec<f64> = (0..points)
+        .map(|k| k as f64 / (points - 1) as f64)
+        .collect();
+    let su = sigma / (v.hi - v.lo);
+    if su.is_finite() && su < 0.5 {
+        let (a, b) = ((at.u[i] - 3.0 * su).max(0.0), (at.u[i] + 3.0 * su).min(1.0));
+        grid.extend((0..points).map(|k| a + (b - a) * k as f64 / (points - 1) as f64));
+        grid.sort_by(f64::total_cmp);
+    }
+    let out = grid
+        .par_iter()
+        .map(|&ui| {
+            let mut u = at.u.to_vec();
+            u[i] = ui;
+            let x = at.study.to_x(&u);
+            match at.study.evaluate(&x) {
+                Some((_, m)) => (x[i], m.total, at.delta(m.total)),
+                None => (x[i], f64::NAN, f64::NAN),
+            }
+        })
+        .collect();
+    (out, grid.len())
 }
 
 fn distance(a: &[f64], b: &[f64]) -> f64 {
@@ -698,213 +767,4 @@ fn distance(a: &[f64], b: &[f64]) -> f64 {
         .map(|(x, y)| (x - y).powi(2))
         .sum::<f64>()
         .sqrt()
-}
-
-/// The weighted residuals' Jacobian at `u` (unit coordinates) by central
-/// differences of half-width `h[i]`, one-sided at a bound.
-fn jacobian(study: &FitStudy, u: &[f64], h: &[f64]) -> Option<DMatrix<f64>> {
-    let d = u.len();
-    let to_x = |u: &[f64]| study.to_x(u);
-    let cols: Vec<Option<Vec<f64>>> = (0..d)
-        .into_par_iter()
-        .map(|i| {
-            let (mut up, mut dn) = (u.to_vec(), u.to_vec());
-            let (a, b) = ((u[i] + h[i]).min(1.0), (u[i] - h[i]).max(0.0));
-            up[i] = a;
-            dn[i] = b;
-            let (rp, rm) = rayon::join(
-                || study.weighted_residuals(&to_x(&up)),
-                || study.weighted_residuals(&to_x(&dn)),
-            );
-            let (rp, rm) = (rp?, rm?);
-            Some(rp.iter().zip(&rm).map(|(p, m)| (p - m) / (a - b)).collect())
-        })
-        .collect();
-    let mut cols = cols.into_iter();
-    let first = cols.next()??;
-    let mut j = DMatrix::zeros(first.len(), d);
-    j.set_column(0, &DVector::from_vec(first));
-    for (i, c) in cols.enumerate() {
-        j.set_column(i + 1, &DVector::from_vec(c?));
-    }
-    Some(j)
-}
-
-/// The damped Gauss–Newton trial from `u` (unit coordinates) over the
-/// variables `free`: `(A + λ diag A) δ = −g` with `A = JᵀJ`, `g = Jᵀr`.
-/// A variable the step would carry out of the box is put on its bound and
-/// the step solved again for the rest (a clamped step is not the damped
-/// step of the box's problem, and can gain next to nothing while a proper
-/// one gains much), until the step stays inside.
-fn damped_step(
-    a: &DMatrix<f64>,
-    g: &DVector<f64>,
-    u: &[f64],
-    free: &[usize],
-    lambda: f64,
-) -> Option<Vec<f64>> {
-    let mut trial = u.to_vec();
-    let mut free = free.to_vec();
-    let mut placed: Vec<usize> = Vec::new();
-    loop {
-        let m = free.len();
-        if m == 0 {
-            return Some(trial);
-        }
-        // The displacement of the variables already placed on a bound moves
-        // the others' right-hand side: −(g_f + A_fp δ_p).
-        let rhs = DVector::from_fn(m, |p, _| {
-            let i = free[p];
-            -(g[i]
-                + placed
-                    .iter()
-                    .map(|&k| a[(i, k)] * (trial[k] - u[k]))
-                    .sum::<f64>())
-        });
-        let mut damped = DMatrix::from_fn(m, m, |p, q| a[(free[p], free[q])]);
-        for p in 0..m {
-            damped[(p, p)] += lambda * a[(free[p], free[p])].max(1e-12);
-        }
-        let step = damped.lu().solve(&rhs)?;
-        let out: Vec<usize> = (0..m)
-            .filter(|&p| !(0.0..=1.0).contains(&(u[free[p]] + step[p])))
-            .collect();
-        if out.is_empty() {
-            for (p, &i) in free.iter().enumerate() {
-                trial[i] = u[i] + step[p];
-            }
-            return Some(trial);
-        }
-        for &p in out.iter().rev() {
-            let i = free.remove(p);
-            trial[i] = (u[i] + step[p]).clamp(0.0, 1.0);
-            placed.push(i);
-        }
-    }
-}
-
-/// The polish's Jacobian at `u`, whose residuals `r` are known: forward
-/// differences of step [`STEP`] (backward at the upper bound), `d`
-/// simulations instead of central differences' `2d`. The polish needs only
-/// a descent direction and a convergence test, which an O(STEP) error in
-/// the derivative does not move by more than ~1e-3 in unit coordinates, far
-/// below any σ; the covariance takes central differences.
-fn forward_jacobian(study: &FitStudy, u: &[f64], r: &DVector<f64>) -> Option<DMatrix<f64>> {
-    let d = u.len();
-    let cols: Vec<Option<Vec<f64>>> = (0..d)
-        .into_par_iter()
-        .map(|i| {
-            let mut up = u.to_vec();
-            up[i] = if u[i] + STEP <= 1.0 {
-                u[i] + STEP
-            } else {
-                u[i] - STEP
-            };
-            let x: Vec<f64> = study
-                .variables
-                .iter()
-                .zip(&up)
-                .map(|(v, &ui)| v.value(ui))
-                .collect();
-            let rp = study.weighted_residuals(&x)?;
-            let h = up[i] - u[i];
-            Some(rp.iter().zip(r.iter()).map(|(p, m)| (p - m) / h).collect())
-        })
-        .collect();
-    let mut j = DMatrix::zeros(r.len(), d);
-    for (i, c) in cols.into_iter().enumerate() {
-        j.set_column(i, &DVector::from_vec(c?));
-    }
-    Some(j)
-}
-
-/// Bounded Levenberg–Marquardt from `u0` (unit coordinates) for at most
-/// `iterations` Jacobians: a variable at a bound whose gradient points out
-/// of the box is held there (the step is solved for the others), every
-/// trial is projected into the box, and the run stops once the undamped
-/// Gauss–Newton step predicts, or an accepted step gains, less than
-/// Δχ² = 0.01 (measured in the mean weighted squared residual). Returns the run (its `from` fields
-/// left for the caller), the end point and the simulations used.
-fn polish(study: &FitStudy, u0: &[f64], iterations: usize) -> (Polished, Vec<f64>, usize) {
-    let d = u0.len();
-    let to_x = |u: &[f64]| study.to_x(u);
-    let mut sims = 1;
-    let mut u = u0.to_vec();
-    let done = |u: Vec<f64>, f: f64, it: usize, stop: Stop, sims: usize| {
-        (
-            Polished {
-                from: Vec::new(),
-                from_misfit: f64::NAN,
-                to: to_x(&u),
-                misfit: f.sqrt(),
-                iterations: it,
-                stop,
-            },
-            u,
-            sims,
-        )
-    };
-    let Some(r0) = study.weighted_residuals(&to_x(&u)) else {
-        return done(u, FAILED, 0, Stop::Failed, sims);
-    };
-    let mut r = DVector::from_vec(r0);
-    let mut f = r.norm_squared();
-    let dof = (r.len() as f64 - d as f64).max(1.0);
-    let mut lambda = 1e-3;
-    for it in 0..iterations {
-        let Some(j) = forward_jacobian(study, &u, &r) else {
-            return done(u, f, it, Stop::Failed, sims);
-        };
-        sims += d;
-        let a = j.transpose() * &j;
-        let g = j.transpose() * &r;
-        // Variables held at a bound: the descent direction −g points out.
-        let free: Vec<usize> = (0..d)
-            .filter(|&i| !((u[i] <= 0.0 && g[i] > 0.0) || (u[i] >= 1.0 && g[i] < 0.0)))
-            .collect();
-        let m = free.len();
-        if m == 0 {
-            return done(u, f, it, Stop::Converged, sims);
-        }
-        let af = DMatrix::from_fn(m, m, |p, q| a[(free[p], free[q])]);
-        let gf = DVector::from_fn(m, |p, _| g[free[p]]);
-        // The undamped step's predicted decrease of Σ a r²: gᵀ (JᵀJ)⁻¹ g.
-        let gain = af
-            .clone()
-            .lu()
-            .solve(&gf)
-            .map_or(f64::INFINITY, |x| gf.dot(&x));
-        let enough = CONVERGED * f / dof;
-        if gain < enough {
-            return done(u, f, it, Stop::Converged, sims);
-        }
-        let mut improved = false;
-        for _ in 0..10 {
-            let Some(trial) = damped_step(&a, &g, &u, &free, lambda) else {
-                break;
-            };
-            sims += 1;
-            if let Some(rt) = study.weighted_residuals(&to_x(&trial)) {
-                let ft: f64 = rt.iter().map(|v| v * v).sum();
-                if ft < f {
-                    let small = f - ft < enough;
-                    (u, r, f) = (trial, DVector::from_vec(rt), ft);
-                    if small {
-                        // The step gained less than Δχ² = 0.01: the misfit's
-                        // floor is rough on that scale (docs/fitting.md), and
-                        // the linearised gain no longer predicts the next step's.
-                        return done(u, f, it + 1, Stop::Converged, sims);
-                    }
-                    lambda = (lambda / 10.0).max(1e-9);
-                    improved = true;
-                    break;
-                }
-            }
-            lambda *= 10.0;
-        }
-        if !improved {
-            return done(u, f, it + 1, Stop::NoBetterStep, sims);
-        }
-    }
-    done(u, f, iterations, Stop::IterationLimit, sims)
 }

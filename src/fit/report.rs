@@ -6,24 +6,40 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{residuals, FitResult, FitStudy, Kind};
+use super::{residuals, FitResult, FitStudy, Kind, Method, Transform};
 use crate::report::plot::{panel, register_font, PlotError, Series};
 
 /// The summary table people read: per variable start, fit, ±σ, and
 /// whether the data determine it; per signal the misfit.
 pub fn summary(study: &FitStudy, r: &FitResult) -> String {
     let mut out = String::new();
+    let method = study.settings.uncertainty;
     out += &format!(
-        "{:<28} {:>12} {:>12} {:>12}  identifiable\n",
-        "variable", "start", "fitted", "± 1σ"
+        "{:<28} {:>12} {:>12} {:>12}  {:<29} identifiable\n",
+        "variable",
+        "start",
+        "fitted",
+        "± 1σ",
+        format!("95% interval ({})", method.name())
     );
     for (v, e) in study.variables.iter().zip(&r.estimates) {
+        let interval = match e.interval {
+            Some(iv) => format!(
+                "{}{:.5}, {:.5}{}",
+                if iv.open[0] { "(bound " } else { "[" },
+                iv.two[0],
+                iv.two[1],
+                if iv.open[1] { " bound)" } else { "]" }
+            ),
+            None => "—".to_string(),
+        };
         out += &format!(
-            "{:<28} {:>12.5} {:>12.5} {:>12.3e}  {}\n",
+            "{:<28} {:>12.5} {:>12.5} {:>12.3e}  {:<29} {}\n",
             v.name,
             e.start,
             e.value,
             e.sigma,
+            interval,
             match &e.not_identifiable {
                 None => "yes".to_string(),
                 Some(why) => format!("NO — {why}"),
@@ -69,9 +85,34 @@ pub fn summary(study: &FitStudy, r: &FitResult) -> String {
             p.stop.describe()
         );
     }
+    if let Some(t) = r.transform {
+        let unit = study
+            .experiment
+            .signals
+            .iter()
+            .find(|s| s.kind == Kind::Com)
+            .map_or("mm", |s| s.unit());
+        out += &format!(
+            "\ncentre of mass frame ({}): record = {:.6} {unit}/mm · R({:.4}°) · model + ({:.4}, {:.4}) {unit}; the robot's start heading lies at {:.4}° in the record\n",
+            study.experiment.frame.name(),
+            t.scale,
+            t.rotation.to_degrees(),
+            t.shift[0],
+            t.shift[1],
+            t.rotation.to_degrees(),
+        );
+    }
+    out += &format!("\nuncertainty: {}\n", describe(study));
+    for &(i, x, m) in &r.lower {
+        out += &format!(
+            "WARNING: {}'s profile found a lower misfit than the fit's, {m:.6} at {x:.6}: the fit is not the minimum along it; refit from there (e.g. more `fit.starts`)\n",
+            study.variables[i].name
+        );
+    }
     out += &format!(
-        "\nuncertainty: linearised standard errors — the sandwich covariance of the weighted least squares from the residuals' Jacobian at the fit (central differences, step 1e-3 of each variable's range), the noise per signal estimated from the fitted residuals; approximate where the misfit is not quadratic over ±1σ (a ridge, a kink); identifiability: a misfit slice across each variable's bounds, the others held at the fit\nsimulations: {} in all, at rtol = atol = {:e} (the fit's tolerance; fitted.toml keeps the scenario's own)\n",
+        "simulations: {} in all ({} for the uncertainty), at rtol = atol = {:e} (the fit's tolerance; fitted.toml keeps the scenario's own)\n",
         r.simulations,
+        r.uncertainty_simulations,
         study.settings.tolerance,
     );
     if r.worse_than_start {
@@ -82,6 +123,17 @@ pub fn summary(study: &FitStudy, r: &FitResult) -> String {
 
 /// What the summary, fitted.toml and the command say when nothing beat the start.
 pub const NOT_IMPROVED: &str = "THE FIT IS NO BETTER THAN THE STARTING DESIGN: the search and the polish found no design with a smaller misfit; fitted.toml holds the best point found, which is no better than the start: it is not a fit";
+
+/// What the intervals are, for the summary.
+fn describe(study: &FitStudy) -> String {
+    let linear = "± 1σ is the linearised standard error — the sandwich covariance of the weighted least squares from the residuals' Jacobian at the fit (central differences, step 1e-3 of each variable's range), the noise per signal estimated from the fitted residuals; approximate where the misfit is not quadratic over ±1σ (a ridge, a kink)";
+    let chosen = match study.settings.uncertainty {
+        Method::Profile => "the 95% interval is the profile likelihood's: the variable stepped out from the fit with the others re-optimised, to where the misfit has risen by Δχ² = 4 × its level (the level: 1 with weights ∝ 1/noise², else the sandwich's variance over the curvature's)".to_string(),
+        Method::Bootstrap => format!("the 95% interval is the 2.5–97.5% range of {} parametric-bootstrap refits (the fitted simulation plus noise of the fitted size, refitted from the fit)", study.settings.bootstrap),
+        Method::Linear => "the 95% interval is the fit ± 2σ".to_string(),
+    };
+    format!("{chosen}; {linear}; identifiable: a misfit slice across each variable's bounds, the others held at the fit, rises above the noise")
+}
 
 /// `fitted.toml`: the fitted scenario, with what it fits in a header.
 pub fn fitted_toml(study: &FitStudy, r: &FitResult) -> String {
@@ -121,12 +173,17 @@ pub fn write_residuals(path: &Path, study: &FitStudy, r: &FitResult) -> std::io:
     let mut header = vec!["t_s".to_string(), "t_sim_s".to_string()];
     for s in &exp.signals {
         let comps: Vec<String> = match s.kind {
-            Kind::Com => vec!["com_dx".into(), "com_dy".into()],
+            Kind::Com => vec!["com_x".into(), "com_y".into()],
             _ => vec![s.name.clone()],
         };
         for c in comps {
             for what in ["measured", "simulated", "residual"] {
-                header.push(format!("{c}_{what}_{}", s.kind.unit_suffix()));
+                let unit = if s.unit() == "px" {
+                    "px"
+                } else {
+                    s.kind.unit_suffix()
+                };
+                header.push(format!("{c}_{what}_{unit}"));
             }
         }
     }
@@ -341,19 +398,28 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
         "v_t (mm/s)",
         &speed,
     )?;
-    // The simulated path as the misfit compares it: shifted onto the
-    // measured one's mean (or, with no path measured, from its first sample).
+    // The simulated path as the misfit compares it: carried into the
+    // record's frame by the fitted transform (or, with no path measured,
+    // from its first sample).
     let k0 = window.first().copied().unwrap_or(0);
-    let shift = exp
+    let frame = exp
         .signals
         .iter()
         .find(|s| s.kind == Kind::Com)
-        .map(|s| tr.com_shift(exp, s, r.offset))
-        .unwrap_or_else(|| {
-            tr.com
-                .get(k0)
-                .map_or([0.0; 2], |c| [-1000.0 * c[0], -1000.0 * c[1]])
-        });
+        .map(|s| (tr.com_transform(exp, s, r.offset), s.unit()));
+    let (transform, com_unit) = frame.unwrap_or_else(|| {
+        let shift = tr
+            .com
+            .get(k0)
+            .map_or([0.0; 2], |c| [-1000.0 * c[0], -1000.0 * c[1]]);
+        (
+            Transform {
+                shift,
+                ..Transform::IDENTITY
+            },
+            "mm",
+        )
+    });
     let mut com = vec![
         Series {
             label: "measured",
@@ -370,10 +436,8 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
             points: window
                 .iter()
                 .map(|&k| {
-                    (
-                        1000.0 * tr.com[k][0] + shift[0],
-                        1000.0 * tr.com[k][1] + shift[1],
-                    )
+                    let p = transform.apply([1000.0 * tr.com[k][0], 1000.0 * tr.com[k][1]]);
+                    (p[0], p[1])
                 })
                 .collect(),
         },
@@ -381,9 +445,12 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
     com.retain(|s| !s.points.is_empty());
     panel(
         &panels[next + 1],
-        "Centre of mass path (measured from its first sample; simulated on its mean)",
-        "x (mm)",
-        "y (mm)",
+        &format!(
+            "Centre of mass path, the record's frame (simulated: {})",
+            exp.frame.name()
+        ),
+        &format!("x ({com_unit})"),
+        &format!("y ({com_unit})"),
         &com,
     )?;
     root.present()?;
@@ -427,14 +494,30 @@ pub fn profile_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
             "Δχ² from the fit (dimensionless)",
             &whole,
         )?;
-        if let Some(sigma) = sigma {
-            // The ±3σ grid's end points, with a hair of slack for rounding.
-            let near = (e.value - 3.01 * sigma, e.value + 3.01 * sigma);
-            let zoom = slice_series(e, near, Some(sigma));
-            if zoom[0].points.len() >= 2 {
+        // Near the fit: the ±3σ slice and the profile's walk, whichever is wider.
+        let mut near = sigma.map(|s| (e.value - 3.01 * s, e.value + 3.01 * s));
+        for p in &e.profiled {
+            let (a, b) = near.unwrap_or((p.0, p.0));
+            near = Some((a.min(p.0), b.max(p.0)));
+        }
+        if let Some(near) = near.filter(|n| n.1 > n.0) {
+            let mut zoom = slice_series(e, near, sigma);
+            if !e.profiled.is_empty() {
+                zoom.push(Series {
+                    label: "profile (others re-optimised)",
+                    color: GREEN,
+                    points: e.profiled.iter().map(|p| (p.0, p.2.min(CLIP))).collect(),
+                });
+                zoom.push(Series {
+                    label: "profile's 2σ level",
+                    color: CYAN,
+                    points: vec![(near.0, 4.0 * e.level), (near.1, 4.0 * e.level)],
+                });
+            }
+            if zoom[0].points.len() >= 2 || !e.profiled.is_empty() {
                 panel(
                     &panels[(2 * row + 1) * cols + col],
-                    &format!("{} near the fit (± 3σ)", v.name),
+                    &format!("{} near the fit", v.name),
                     &x_label,
                     "Δχ² from the fit (dimensionless)",
                     &zoom,

@@ -22,9 +22,9 @@ pub enum Kind {
     Joint(usize),
     /// Forward speed v_t (mm/s).
     Speed,
-    /// The centre of mass's path (mm): measured as displacement from the
-    /// window's first sample, simulated placed so that its mean over the
-    /// window is the measured path's (`Trace::com_shift`).
+    /// The centre of mass's path (mm, or px in a pixel record): compared
+    /// after the best transform of the simulated path into the record's
+    /// frame (`com_frame`, [`super::frame`]).
     Com,
     /// Joint j's muscle length on a side (index into [`SIDE_NAMES`]), mm:
     /// anchor to junction. Both actuators have it.
@@ -130,6 +130,21 @@ impl Kind {
         out + &format!(", for joint J = {j}")
     }
 
+    /// Every signal a robot of `joints` joints on `actuator` has.
+    pub fn all(joints: usize, actuator: Actuator) -> impl Iterator<Item = Kind> {
+        let per_joint = (1..=joints).flat_map(move |j| {
+            let mut k = vec![Kind::Joint(j)];
+            for s in 0..2 {
+                k.extend([Kind::Muscle(j, s), Kind::Spring(j, s)]);
+                if actuator == Actuator::Pneumatic {
+                    k.push(Kind::Pressure(j, s));
+                }
+            }
+            k
+        });
+        [Kind::Speed, Kind::Com].into_iter().chain(per_joint)
+    }
+
     /// Only the pneumatic actuator has this signal.
     pub fn pneumatic_only(self) -> bool {
         matches!(self, Kind::Pressure(..))
@@ -163,18 +178,28 @@ impl Kind {
         }
     }
 
+    /// Whether the file gives it in its length unit (`length_unit`).
+    pub fn is_length(self) -> bool {
+        matches!(
+            self,
+            Kind::Speed | Kind::Com | Kind::Muscle(..) | Kind::Spring(..)
+        )
+    }
+
     /// The names of the columns it is read from (before `columns` maps
-    /// them to the file's headers): `phi1_deg`, `lm1_right_mm`, `p2_left_kpa`,
-    /// `cm_x_mm` and `cm_y_mm`.
-    pub fn columns(self, layout: &Layout) -> Vec<String> {
+    /// them to the file's headers), lengths in `length` (`mm` or `px`):
+    /// `phi1_deg`, `lm1_right_mm`, `p2_left_kpa`, `vt_mm_s`, `cm_x_mm` and
+    /// `cm_y_mm` (`cm_x_px` …).
+    pub fn columns(self, layout: &Layout, length: &str) -> Vec<String> {
         let side = |prefix: &str, j: usize, s: usize| {
             let unit = PER_SIDE.iter().find(|p| p.0 == prefix).map_or("", |p| p.1);
+            let unit = if unit == "mm" { length } else { unit };
             format!("{prefix}{j}_{}_{unit}", SIDE_NAMES[s])
         };
         match self {
             Kind::Joint(j) => vec![layout.joint_name(j)],
-            Kind::Speed => vec!["vt_mm_s".into()],
-            Kind::Com => vec!["cm_x_mm".into(), "cm_y_mm".into()],
+            Kind::Speed => vec![format!("vt_{length}_s")],
+            Kind::Com => vec![format!("cm_x_{length}"), format!("cm_y_{length}")],
             Kind::Muscle(j, s) => vec![side("lm", j, s)],
             Kind::Spring(j, s) => vec![side("ls", j, s)],
             Kind::Pressure(j, s) => vec![side("p", j, s)],
@@ -199,9 +224,12 @@ mod tests {
             angle_unit: "deg",
             columns: Vec::new(),
         };
-        assert_eq!(Kind::Muscle(1, 0).columns(&layout), ["lm1_right_mm"]);
-        assert_eq!(Kind::Spring(2, 1).columns(&layout), ["ls2_left_mm"]);
-        assert_eq!(Kind::Pressure(1, 1).columns(&layout), ["p1_left_kpa"]);
+        assert_eq!(Kind::Muscle(1, 0).columns(&layout, "mm"), ["lm1_right_mm"]);
+        assert_eq!(Kind::Spring(2, 1).columns(&layout, "mm"), ["ls2_left_mm"]);
+        assert_eq!(Kind::Pressure(1, 1).columns(&layout, "mm"), ["p1_left_kpa"]);
+        assert_eq!(Kind::Com.columns(&layout, "px"), ["cm_x_px", "cm_y_px"]);
+        assert_eq!(Kind::Speed.columns(&layout, "px"), ["vt_px_s"]);
+        assert_eq!(Kind::Muscle(2, 0).columns(&layout, "px"), ["lm2_right_px"]);
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! known parameters, with Gaussian noise, in a messy layout (`;`, decimal
 //! commas, a units row, a gap). The shipped example and the fit tests use it.
 
-use super::Trace;
+use super::{Trace, Transform};
 use crate::rng::Rng;
 use crate::scenario::Scenario;
 
@@ -34,6 +34,20 @@ pub fn experiment_csv(
     seed: u64,
     gap: std::ops::Range<usize>,
 ) -> Option<String> {
+    experiment_csv_seen(truth, dt, noise, seed, gap, Transform::IDENTITY)
+}
+
+/// [`experiment_csv`] as a camera sees it: the centre of mass written as
+/// `camera.apply(model mm)` (the camera's origin, axes and, with a scale,
+/// pixels). Same seed, same noisy path, only seen from elsewhere.
+pub fn experiment_csv_seen(
+    truth: &Scenario,
+    dt: f64,
+    noise: Noise,
+    seed: u64,
+    gap: std::ops::Range<usize>,
+    camera: Transform,
+) -> Option<String> {
     let trace = Trace::of(truth)?;
     let joints = truth.model.robot.links - 1;
     let mut rng = Rng::new(seed);
@@ -60,11 +74,12 @@ pub fn experiment_csv(
                 cell(phi, 4)
             });
         }
-        for c in 0..2 {
-            row.push(cell(
-                trace.at(t, |k| trace.com[k][c]) * 1000.0 + noise.com_mm * rng.normal(),
-                4,
-            ));
+        // Noise in the floor's frame, then seen: a moved camera sees the
+        // same noisy path.
+        let com =
+            [0, 1].map(|c| trace.at(t, |k| trace.com[k][c]) * 1000.0 + noise.com_mm * rng.normal());
+        for x in camera.apply(com) {
+            row.push(cell(x, 4));
         }
         row.push(cell(
             trace.at(t, |k| trace.vt[k]) * 1000.0 + noise.vt_mm_s * rng.normal(),

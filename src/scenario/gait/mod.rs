@@ -130,6 +130,67 @@ impl Layout {
     }
 }
 
+/// The unit suffixes a column name may end in (longest first), with the key
+/// that chooses the unit and the unit's value there.
+const UNIT_SUFFIXES: [(&str, &str, &str); 9] = [
+    ("_mm_s", "length_unit", "mm"),
+    ("_px_s", "length_unit", "px"),
+    ("_ms", "time_unit", "ms"),
+    ("_s", "time_unit", "s"),
+    ("_deg", "angle_unit", "deg"),
+    ("_rad", "angle_unit", "rad"),
+    ("_mm", "length_unit", "mm"),
+    ("_px", "length_unit", "px"),
+    ("_kpa", "", "kPa"),
+];
+
+/// A column name without its unit (`t_ms` → `t`), and the unit's entry.
+fn stem(name: &str) -> (&str, Option<(&'static str, &'static str)>) {
+    for (suffix, key, unit) in UNIT_SUFFIXES {
+        if let Some(s) = name.strip_suffix(suffix) {
+            return (s, Some((key, unit)));
+        }
+    }
+    (name, None)
+}
+
+impl Layout {
+    /// Refuses a `columns` entry whose name nothing reads (`read`: every
+    /// name the study reads). One that is a read name in another unit (`t_s`
+    /// with `time_unit = "ms"`) says which name to write.
+    pub fn check_read(
+        &self,
+        source: &Source,
+        table: &toml_edit::Table,
+        read: &[String],
+    ) -> Result<(), ConfigError> {
+        for (k, header) in &self.columns {
+            if read.iter().any(|r| r == k) {
+                continue;
+            }
+            let (k_stem, k_unit) = stem(k);
+            let twin = read.iter().find(|r| stem(r).0 == k_stem);
+            let why = match (twin, k_unit) {
+                (Some(r), Some((_, ku))) => match stem(r).1 {
+                    Some((key, ru)) if !key.is_empty() => format!(
+                        "`columns.{k}` maps a column in {ku}, but with `{key} = \"{ru}\"` this study reads `{r}`: write `{r} = \"{header}\"`, or set `{key} = \"{ku}\"`"
+                    ),
+                    _ => format!("`columns.{k}` maps a column in {ku}, but this study reads `{r}`: write `{r} = \"{header}\"`"),
+                },
+                _ => format!(
+                    "`columns.{k}` names nothing this study reads; it reads {}",
+                    read.iter()
+                        .map(|r| format!("`{r}`"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            };
+            return Err(source.error(table, "columns", why));
+        }
+        Ok(())
+    }
+}
+
 /// Reads the options shared by a gait and an experiment from `table`
 /// (`time_unit`, `angle_unit`, `columns`), checking each.
 pub fn layout(source: &Source, table: &toml_edit::Table) -> Result<Layout, ConfigError> {
@@ -279,6 +340,9 @@ pub fn parse(
     let at_file = |m: String| ConfigError::at(file.display().to_string(), None, m);
     let data = Table::read(&file)?;
     let joints = layout.joints(&data);
+    let mut read = vec![layout.time_name()];
+    read.extend((1..=joints.max(1)).map(|j| layout.joint_name(j)));
+    layout.check_read(source, table, &read)?;
     let Record { t, phi, mut notes } = layout.read(&data, joints)?;
     let t: Vec<f64> = t.iter().map(|x| x - t[0]).collect();
     let fourier = Fourier::fit(&t, &phi, harmonics, repeat, period).map_err(at_file)?;
