@@ -18,22 +18,11 @@ use std::time::Instant;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
-use pamsnake::fit::{residuals, FitStudy, Kind, Trace};
+use pamsnake::fit::FitStudy;
 
 /// √a_i r_i, as the fit weighs them.
 fn weighted(study: &FitStudy, x: &[f64]) -> Option<Vec<f64>> {
-    let (s, offset) = study.simulated_at(x)?;
-    let trace = Trace::of(&s)?;
-    let r = residuals(&study.experiment, &trace, offset);
-    let total: f64 = study.experiment.signals.iter().map(|s| s.weight).sum();
-    let a = study.experiment.signals.iter().flat_map(|s| {
-        let per = if s.kind == Kind::Com { 2 } else { 1 };
-        std::iter::repeat_n(
-            s.weight / (s.values.len() as f64 * total),
-            s.values.len() * per,
-        )
-    });
-    Some(r.iter().zip(a).map(|(r, a)| r * a.sqrt()).collect())
+    study.weighted_residuals(x)
 }
 
 fn main() -> anyhow::Result<()> {

@@ -206,8 +206,8 @@ fn the_shipped_example_runs_and_writes_everything() {
     // μb is seen only as a lower limit (docs/fitting.md §5).
     assert_eq!(vars[2]["name"], "ground.mu_b");
     assert_eq!(vars[2]["identifiable"], false, "{}", vars[2]);
-    assert_eq!(json["transform"]["frame"], "rigid");
-    assert_eq!(json["signals"].as_array().unwrap().len(), 5);
+    assert_eq!(json["trials"][0]["transform"]["frame"], "rigid");
+    assert_eq!(json["trials"][0]["signals"].as_array().unwrap().len(), 5);
     // fitted.toml is a scenario pamsnake simulates.
     let sim = Command::new(env!("CARGO_BIN_EXE_pamsnake"))
         .arg("simulate")
@@ -392,7 +392,7 @@ fn a_record_in_the_cameras_frame_gives_the_aligned_records_estimates() {
     // The reported transform is the camera's composed with the aligned
     // record's own (the fitted robot's heading and origin are not the
     // truth's exactly), to rounding.
-    let (a, t) = (aligned.transform.unwrap(), moved.transform.unwrap());
+    let (a, t) = (aligned.transforms[0].unwrap(), moved.transforms[0].unwrap());
     assert!(
         (t.rotation - a.rotation - camera.rotation).abs() < 2e-4,
         "{t:?} {a:?}"
@@ -415,7 +415,7 @@ fn a_record_in_the_cameras_frame_gives_the_aligned_records_estimates() {
     // weakly determined by a short path (here it trades against the
     // robot's travel: docs/fitting.md §1), so only its report is checked.
     let (s, fitted) = seen_fit(px, "px", "length_unit = \"px\"\n");
-    let t = fitted.transform.unwrap();
+    let t = fitted.transforms[0].unwrap();
     assert!(t.scale.is_finite() && t.scale > 0.0, "{t:?}");
     let text = fit::report::summary(&s, &fitted);
     assert!(text.contains("centre of mass frame (scaled)"), "{text}");
@@ -430,4 +430,149 @@ fn a_record_in_the_cameras_frame_gives_the_aligned_records_estimates() {
         com(&shifted),
         com(&moved)
     );
+}
+
+/// Writes the two-trial study of the robot `truth` (3 links, μn 0.6, μf 0.07)
+/// filmed at 0.5 and 1 Hz; `slow_hz` is the frequency the study's `slow`
+/// trial claims (0.5 when right), `variables` the fit's; the study is
+/// `dir/NAME.toml`.
+fn two_trials(dir: &Path, slow_hz: f64, variables: &str, name: &str) -> String {
+    let truth = "[robot]\nlinks = 3\n[ground]\nmu_n = 0.6\nmu_f = 0.07\n[sim]\nduration_s = 2.0\nsettle_s = 0.5\n";
+    for (name, hz, seed) in [("slow", 0.5, 7), ("fast", 1.0, 6)] {
+        let p = dir.join(format!("truth-{name}.toml"));
+        std::fs::write(&p, format!("{truth}[gait]\nfrequency_hz = {hz}\n")).unwrap();
+        let t = Scenario::load(Some(&p), &[]).unwrap().scenario;
+        let csv = experiment_csv(&t, 0.04, NOISE, seed, 0..0).unwrap();
+        std::fs::write(dir.join(format!("{name}.csv")), csv).unwrap();
+    }
+    let columns = "columns = { t_s = \"Time\", phi1_deg = \"Angle 1\", phi2_deg = \"Angle 2\", cm_x_mm = \"CoM x\", cm_y_mm = \"CoM y\", vt_mm_s = \"Speed\" }\nsignals = { phi1 = 1.0, phi2 = 1.0, com = 1.0 }\nwindow_s = [0.5, 1.9]";
+    let text = format!(
+        "[robot]\nlinks = 3\n[sim]\nduration_s = 2.0\nsettle_s = 0.5\n\
+         [[experiment]]\nname = \"slow\"\nfile = \"slow.csv\"\nset = {{ \"gait.frequency_hz\" = {slow_hz} }}\n{columns}\n\
+         [[experiment]]\nname = \"fast\"\nfile = \"fast.csv\"\nweight = 2.0\nset = {{ \"gait.frequency_hz\" = 1.0 }}\n{columns}\n\
+         [fit]\npopulation = 6\ngenerations = 4\nstarts = 2\nuncertainty = \"linear\"\n[fit.variables]\n{variables}\n"
+    );
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
+}
+
+/// Several trials: each `[[experiment]]` is simulated with its own keys
+/// (`set`: here its gait frequency) and compared at its own samples; the
+/// shared variables are fitted to all of them, weighted per trial, with
+/// residuals and figures per trial and a clock offset per trial.
+#[test]
+fn two_trials_at_two_frequencies_are_fitted_jointly() {
+    let dir = tempfile::tempdir().unwrap();
+    let vars = "\"ground.mu_n\" = [0.2, 1.2]\n\"ground.mu_f\" = [0.01, 0.2]";
+    let path = two_trials(dir.path(), 0.5, vars, "study");
+    let s = FitStudy::load(Path::new(&path), &[]).unwrap();
+    assert_eq!(s.trials.len(), 2);
+    assert_eq!(s.trials[1].weight, 2.0);
+    // At the truth each trial meets its record to the noise (0.3° on angles)…
+    let (_, m) = s.evaluate(&[0.6, 0.07]).unwrap();
+    for (i, rms) in m.per_signal.iter().enumerate().filter(|(i, _)| i % 3 != 2) {
+        assert!(
+            (0.2..0.45).contains(rms),
+            "signal {i}: {rms}° at the truth; {:?}",
+            m.per_signal
+        );
+    }
+    // …and the weights combine: M² = (1·M_slow² + 2·M_fast²)/3.
+    let want = ((m.per_trial[0].powi(2) + 2.0 * m.per_trial[1].powi(2)) / 3.0).sqrt();
+    assert!((m.total - want).abs() < 1e-12 * want);
+    // A trial simulated at the wrong frequency does not: `set` is per trial.
+    let wrong =
+        FitStudy::load(Path::new(&two_trials(dir.path(), 1.0, vars, "wrong")), &[]).unwrap();
+    let (_, w) = wrong.evaluate(&[0.6, 0.07]).unwrap();
+    assert!(
+        w.per_trial[0] > 5.0 * m.per_trial[0],
+        "{:?} {:?}",
+        w.per_trial,
+        m.per_trial
+    );
+    assert!((w.per_trial[1] - m.per_trial[1]).abs() < 1e-12);
+    // The joint fit, by the command: both trials' outputs, and fit.json.
+    let out = dir.path().join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_pamsnake"))
+        .args(["fit", &path, "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{}\n{text}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for f in [
+        "residuals-slow.csv",
+        "residuals-fast.csv",
+        "fit-slow.png",
+        "fit-fast.png",
+        "fit.json",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    assert!(
+        text.contains("slow/phi1") && text.contains("fast/all"),
+        "{text}"
+    );
+    assert!(
+        text.contains("centre of mass frame of trial fast"),
+        "{text}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("fit.json")).unwrap()).unwrap();
+    let trials = json["trials"].as_array().unwrap();
+    assert_eq!(trials.len(), 2);
+    assert_eq!(trials[0]["name"], "slow");
+    assert_eq!(trials[0]["set"]["gait.frequency_hz"], 0.5);
+    assert_eq!(trials[1]["signals"].as_array().unwrap().len(), 3);
+    for (v, truth) in json["variables"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip([0.6, 0.07])
+    {
+        let (x, sd) = (
+            v["estimate"].as_f64().unwrap(),
+            v["sigma"].as_f64().unwrap(),
+        );
+        assert!((x - truth).abs() < 3.0 * sd, "{v}");
+    }
+    // Each trial's clock is its own variable, named by the trial.
+    let with_offset = format!("{vars}\n\"experiment.fast.offset_s\" = [-0.05, 0.05]");
+    let s = FitStudy::load(
+        Path::new(&two_trials(dir.path(), 0.5, &with_offset, "offset")),
+        &[],
+    )
+    .unwrap();
+    assert_eq!(s.variables[2].trial, 1);
+    assert_eq!(s.offsets_at(&[0.6, 0.07, 0.02]), vec![0.0, 0.02]);
+    let refused = [
+        (
+            format!("{vars}\n\"experiment.offset_s\" = [-0.05, 0.05]"),
+            "with several trials, name the one whose clock is fitted: `experiment.slow.offset_s`, `experiment.fast.offset_s`",
+        ),
+        (
+            format!("{vars}\n\"experiment.medium.offset_s\" = [-0.05, 0.05]"),
+            "no trial is named `medium`; the trials are `slow`, `fast`",
+        ),
+        (
+            format!("{vars}\n\"gait.frequency_hz\" = [0.4, 1.2]"),
+            "trial `slow` sets `gait.frequency_hz`, which is also a fit variable",
+        ),
+    ];
+    for (v, want) in refused {
+        let e = FitStudy::load(Path::new(&two_trials(dir.path(), 0.5, &v, "refused")), &[])
+            .unwrap_err();
+        assert!(e.to_string().contains(want), "{e}");
+    }
+    let twice = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("name = \"fast\"", "name = \"slow\"");
+    std::fs::write(&path, twice).unwrap();
+    let e = FitStudy::load(Path::new(&path), &[]).unwrap_err();
+    assert!(e.to_string().contains("two trials are named `slow`"), "{e}");
 }

@@ -141,9 +141,9 @@ fn a_simulated_trajectory_read_as_the_experiment_is_matched_side_by_side() {
         let path = dir.path().join("study.toml");
         std::fs::write(&path, &text).unwrap();
         let s = FitStudy::load(&path, &[]).unwrap();
-        assert_eq!(s.experiment.signals.len(), if pressures { 12 } else { 8 });
+        assert_eq!(s.trials[0].experiment.signals.len(), if pressures { 12 } else { 8 });
         let (_, m) = s.evaluate(&s.start_values()).unwrap();
-        for (sig, rms) in s.experiment.signals.iter().zip(&m.per_signal) {
+        for (sig, rms) in s.trials[0].experiment.signals.iter().zip(&m.per_signal) {
             assert!(*rms < 1e-9, "{}: RMS {rms} {}", sig.name, sig.unit());
             // Every signal moves: a match of constants would prove nothing.
             let (lo, hi) = sig.values.iter().fold((f64::MAX, f64::MIN), |(a, b), v| {
@@ -162,7 +162,7 @@ fn a_simulated_trajectory_read_as_the_experiment_is_matched_side_by_side() {
         std::fs::write(&path, &swapped).unwrap();
         let s = FitStudy::load(&path, &[]).unwrap();
         let (_, m) = s.evaluate(&s.start_values()).unwrap();
-        for (sig, rms) in s.experiment.signals.iter().zip(&m.per_signal) {
+        for (sig, rms) in s.trials[0].experiment.signals.iter().zip(&m.per_signal) {
             // Well above the synthetic records' noise (0.3 mm, 2 kPa).
             let least = if sig.unit() == "kPa" { 20.0 } else { 0.5 };
             assert!(*rms > least, "{} swapped: RMS {rms} {}", sig.name, sig.unit());

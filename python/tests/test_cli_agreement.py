@@ -180,7 +180,7 @@ def test_fit_returns_what_fit_json_holds(cli, tmp_path):
         lo, hi = v["interval"]["two_sigma"]
         assert lo <= v["estimate"] <= hi
         assert f"{v['estimate']:.5f}" in summary
-    assert r["transform"]["frame"] == "rigid"
+    assert r["trials"][0]["transform"]["frame"] == "rigid"
     assert r["command"][:2] == ["pamsnake", "fit"]
     with pytest.raises(pamsnake.ConfigError, match="names nothing this study reads"):
         study.write_text(text.replace("cm_x_mm", "cm_q_mm"))

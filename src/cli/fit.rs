@@ -63,21 +63,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         report::fitted_toml(&study, &result).as_bytes(),
     )
     .context("writing fitted.toml")?;
-    report::write_residuals(&out("residuals.csv"), &study, &result)
-        .context("writing residuals.csv")?;
+    let mut written = vec!["fitted.toml".to_string(), "fit.json".to_string()];
+    for i in 0..study.trials.len() {
+        let name = report::trial_file(&study, i, "residuals", "csv");
+        report::write_residuals(&out(&name), &study, &result, i)
+            .with_context(|| format!("writing {name}"))?;
+        written.push(name);
+    }
     let json = fit::json::fit_json(&study, &result, &command(&args));
     crate::store::write_json(&args.out, "fit.json", &json).map_err(anyhow::Error::msg)?;
-    if result.trace.t.is_empty() {
+    written.push("summary.txt".into());
+    if result.traces.iter().any(|t| t.t.is_empty()) {
         anyhow::bail!("the best point found does not simulate: no figures drawn");
     }
-    report::overlay_figure(&out("fit.png"), &study, &result)
-        .map_err(|e| anyhow::anyhow!("drawing fit.png: {e}"))?;
+    for i in 0..study.trials.len() {
+        let name = report::trial_file(&study, i, "fit", "png");
+        report::overlay_figure(&out(&name), &study, &result, i)
+            .map_err(|e| anyhow::anyhow!("drawing {name}: {e}"))?;
+        written.push(name);
+    }
     report::profile_figure(&out("profiles.png"), &study, &result)
         .map_err(|e| anyhow::anyhow!("drawing profiles.png: {e}"))?;
-    outln!(
-        "wrote {}/{{fitted.toml, fit.json, residuals.csv, summary.txt, fit.png, profiles.png}}",
-        args.out.display()
-    );
+    written.push("profiles.png".into());
+    outln!("wrote {}/{{{}}}", args.out.display(), written.join(", "));
     if result.worse_than_start {
         return Err(NotImproved(not_improved(&args, &result)).into());
     }

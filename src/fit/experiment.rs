@@ -54,8 +54,8 @@ pub struct Experiment {
 /// The pseudo-key of the experiment's time offset among fit variables.
 pub const OFFSET_KEY: &str = "experiment.offset_s";
 
-/// Keys `[experiment]` accepts.
-const KEYS: [&str; 11] = [
+/// Keys `[experiment]` accepts (a trial's add [`super::trial::TRIAL_KEYS`]).
+pub const KEYS: [&str; 11] = [
     "file",
     "columns",
     "time_unit",
@@ -160,21 +160,15 @@ fn frame_keys(
 }
 
 impl Experiment {
-    /// Reads `[experiment]` of `source`; `joints` is the robot's N − 1 and
-    /// `actuator` its actuator (pressures exist only with the pneumatic one).
-    pub fn parse(source: &Source, joints: usize, actuator: Actuator) -> Result<Self, ConfigError> {
-        let root = source.root();
-        let table = root
-            .get("experiment")
-            .and_then(|i| i.as_table())
-            .ok_or_else(|| {
-                ConfigError::at(
-                    &source.origin,
-                    None,
-                    "a fit needs an [experiment] table with `file = \"…csv\"`",
-                )
-            })?;
-        known_keys(source, table, "experiment", &KEYS)?;
+    /// Reads the experiment table `table` of `source` (its keys already
+    /// checked); `joints` is the robot's N − 1 and `actuator` its actuator
+    /// (pressures exist only with the pneumatic one).
+    pub fn parse(
+        source: &Source,
+        table: &toml_edit::Table,
+        joints: usize,
+        actuator: Actuator,
+    ) -> Result<Self, ConfigError> {
         let file = table.get("file").and_then(|v| v.as_str()).ok_or_else(|| {
             ConfigError::at(
                 &source.origin,

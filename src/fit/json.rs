@@ -1,8 +1,9 @@
 //! `fit.json`: what the summary says, for programs (Python's
 //! `pamsnake.fit` returns it): per variable the start, the estimate, every
-//! interval computed and why it is or is not identifiable; per signal the
-//! misfit and the estimated noise; the camera frame's transform; the polish's
-//! starts; the command, version and cost.
+//! interval computed and why it is or is not identifiable; per trial its
+//! file, keys, offset, misfit, camera transform and per signal the misfit
+//! and the estimated noise; the polish's starts; the command, version and
+//! cost.
 
 use serde_json::{json, Value};
 
@@ -25,7 +26,6 @@ fn points(p: &[(f64, f64, f64)]) -> Value {
 
 /// The document; `command` is the command line that ran the fit.
 pub fn fit_json(study: &FitStudy, r: &FitResult, command: &[String]) -> Value {
-    let exp = &study.experiment;
     let variables: Vec<Value> = study
         .variables
         .iter()
@@ -54,37 +54,75 @@ pub fn fit_json(study: &FitStudy, r: &FitResult, command: &[String]) -> Value {
             })
         })
         .collect();
-    let signals: Vec<Value> = exp
-        .signals
+    let mut k = 0;
+    let trials: Vec<Value> = study
+        .trials
         .iter()
         .enumerate()
-        .map(|(i, s)| {
+        .map(|(i, t)| {
+            let exp = &t.experiment;
+            let signals: Vec<Value> = exp
+                .signals
+                .iter()
+                .map(|s| {
+                    let v = json!({
+                        "name": s.name,
+                        "weight": s.weight,
+                        "unit": s.unit(),
+                        "samples": s.values.len(),
+                        "misfit_start": r.start_misfit.as_ref().map(|m| finite(m.per_signal[k])),
+                        "misfit": finite(r.misfit.per_signal[k]),
+                        "noise": finite(r.noise[k]),
+                    });
+                    k += 1;
+                    v
+                })
+                .collect();
+            let com_unit = exp
+                .signals
+                .iter()
+                .find(|s| s.kind == Kind::Com)
+                .map_or("mm", |s| s.unit());
+            let transform = r.transforms[i].map(|t| {
+                json!({
+                    "frame": exp.frame.name(),
+                    "rotation_deg": t.rotation.to_degrees(),
+                    "scale_per_mm": t.scale,
+                    "shift": t.shift,
+                    "unit": com_unit,
+                    "meaning": "record = scale · R(rotation) · model + shift; the model's x axis is the robot's start heading",
+                })
+            });
+            let set: serde_json::Map<String, Value> = t
+                .overrides
+                .iter()
+                .map(|o| {
+                    let v = match o.value {
+                        crate::scenario::Value::Number(x) => finite(x),
+                        crate::scenario::Value::Name(n) => json!(n),
+                        crate::scenario::Value::Auto => json!("auto"),
+                        crate::scenario::Value::Recorded(g) => json!(g.file.display().to_string()),
+                    };
+                    (o.key.path(), v)
+                })
+                .collect();
             json!({
-                "name": s.name,
-                "weight": s.weight,
-                "unit": s.unit(),
-                "samples": s.values.len(),
-                "misfit_start": r.start_misfit.as_ref().map(|m| finite(m.per_signal[i])),
-                "misfit": finite(r.misfit.per_signal[i]),
-                "noise": finite(r.noise[i]),
+                "name": t.name,
+                "file": exp.file.display().to_string(),
+                "weight": t.weight,
+                "set": set,
+                "window_s": exp.window,
+                "samples": exp.t.len(),
+                "offset_s": r.offsets[i],
+                "length_unit": exp.length_unit,
+                "px_per_mm": exp.px_per_mm,
+                "misfit_start": r.start_misfit.as_ref().map(|m| finite(m.per_trial[i])),
+                "misfit": finite(r.misfit.per_trial[i]),
+                "signals": signals,
+                "transform": transform,
             })
         })
         .collect();
-    let com_unit = exp
-        .signals
-        .iter()
-        .find(|s| s.kind == Kind::Com)
-        .map_or("mm", |s| s.unit());
-    let transform = r.transform.map(|t| {
-        json!({
-            "frame": exp.frame.name(),
-            "rotation_deg": t.rotation.to_degrees(),
-            "scale_per_mm": t.scale,
-            "shift": t.shift,
-            "unit": com_unit,
-            "meaning": "record = scale · R(rotation) · model + shift; the model's x axis is the robot's start heading",
-        })
-    });
     let starts: Vec<Value> = r
         .starts
         .iter()
@@ -109,23 +147,14 @@ pub fn fit_json(study: &FitStudy, r: &FitResult, command: &[String]) -> Value {
         "version": env!("CARGO_PKG_VERSION"),
         "command": command,
         "study": study.origin,
-        "experiment": {
-            "file": exp.file.display().to_string(),
-            "window_s": exp.window,
-            "samples": exp.t.len(),
-            "offset_s": r.offset,
-            "length_unit": exp.length_unit,
-            "px_per_mm": exp.px_per_mm,
-        },
         "uncertainty": study.settings.uncertainty.name(),
         "tolerance": study.settings.tolerance,
         "variables": variables,
-        "signals": signals,
         "misfit": {
             "start": r.start_misfit.as_ref().map(|m| finite(m.total)),
             "fitted": finite(r.misfit.total),
         },
-        "transform": transform,
+        "trials": trials,
         "starts": starts,
         "lower_misfits": lower,
         "worse_than_start": r.worse_than_start,

@@ -16,7 +16,9 @@ pub mod json;
 pub mod polish;
 pub mod report;
 pub mod signals;
+pub mod study;
 pub mod synthetic;
+pub mod trial;
 pub mod uncertainty;
 pub mod variables;
 
@@ -24,361 +26,16 @@ use rayon::prelude::*;
 
 pub use experiment::{Experiment, FrameKind, Kind, Signal, Trace, Transform, OFFSET_KEY};
 pub use polish::{Polished, Stop};
+pub use study::{residuals, FitStudy, Misfit, Settings, DEFAULT_TOLERANCE};
+pub use trial::Trial;
 pub use uncertainty::{Interval, Method};
 pub use variables::Variable;
 
-use crate::scenario::{ConfigError, Scenario, Setting, Source};
+use crate::scenario::Scenario;
 use crate::search::{cmaes::CmaEs, de::DifferentialEvolution, Fitness, Optimizer};
-
-/// How the search runs (`[fit]`).
-#[derive(Clone, Debug)]
-pub struct Settings {
-    /// "cmaes" (default) or "de".
-    pub optimizer: &'static str,
-    /// Designs per generation (default 12).
-    pub population: usize,
-    /// Generations (default 20).
-    pub generations: usize,
-    /// Most Levenberg–Marquardt iterations per start (default 30; 0: no
-    /// polish). Each start stops earlier once it has converged.
-    pub polish: usize,
-    /// How many distinct good points of the search are polished (default 3).
-    pub starts: usize,
-    /// Points of each variable's misfit slice (default 21).
-    pub profile_points: usize,
-    /// The stiff integrator's `rtol` and `atol` for every simulation of the
-    /// fit (default 1e-8; the scenario's own where they are tighter). The
-    /// fitted scenario keeps the scenario's own tolerances.
-    pub tolerance: f64,
-    pub seed: u64,
-    /// The interval reported as the fit's own (default: profile).
-    pub uncertainty: Method,
-    /// Refits of the parametric bootstrap (default 40).
-    pub bootstrap: usize,
-}
-
-impl Default for Settings {
-    fn default() -> Self {
-        Self {
-            optimizer: "cmaes",
-            population: 12,
-            generations: 20,
-            polish: 30,
-            starts: 3,
-            profile_points: 21,
-            tolerance: DEFAULT_TOLERANCE,
-            seed: 1,
-            uncertainty: Method::Profile,
-            bootstrap: 40,
-        }
-    }
-}
-
-/// The fit's integrator tolerance (docs/fitting.md: at the default 1e-6 the
-/// residuals jump by ~1e-5 between neighbouring parameter values as the
-/// adaptive steps change, at 1e-8 by ~1e-9, for 10–20% more time).
-pub const DEFAULT_TOLERANCE: f64 = 1e-8;
 
 /// Two starts of the polish are distinct when this far apart (unit coordinates, Euclidean).
 const SEPARATION: f64 = 0.1;
-
-/// A scenario, an experiment and what to fit.
-#[derive(Clone, Debug)]
-pub struct FitStudy {
-    pub origin: String,
-    pub base: Vec<Setting>,
-    pub start: Scenario,
-    pub experiment: Experiment,
-    pub variables: Vec<Variable>,
-    pub settings: Settings,
-    pub warnings: Vec<String>,
-}
-
-const FIT_KEYS: [&str; 11] = [
-    "variables",
-    "uncertainty",
-    "bootstrap",
-    "optimizer",
-    "population",
-    "generations",
-    "polish",
-    "starts",
-    "profile_points",
-    "tolerance",
-    "seed",
-];
-
-impl FitStudy {
-    /// The variables' values at `u`, their unit-box coordinates.
-    pub fn to_x(&self, u: &[f64]) -> Vec<f64> {
-        self.variables
-            .iter()
-            .zip(u)
-            .map(|(v, &ui)| v.value(ui))
-            .collect()
-    }
-
-    /// Reads a study file; `overrides` are `--set section.key=value`.
-    pub fn load(path: &std::path::Path, overrides: &[String]) -> Result<Self, ConfigError> {
-        let source = Source::read(path)?;
-        Self::from_source(&source, overrides)
-    }
-
-    pub fn from_source(source: &Source, overrides: &[String]) -> Result<Self, ConfigError> {
-        let mut base = Scenario::settings(source, &["experiment", "fit"])?;
-        for o in overrides {
-            base.push(Setting::parse_override(o)?);
-        }
-        let loaded = Scenario::build(&base)?;
-        let start = loaded.scenario;
-        let mut warnings = loaded.warnings;
-        let experiment =
-            Experiment::parse(source, start.model.robot.links - 1, start.model.actuator)?;
-        warnings.extend(experiment.notes.iter().cloned());
-        let fit = source
-            .root()
-            .get("fit")
-            .and_then(|i| i.as_table())
-            .ok_or_else(|| {
-                ConfigError::at(
-                    &source.origin,
-                    None,
-                    "a fit needs [fit.variables], e.g. \"ground.mu_f\" = [0.01, 0.2]",
-                )
-            })?;
-        experiment::known_keys(source, fit, "fit", &FIT_KEYS)?;
-        let mut settings = Settings::default();
-        for (k, item) in fit.iter() {
-            if k == "variables" {
-                continue;
-            }
-            if k == "optimizer" {
-                settings.optimizer = match item.as_str() {
-                    Some("cmaes") => "cmaes",
-                    Some("de") => "de",
-                    _ => {
-                        return Err(source.error(
-                            fit,
-                            k,
-                            "`fit.optimizer` must be \"cmaes\" or \"de\"",
-                        ))
-                    }
-                };
-                continue;
-            }
-            if k == "uncertainty" {
-                settings.uncertainty = item.as_str().and_then(Method::parse).ok_or_else(|| {
-                    source.error(
-                        fit,
-                        k,
-                        format!(
-                            "`fit.uncertainty` must be one of {}",
-                            Method::NAMES.map(|n| format!("\"{n}\"")).join(", ")
-                        ),
-                    )
-                })?;
-                continue;
-            }
-            if k == "tolerance" {
-                settings.tolerance = item
-                    .as_value()
-                    .and_then(crate::scenario::number)
-                    .filter(|x| *x >= 1e-14 && *x <= 1e-3)
-                    .ok_or_else(|| {
-                        source.error(
-                            fit,
-                            k,
-                            "`fit.tolerance` must be a number from 1e-14 to 1e-3 (the integrator's rtol and atol during the fit)",
-                        )
-                    })?;
-                continue;
-            }
-            let n = item
-                .as_integer()
-                .filter(|n| *n >= 0 && *n <= 100_000)
-                .ok_or_else(|| {
-                    source.error(
-                        fit,
-                        k,
-                        format!("`fit.{k}` must be a whole number from 0 to 100000"),
-                    )
-                })? as usize;
-            let least = match k {
-                "population" => 4,
-                "starts" => 1,
-                "profile_points" => 3,
-                "bootstrap" => 8,
-                _ => 0,
-            };
-            if n < least {
-                return Err(source.error(
-                    fit,
-                    k,
-                    format!("`fit.{k}` must be at least {least}, not {n}"),
-                ));
-            }
-            match k {
-                "population" => settings.population = n,
-                "generations" => settings.generations = n,
-                "polish" => settings.polish = n,
-                "starts" => settings.starts = n,
-                "profile_points" => settings.profile_points = n,
-                "bootstrap" => settings.bootstrap = n,
-                _ => settings.seed = n as u64,
-            }
-        }
-        let variables = variables::parse(source, fit, &base, &start)?;
-        // Every simulated sample must lie inside the simulated span.
-        let (olo, ohi) = variables
-            .iter()
-            .find(|v| v.key.is_none())
-            .map(|v| (v.lo, v.hi))
-            .unwrap_or((experiment.offset, experiment.offset));
-        let first = experiment.t[0] - experiment.t_first + olo;
-        let last = experiment.t[experiment.t.len() - 1] - experiment.t_first + ohi;
-        if first < 0.0 || last > start.sim.duration + 1e-9 {
-            return Err(ConfigError::at(
-                &source.origin,
-                None,
-                format!(
-                    "the window maps to simulated times [{first}, {last}] s, outside the simulation [0, {}] s: move `window_s` or `offset_s`, or lengthen `sim.duration_s`",
-                    start.sim.duration
-                ),
-            ));
-        }
-        Ok(Self {
-            origin: source.origin.clone(),
-            base,
-            start,
-            experiment,
-            variables,
-            settings,
-            warnings,
-        })
-    }
-
-    /// The start's value of each variable (file units).
-    pub fn start_values(&self) -> Vec<f64> {
-        self.variables
-            .iter()
-            .map(|v| match v.key {
-                Some(k) => match (k.read)(&self.start) {
-                    crate::scenario::Value::Number(x) => x,
-                    _ => f64::NAN,
-                },
-                None => self.experiment.offset,
-            })
-            .collect()
-    }
-
-    /// The scenario and offset at `x` (file units); None if it is invalid.
-    pub fn scenario_at(&self, x: &[f64]) -> Option<(Scenario, f64)> {
-        let mut settings = self.base.clone();
-        let mut offset = self.experiment.offset;
-        for (v, &xi) in self.variables.iter().zip(x) {
-            match v.key {
-                Some(k) => settings.push(Setting::new(k, xi, "fit")),
-                None => offset = xi,
-            }
-        }
-        let s = Scenario::assemble(&settings);
-        s.validate().ok()?;
-        Some((s, offset))
-    }
-
-    /// The scenario and offset at `x` as the fit simulates it: with the
-    /// integrator's tolerances tightened to [`Settings::tolerance`].
-    pub fn simulated_at(&self, x: &[f64]) -> Option<(Scenario, f64)> {
-        let (mut s, offset) = self.scenario_at(x)?;
-        s.sim.rtol = s.sim.rtol.min(self.settings.tolerance);
-        s.sim.atol = s.sim.atol.min(self.settings.tolerance);
-        Some((s, offset))
-    }
-
-    /// The simulation at `x` (at the fit's tolerance) and its misfit; None
-    /// when it is invalid or fails.
-    pub fn evaluate(&self, x: &[f64]) -> Option<(Trace, Misfit)> {
-        let (s, offset) = self.simulated_at(x)?;
-        let trace = Trace::of(&s)?;
-        let misfit = Misfit::of(&self.experiment, &trace, offset);
-        misfit.total.is_finite().then_some((trace, misfit))
-    }
-
-    /// Residuals at `x`, in the misfit's weighting (`√a_i r_i`), or None.
-    fn weighted_residuals(&self, x: &[f64]) -> Option<Vec<f64>> {
-        let (s, offset) = self.simulated_at(x)?;
-        let trace = Trace::of(&s)?;
-        let r = residuals(&self.experiment, &trace, offset);
-        let out: Vec<f64> = r
-            .iter()
-            .zip(self.weights())
-            .map(|(ri, a)| ri * a.sqrt())
-            .collect();
-        out.iter().all(|v| v.is_finite()).then_some(out)
-    }
-
-    /// The weight `a_i = w_s / (n_s Σw)` of each residual, so that the
-    /// misfit is `√(Σ a_i r_i²)`.
-    fn weights(&self) -> Vec<f64> {
-        let total: f64 = self.experiment.signals.iter().map(|s| s.weight).sum();
-        self.experiment
-            .signals
-            .iter()
-            .flat_map(|s| {
-                let n = s.values.len();
-                std::iter::repeat_n(s.weight / (n as f64 * total), n * s.kind.components())
-            })
-            .collect()
-    }
-}
-
-/// The residuals `simulated − measured` of every signal, in order (file
-/// units; a centre-of-mass sample gives x then y).
-pub fn residuals(exp: &Experiment, trace: &Trace, offset: f64) -> Vec<f64> {
-    let mut out = Vec::with_capacity(exp.residual_count());
-    for s in &exp.signals {
-        let sim = trace.signal(exp, s, offset);
-        for (a, b) in sim.iter().zip(&s.values) {
-            out.push(a[0] - b[0]);
-            if s.kind == Kind::Com {
-                out.push(a[1] - b[1]);
-            }
-        }
-    }
-    out
-}
-
-/// How far a simulation is from the experiment.
-#[derive(Clone, Debug)]
-pub struct Misfit {
-    /// RMS per signal, file units (a centre-of-mass RMS is of the distance).
-    pub per_signal: Vec<f64>,
-    /// `√(Σ w_s RMS_s² / Σ w_s)`.
-    pub total: f64,
-}
-
-impl Misfit {
-    pub fn of(exp: &Experiment, trace: &Trace, offset: f64) -> Self {
-        let mut per_signal = Vec::new();
-        let (mut acc, mut wsum) = (0.0, 0.0);
-        for s in &exp.signals {
-            let sim = trace.signal(exp, s, offset);
-            let ss: f64 = sim
-                .iter()
-                .zip(&s.values)
-                .map(|(a, b)| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2))
-                .sum();
-            let ms = ss / s.values.len() as f64;
-            per_signal.push(ms.sqrt());
-            acc += s.weight * ms;
-            wsum += s.weight;
-        }
-        Self {
-            per_signal,
-            total: (acc / wsum).sqrt(),
-        }
-    }
-}
 
 /// One variable's result.
 #[derive(Clone, Debug)]
@@ -409,11 +66,12 @@ pub struct FitResult {
     pub estimates: Vec<Estimate>,
     pub start_misfit: Option<Misfit>,
     pub misfit: Misfit,
-    /// The fitted scenario (the scenario's own tolerances) and offset.
+    /// The fitted scenario (the scenario's own tolerances, no trial's keys).
     pub scenario: Scenario,
-    pub offset: f64,
-    /// The fitted simulation, at the fit's tolerance.
-    pub trace: Trace,
+    /// Per trial: the fitted time offset and simulation (at the fit's
+    /// tolerance; empty traces where the best point does not simulate).
+    pub offsets: Vec<f64>,
+    pub traces: Vec<Trace>,
     /// The fit is no better than the starting design.
     pub worse_than_start: bool,
     /// Simulations run.
@@ -423,9 +81,9 @@ pub struct FitResult {
     pub noise: Vec<f64>,
     /// The polish's starts, in the order of their search misfits.
     pub starts: Vec<Polished>,
-    /// The fitted transform of the centre of mass path into the record's
-    /// frame, if a path was measured.
-    pub transform: Option<Transform>,
+    /// Per trial, the fitted transform of the centre of mass path into the
+    /// record's frame, if a path was measured.
+    pub transforms: Vec<Option<Transform>>,
     /// Lower misfits than the fit's that a profile found: (variable, value,
     /// misfit). The fit is then not the minimum along that variable.
     pub lower: Vec<(usize, f64, f64)>,
@@ -536,42 +194,44 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
     }
     progress(&format!("polished: misfit {best:.6}"));
     let best_x = to_x(&best_u);
-    let (scenario, offset) = study
+    let scenario = study
         .scenario_at(&best_x)
-        .unwrap_or_else(|| (study.start.clone(), study.experiment.offset));
-    let (trace, misfit) = study.evaluate(&best_x).unwrap_or_else(|| {
+        .unwrap_or_else(|| study.start.clone());
+    let offsets = study.offsets_at(&best_x);
+    let (traces, misfit) = study.evaluate(&best_x).unwrap_or_else(|| {
         let failed = Misfit {
-            per_signal: vec![f64::INFINITY; study.experiment.signals.len()],
+            per_signal: vec![f64::INFINITY; study.signals().count()],
+            per_trial: vec![f64::INFINITY; study.trials.len()],
             total: f64::INFINITY,
         };
-        (Trace::default(), failed)
+        (vec![Trace::default(); study.trials.len()], failed)
     });
     sims += 1;
     // Noise per signal: the best fit's RMS with n/(n − p) for the p fitted
-    // constants (the d variables, and the centre of mass frame's).
-    let n = study.experiment.residual_count() as f64;
-    let constants = study
-        .experiment
-        .signals
-        .iter()
-        .filter(|s| s.kind == Kind::Com)
-        .count()
-        * study.experiment.frame.parameters();
-    let dof = (n - (d + constants) as f64).max(1.0);
+    // constants (the d variables, and the centre of mass frames').
+    let n = study.residual_count() as f64;
+    let dof = (n - (d + study.frame_constants()) as f64).max(1.0);
     let noise: Vec<f64> = misfit
         .per_signal
         .iter()
         .map(|r| r * (n / dof).sqrt())
         .collect();
-    let transform = study
-        .experiment
-        .signals
+    let transforms = study
+        .trials
         .iter()
-        .find(|s| s.kind == Kind::Com)
-        .filter(|_| !trace.t.is_empty())
-        .map(|s| trace.com_transform(&study.experiment, s, offset));
+        .zip(&traces)
+        .zip(&offsets)
+        .map(|((t, tr), &o)| {
+            let exp = &t.experiment;
+            exp.signals
+                .iter()
+                .find(|s| s.kind == Kind::Com)
+                .filter(|_| !tr.t.is_empty())
+                .map(|s| tr.com_transform(exp, s, o))
+        })
+        .collect();
     let sims_before = sims;
-    let (estimates, lower, used) = assess(study, &best_u, &misfit, &trace, offset, dof, &noise);
+    let (estimates, lower, used) = assess(study, &best_u, &misfit, &traces, &offsets, dof, &noise);
     sims += used;
     let worse_than_start = match &start_misfit {
         Some(m) => !(misfit.total < m.total),
@@ -582,13 +242,13 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
         start_misfit,
         misfit,
         scenario,
-        offset,
-        trace,
+        offsets,
+        traces,
         worse_than_start,
         simulations: sims,
         noise,
         starts,
-        transform,
+        transforms,
         lower,
         uncertainty_simulations: sims - sims_before,
     }
@@ -602,8 +262,8 @@ fn assess(
     study: &FitStudy,
     best_u: &[f64],
     misfit: &Misfit,
-    trace: &Trace,
-    offset: f64,
+    traces: &[Trace],
+    offsets: &[f64],
     dof: f64,
     noise: &[f64],
 ) -> (Vec<Estimate>, Vec<(usize, f64, f64)>, usize) {
@@ -612,11 +272,9 @@ fn assess(
     // Per residual: a centre-of-mass RMS is of the distance, so each
     // component has half its variance.
     let per_residual: Vec<f64> = study
-        .experiment
-        .signals
-        .iter()
+        .signals()
         .zip(noise)
-        .flat_map(|(s, &sd)| {
+        .flat_map(|((_, s), &sd)| {
             let per = s.kind.components();
             let sd = if per == 2 { sd / 2f64.sqrt() } else { sd };
             std::iter::repeat_n(sd, s.values.len() * per)
@@ -626,8 +284,8 @@ fn assess(
         study,
         u: best_u,
         misfit,
-        trace,
-        offset,
+        traces,
+        offsets,
         dof,
         noise: &per_residual,
     };

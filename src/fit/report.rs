@@ -47,20 +47,32 @@ pub fn summary(study: &FitStudy, r: &FitResult) -> String {
         );
     }
     out += "\nsignal        weight   misfit start   misfit fitted   unit\n";
-    for (i, s) in study.experiment.signals.iter().enumerate() {
-        let start = r
-            .start_misfit
-            .as_ref()
-            .map(|m| format!("{:.5}", m.per_signal[i]))
-            .unwrap_or_else(|| "failed".into());
-        out += &format!(
-            "{:<12} {:>7.3} {:>14} {:>15.5}   {} (RMS)\n",
-            s.name,
-            s.weight,
-            start,
-            r.misfit.per_signal[i],
-            s.unit()
-        );
+    let several = study.trials.len() > 1;
+    let fmt_start = |m: Option<f64>| m.map_or("failed".to_string(), |m| format!("{m:.5}"));
+    let mut i = 0;
+    for (k, t) in study.trials.iter().enumerate() {
+        for s in &t.experiment.signals {
+            let start = fmt_start(r.start_misfit.as_ref().map(|m| m.per_signal[i]));
+            out += &format!(
+                "{:<12} {:>7.3} {:>14} {:>15.5}   {} (RMS)\n",
+                study.signal_name(t, s),
+                s.weight,
+                start,
+                r.misfit.per_signal[i],
+                s.unit()
+            );
+            i += 1;
+        }
+        if several {
+            out += &format!(
+                "{:<12} {:>7.3} {:>14} {:>15.5}   weighted RMS of trial {}\n",
+                format!("{}/all", t.name),
+                t.weight,
+                fmt_start(r.start_misfit.as_ref().map(|m| m.per_trial[k])),
+                r.misfit.per_trial[k],
+                t.name
+            );
+        }
     }
     let start = r
         .start_misfit
@@ -85,16 +97,22 @@ pub fn summary(study: &FitStudy, r: &FitResult) -> String {
             p.stop.describe()
         );
     }
-    if let Some(t) = r.transform {
-        let unit = study
-            .experiment
+    for (trial, t) in study.trials.iter().zip(&r.transforms) {
+        let Some(t) = t else { continue };
+        let exp = &trial.experiment;
+        let unit = exp
             .signals
             .iter()
             .find(|s| s.kind == Kind::Com)
             .map_or("mm", |s| s.unit());
+        let of = if study.trials.len() > 1 {
+            format!(" of trial {}", trial.name)
+        } else {
+            String::new()
+        };
         out += &format!(
-            "\ncentre of mass frame ({}): record = {:.6} {unit}/mm · R({:.4}°) · model + ({:.4}, {:.4}) {unit}; the robot's start heading lies at {:.4}° in the record\n",
-            study.experiment.frame.name(),
+            "\ncentre of mass frame{of} ({}): record = {:.6} {unit}/mm · R({:.4}°) · model + ({:.4}, {:.4}) {unit}; the robot's start heading lies at {:.4}° in the record\n",
+            exp.frame.name(),
             t.scale,
             t.rotation.to_degrees(),
             t.shift[0],
@@ -137,10 +155,15 @@ fn describe(study: &FitStudy) -> String {
 
 /// `fitted.toml`: the fitted scenario, with what it fits in a header.
 pub fn fitted_toml(study: &FitStudy, r: &FitResult) -> String {
+    let files: Vec<String> = study
+        .trials
+        .iter()
+        .map(|t| t.experiment.file.display().to_string())
+        .collect();
     let mut out = format!(
         "# Fitted by `pamsnake fit {}` to {}: weighted RMS misfit {:.6}\n",
         study.origin,
-        study.experiment.file.display(),
+        files.join(", "),
         r.misfit.total
     );
     if r.worse_than_start {
@@ -159,15 +182,38 @@ pub fn fitted_toml(study: &FitStudy, r: &FitResult) -> String {
             }
         );
     }
-    if study.variables.iter().any(|v| v.key.is_none()) {
-        out += &format!("# fitted experiment time offset: {} s\n", r.offset);
+    for v in study.variables.iter().filter(|v| v.key.is_none()) {
+        out += &format!(
+            "# fitted time offset of trial {}: {} s\n",
+            study.trials[v.trial].name, r.offsets[v.trial]
+        );
+    }
+    if study.trials.iter().any(|t| !t.overrides.is_empty()) {
+        out += "# each trial's own keys (`set`) are not in this scenario\n";
     }
     out + "\n" + &r.scenario.to_toml()
 }
 
-/// `residuals.csv`: per sample, measured, simulated and residual of every signal.
-pub fn write_residuals(path: &Path, study: &FitStudy, r: &FitResult) -> std::io::Result<()> {
-    let exp = &study.experiment;
+/// The file names of trial `i`'s outputs: `stem.ext` with one trial,
+/// `stem-NAME.ext` with several.
+pub fn trial_file(study: &FitStudy, i: usize, stem: &str, ext: &str) -> String {
+    if study.trials.len() > 1 {
+        format!("{stem}-{}.{ext}", study.trials[i].name)
+    } else {
+        format!("{stem}.{ext}")
+    }
+}
+
+/// `residuals.csv` of trial `i`: per sample, measured, simulated and
+/// residual of every signal.
+pub fn write_residuals(
+    path: &Path,
+    study: &FitStudy,
+    r: &FitResult,
+    i: usize,
+) -> std::io::Result<()> {
+    let exp = &study.trials[i].experiment;
+    let (trace, offset) = (&r.traces[i], r.offsets[i]);
     crate::store::make_way(path)?;
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
     let mut header = vec!["t_s".to_string(), "t_sim_s".to_string()];
@@ -188,15 +234,15 @@ pub fn write_residuals(path: &Path, study: &FitStudy, r: &FitResult) -> std::io:
         }
     }
     writeln!(f, "{}", header.join(","))?;
-    if r.trace.t.is_empty() {
+    if trace.t.is_empty() {
         return f.flush();
     }
     let sims: Vec<Vec<[f64; 2]>> = exp
         .signals
         .iter()
-        .map(|s| r.trace.signal(exp, s, r.offset))
+        .map(|s| trace.signal(exp, s, offset))
         .collect();
-    for (i, (t, ts)) in exp.t.iter().zip(exp.sim_times(r.offset)).enumerate() {
+    for (i, (t, ts)) in exp.t.iter().zip(exp.sim_times(offset)).enumerate() {
         let mut row = vec![format!("{t}"), format!("{ts}")];
         for (s, sim) in exp.signals.iter().zip(&sims) {
             for (&m, &x) in s.values[i].iter().zip(&sim[i]).take(s.kind.components()) {
@@ -205,10 +251,7 @@ pub fn write_residuals(path: &Path, study: &FitStudy, r: &FitResult) -> std::io:
         }
         writeln!(f, "{}", row.join(","))?;
     }
-    debug_assert_eq!(
-        residuals(exp, &r.trace, r.offset).len(),
-        exp.residual_count()
-    );
+    debug_assert_eq!(residuals(exp, trace, offset).len(), exp.residual_count());
     f.flush()
 }
 
@@ -218,10 +261,16 @@ pub fn write_residuals(path: &Path, study: &FitStudy, r: &FitResult) -> std::io:
 /// experiment's window; with the pneumatic actuator also joint 1's muscle
 /// pressures, and muscle and spring lengths in panels of their own. Every
 /// measured signal of joint 1 is drawn over its simulated twin.
-pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<(), PlotError> {
+/// Trial `i`'s.
+pub fn overlay_figure(
+    path: &Path,
+    study: &FitStudy,
+    r: &FitResult,
+    i: usize,
+) -> Result<(), PlotError> {
     register_font();
-    let exp = &study.experiment;
-    let tr = &r.trace;
+    let exp = &study.trials[i].experiment;
+    let (tr, offset) = (&r.traces[i], r.offsets[i]);
     let pneumatic = tr.p.first().is_some_and(|p| !p.is_empty());
     crate::store::make_way(path)?;
     let size = if pneumatic {
@@ -232,7 +281,7 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
     let root = BitMapBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((if pneumatic { 3 } else { 2 }, 2));
-    let t_exp: Vec<f64> = exp.sim_times(r.offset).collect();
+    let t_exp: Vec<f64> = exp.sim_times(offset).collect();
     let (t0, t1) = (t_exp[0], t_exp[t_exp.len() - 1]);
     let window: Vec<usize> = (0..tr.t.len())
         .filter(|&k| tr.t[k] >= t0 && tr.t[k] <= t1)
@@ -406,7 +455,7 @@ pub fn overlay_figure(path: &Path, study: &FitStudy, r: &FitResult) -> Result<()
         .signals
         .iter()
         .find(|s| s.kind == Kind::Com)
-        .map(|s| (tr.com_transform(exp, s, r.offset), s.unit()));
+        .map(|s| (tr.com_transform(exp, s, offset), s.unit()));
     let (transform, com_unit) = frame.unwrap_or_else(|| {
         let shift = tr
             .com

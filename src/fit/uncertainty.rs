@@ -81,8 +81,9 @@ pub struct At<'a> {
     /// The fit, unit coordinates.
     pub u: &'a [f64],
     pub misfit: &'a Misfit,
-    pub trace: &'a Trace,
-    pub offset: f64,
+    /// Per trial, the fitted simulation and time offset.
+    pub traces: &'a [Trace],
+    pub offsets: &'a [f64],
     /// Residuals minus fitted constants (the variables, the centre of mass
     /// frame's).
     pub dof: f64,
@@ -253,11 +254,16 @@ fn crossing(start: f64, points: &[(f64, f64, f64)], root: f64) -> f64 {
 /// polish from the fit (seed `seed`). Returns each refit's values (file
 /// units; a failed refit is left out) and the simulations used.
 pub fn bootstrap(at: &At, count: usize, seed: u64) -> (Vec<Vec<f64>>, usize) {
-    let exp = &at.study.experiment;
-    let fitted: Vec<Vec<[f64; 2]>> = exp
-        .signals
+    let fitted: Vec<Vec<[f64; 2]>> = at
+        .study
+        .trials
         .iter()
-        .map(|s| at.trace.signal(exp, s, at.offset))
+        .zip(at.traces)
+        .zip(at.offsets)
+        .flat_map(|((t, tr), &o)| {
+            let exp = &t.experiment;
+            exp.signals.iter().map(move |s| tr.signal(exp, s, o))
+        })
         .collect();
     let runs: Vec<(Option<Vec<f64>>, usize)> = (0..count)
         .into_par_iter()
@@ -265,7 +271,11 @@ pub fn bootstrap(at: &At, count: usize, seed: u64) -> (Vec<Vec<f64>>, usize) {
             let mut rng = Rng::new(seed.wrapping_mul(0x9E37_79B9).wrapping_add(b as u64 + 1));
             let mut study = at.study.clone();
             let mut k = 0;
-            for (s, sim) in study.experiment.signals.iter_mut().zip(&fitted) {
+            let signals = study
+                .trials
+                .iter_mut()
+                .flat_map(|t| t.experiment.signals.iter_mut());
+            for (s, sim) in signals.zip(&fitted) {
                 let per = s.kind.components();
                 for (m, f) in s.values.iter_mut().zip(sim) {
                     for c in 0..per {

@@ -6,16 +6,19 @@ use crate::scenario::{
 
 use super::OFFSET_KEY;
 
-/// One fitted quantity: a scenario key (file units) or the experiment's
-/// time offset, with its bounds.
+/// One fitted quantity: a scenario key (file units) or a trial's time
+/// offset, with its bounds.
 #[derive(Clone, Debug)]
 pub struct Variable {
-    /// `section.key`, or [`OFFSET_KEY`].
+    /// `section.key`, [`OFFSET_KEY`], or `experiment.NAME.offset_s` for
+    /// trial NAME of several.
     pub name: String,
-    /// None for the time offset.
+    /// None for a time offset.
     pub key: Option<&'static KeySpec>,
     pub lo: f64,
     pub hi: f64,
+    /// The trial whose offset it is (index; 0 for a key).
+    pub trial: usize,
 }
 
 impl Variable {
@@ -28,14 +31,16 @@ impl Variable {
 }
 
 /// Reads `[fit.variables]` of the `[fit]` table `fit`, for the scenario
-/// `start` built from `base`: each a real scenario key that this scenario
-/// reads (or [`OFFSET_KEY`]), with bounds low < high that reach only valid
-/// scenarios.
+/// `start` built from `base` and the trials named `trials`: each a real
+/// scenario key that this scenario reads, or a trial's offset
+/// ([`OFFSET_KEY`] with one trial, `experiment.NAME.offset_s` with
+/// several), with bounds low < high that reach only valid scenarios.
 pub fn parse(
     source: &Source,
     fit: &toml_edit::Table,
     base: &[Setting],
     start: &Scenario,
+    trials: &[&str],
 ) -> Result<Vec<Variable>, ConfigError> {
     let vars = fit
         .get("variables")
@@ -54,7 +59,40 @@ pub fn parse(
     };
     let mut variables = Vec::new();
     for (name, item) in vars.iter() {
+        // A trial's clock offset: `experiment.NAME.offset_s`, or the one trial's.
+        let trial_offset = name
+            .strip_prefix("experiment.")
+            .and_then(|r| r.strip_suffix(".offset_s"));
+        let mut trial = 0;
         let key = if name == OFFSET_KEY || name == "offset_s" {
+            if trials.len() > 1 {
+                return Err(at(
+                    name,
+                    format!(
+                        "with several trials, name the one whose clock is fitted: {}",
+                        trials
+                            .iter()
+                            .map(|t| format!("`experiment.{t}.offset_s`"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            }
+            None
+        } else if let Some(t) = trial_offset {
+            trial = trials.iter().position(|n| *n == t).ok_or_else(|| {
+                at(
+                    name,
+                    format!(
+                        "no trial is named `{t}`; the trials are {}",
+                        trials
+                            .iter()
+                            .map(|t| format!("`{t}`"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })?;
             None
         } else {
             let key = key_by_name(name).ok_or_else(|| {
@@ -103,9 +141,11 @@ pub fn parse(
                 return Err(at(name, why));
             }
         }
-        let path = key
-            .map(|k| k.path())
-            .unwrap_or_else(|| OFFSET_KEY.to_string());
+        let path = match key {
+            Some(k) => k.path(),
+            None if trials.len() > 1 => format!("experiment.{}.offset_s", trials[trial]),
+            None => OFFSET_KEY.to_string(),
+        };
         if variables.iter().any(|v: &Variable| v.name == path) {
             return Err(at(name, format!("`{path}` is named twice")));
         }
@@ -114,6 +154,7 @@ pub fn parse(
             key,
             lo,
             hi,
+            trial,
         });
     }
     if variables.is_empty() {

@@ -24,7 +24,7 @@ pub fn recovered(
     let r = fit::fit(&s, |_| {});
     assert!(!r.worse_than_start, "seed {seed}");
     let at_truth = s.evaluate(want).unwrap().1.total;
-    let dof = (s.experiment.residual_count() - want.len()) as f64;
+    let dof = (s.residual_count() - want.len()) as f64;
     lines.push(format!(
         "seed {seed}: misfit {:.6} at the fit, {at_truth:.6} at the truth ({} simulations, {} for the uncertainty)",
         r.misfit.total, r.simulations, r.uncertainty_simulations
