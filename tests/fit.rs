@@ -50,8 +50,12 @@ fn study(dir: &Path, truth: &str, seed: u64, signals: &str, variables: &str, fit
 
 /// The PD coverage study's record `seed` in `dir`: a 4-link robot with
 /// μn 0.6, μf 0.07, kp 22 N·m/rad, its angles, path and speed at 25 Hz,
-/// fitted for the three from the defaults.
+/// fitted for the three from the defaults, with the interval
+/// `PAMSNAKE_FIT_UNCERTAINTY` names (default: the fit's default, profile).
 fn coverage_study(dir: &Path, seed: u64) -> String {
+    let method = std::env::var("PAMSNAKE_FIT_UNCERTAINTY")
+        .map(|m| format!("\nuncertainty = \"{m}\""))
+        .unwrap_or_default();
     let truth = "[robot]\nlinks = 4\n[ground]\nmu_n = 0.6\nmu_f = 0.07\n[control]\nkp_nm_per_rad = 22.0\n[sim]\nduration_s = 3.0\nsettle_s = 0.5\n";
     study(
         dir,
@@ -59,7 +63,7 @@ fn coverage_study(dir: &Path, seed: u64) -> String {
         seed,
         "{ phi1 = 1.0, phi2 = 1.0, phi3 = 1.0, com = 1.0, vt = 0.2 }",
         "\"ground.mu_n\" = [0.2, 1.2]\n\"ground.mu_f\" = [0.01, 0.2]\n\"control.kp_nm_per_rad\" = [5.0, 60.0]",
-        &format!("population = 8\ngenerations = 8\nprofile_points = 5\nseed = {seed}"),
+        &format!("population = 8\ngenerations = 8\nprofile_points = 5\nseed = {seed}{method}"),
     )
 }
 

@@ -325,7 +325,7 @@ fn assess(
         let mut other: Vec<(Method, Interval)> = Vec::new();
         let interval = match study.settings.uncertainty {
             Method::Linear => linear_interval(i),
-            Method::Bootstrap => uncertainty::percentiles(&refits, i),
+            Method::Bootstrap => uncertainty::percentiles(&refits, i, best_x[i]),
             Method::Profile => {
                 level = linear.as_ref().map_or(1.0, |l| {
                     let r = (l.sandwich[i] / l.curvature[i]).powi(2);

@@ -147,7 +147,7 @@ fn describe(study: &FitStudy) -> String {
     let linear = "± 1σ is the linearised standard error — the sandwich covariance of the weighted least squares from the residuals' Jacobian at the fit (central differences, step 1e-3 of each variable's range), the noise per signal estimated from the fitted residuals; approximate where the misfit is not quadratic over ±1σ (a ridge, a kink)";
     let chosen = match study.settings.uncertainty {
         Method::Profile => "the 95% interval is the profile likelihood's: the variable stepped out from the fit with the others re-optimised, to where the misfit has risen by Δχ² = 4 × its level (the level: 1 with weights ∝ 1/noise², else the sandwich's variance over the curvature's)".to_string(),
-        Method::Bootstrap => format!("the 95% interval is the 2.5–97.5% range of {} parametric-bootstrap refits (the fitted simulation plus noise of the fitted size, refitted from the fit)", study.settings.bootstrap),
+        Method::Bootstrap => format!("the 95% interval is the basic bootstrap's, from {} parametric-bootstrap refits (the fitted simulation plus noise of the fitted size, refitted from the fit): the fit minus the refits' 2.5–97.5% spread about it, mirrored", study.settings.bootstrap),
         Method::Linear => "the 95% interval is the fit ± 2σ".to_string(),
     };
     format!("{chosen}; {linear}; identifiable: a misfit slice across each variable's bounds, the others held at the fit, rises above the noise")

@@ -2,7 +2,8 @@
 //! the linearised sandwich standard error, a profile-likelihood interval
 //! (the variable stepped out from the fit with the others re-optimised,
 //! until the misfit has risen by the 2σ level), and a parametric bootstrap
-//! (refits to the fitted simulation with fresh noise of the fitted size).
+//! (refits to the fitted simulation with fresh noise of the fitted size;
+//! basic intervals).
 //! The misfit of a snake's record has curved ridges and kinks, where the
 //! linearised σ can be far too small; the profile walks through both
 //! (docs/fitting.md §4–5). A slice across each variable's bounds, the others
@@ -292,9 +293,14 @@ pub fn bootstrap(at: &At, count: usize, seed: u64) -> (Vec<Vec<f64>>, usize) {
     (runs.into_iter().filter_map(|r| r.0).collect(), sims)
 }
 
-/// The bootstrap's percentile intervals of variable `i` (16–84% and
-/// 2.5–97.5%), or None with fewer than 8 refits.
-pub fn percentiles(refits: &[Vec<f64>], i: usize) -> Option<Interval> {
+/// The bootstrap's intervals of variable `i` at the fit `value`: the
+/// basic (reverse-percentile) intervals `[2x̂ − q(1 − α/2), 2x̂ − q(α/2)]`
+/// for 68% and 95% (Davison & Hinkley 1997, §5.2). The refits start from
+/// the fit, so their spread around it mirrors the fit's around the truth,
+/// bias included; the plain percentiles would shift the interval by the
+/// bias a second time (measured: 20 of 24 covered over 8 records, kp's
+/// intervals above the truth). None with fewer than 8 refits.
+pub fn percentiles(refits: &[Vec<f64>], i: usize, value: f64) -> Option<Interval> {
     let mut x: Vec<f64> = refits.iter().map(|r| r[i]).collect();
     if x.len() < 8 {
         return None;
@@ -305,9 +311,10 @@ pub fn percentiles(refits: &[Vec<f64>], i: usize) -> Option<Interval> {
         let (k, f) = (pos.floor() as usize, pos.fract());
         x[k] + (x[(k + 1).min(x.len() - 1)] - x[k]) * f
     };
+    let basic = |lo: f64, hi: f64| [2.0 * value - q(hi), 2.0 * value - q(lo)];
     Some(Interval {
-        one: [q(0.16), q(0.84)],
-        two: [q(0.025), q(0.975)],
+        one: basic(0.16, 0.84),
+        two: basic(0.025, 0.975),
         open: [false; 2],
     })
 }
@@ -338,11 +345,13 @@ mod tests {
     }
 
     #[test]
-    fn percentiles_of_a_uniform_sample() {
+    fn basic_intervals_of_a_uniform_sample() {
         let refits: Vec<Vec<f64>> = (0..=100).map(|k| vec![k as f64]).collect();
-        let iv = percentiles(&refits, 0).unwrap();
-        assert_eq!(iv.two, [2.5, 97.5]);
-        assert_eq!(iv.one, [16.0, 84.0]);
-        assert!(percentiles(&refits[..5], 0).is_none());
+        // Refits spread 0…100 around a fit at 40: the basic interval mirrors
+        // the refits' spread about the fit.
+        let iv = percentiles(&refits, 0, 40.0).unwrap();
+        assert_eq!(iv.two, [80.0 - 97.5, 80.0 - 2.5]);
+        assert_eq!(iv.one, [80.0 - 84.0, 80.0 - 16.0]);
+        assert!(percentiles(&refits[..5], 0, 40.0).is_none());
     }
 }
