@@ -201,3 +201,37 @@ fn lane_use_is_the_share_of_lane_work_a_design_needed() {
         assert!(used > 0.0 && used < 1.0, "{isa}: lane use {used}");
     }
 }
+
+/// A fit's simulations in lanes (`pamsnake::fit::lanes`) record every
+/// sample of every design bit for bit as the scalar reference's trace does,
+/// in PD and pneumatic mode, through a short last pack, and report a failed
+/// design as failed.
+#[test]
+fn fit_traces_in_lanes_are_the_scalar_references() {
+    use pamsnake::backends::check::random_batch_of;
+    use pamsnake::fit::{lanes, Trace};
+    use pamsnake::model::Actuator;
+    for (seed, actuator) in [(17, Actuator::Pd), (23, Actuator::Pneumatic)] {
+        let pneumatic = actuator == Actuator::Pneumatic;
+        let batch = random_batch_of(seed, 11, &[3], 0.6, &[actuator]);
+        let got = lanes::traces(&batch);
+        assert_eq!(got.len(), batch.len());
+        let mut finished = 0;
+        for (i, (s, g)) in batch.iter().zip(&got).enumerate() {
+            let want = Trace::of(s);
+            assert_eq!(g.is_some(), want.is_some(), "design {i}");
+            if let (Some(g), Some(w)) = (g, &want) {
+                assert!(
+                    g == w,
+                    "design {i} (pneumatic: {pneumatic}): the lane's trace differs"
+                );
+                assert_eq!(
+                    g.p.first().map(|p| p.len()),
+                    Some(if pneumatic { 2 } else { 0 })
+                );
+                finished += 1;
+            }
+        }
+        assert!(finished >= 8, "{finished} of {} finished", batch.len());
+    }
+}

@@ -373,7 +373,7 @@ impl Experiment {
 }
 
 /// What a simulation shows at its recorded instants (SI).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Trace {
     pub t: Vec<f64>,
     /// Per instant, per joint: φ, φd.

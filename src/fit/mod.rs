@@ -13,6 +13,7 @@
 pub mod experiment;
 pub mod frame;
 pub mod json;
+pub mod lanes;
 pub mod polish;
 pub mod report;
 pub mod signals;
@@ -102,12 +103,6 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
     let start_x = study.start_values();
     let start_u: Vec<f64> = vars.iter().zip(&start_x).map(|(v, &x)| v.unit(x)).collect();
     let mut sims = 0usize;
-    let score = |u: &[f64]| {
-        study
-            .evaluate(&to_x(u))
-            .map(|(_, m)| m.total)
-            .unwrap_or(FAILED)
-    };
     let start_misfit = study.evaluate(&start_x).map(|(_, m)| m);
     sims += 1;
     let mut opt: Box<dyn Optimizer> = match study.settings.optimizer {
@@ -133,8 +128,13 @@ pub fn fit(study: &FitStudy, mut progress: impl FnMut(&str)) -> FitResult {
             break;
         }
         let pop = opt.ask();
-        // One generation is one parallel batch.
-        let scores: Vec<f64> = pop.par_iter().map(|u| score(u)).collect();
+        // One generation is one batch, in lanes.
+        let xs: Vec<Vec<f64>> = pop.iter().map(|u| to_x(u)).collect();
+        let scores: Vec<f64> = study
+            .evaluate_many(&xs)
+            .into_iter()
+            .map(|e| e.map_or(FAILED, |(_, m)| m.total))
+            .collect();
         sims += pop.len();
         let fitness: Vec<Fitness> = scores
             .iter()
@@ -404,16 +404,22 @@ fn slice(at: &uncertainty::At, i: usize, sigma: f64) -> (Vec<(f64, f64, f64)>, u
         grid.extend((0..points).map(|k| a + (b - a) * k as f64 / (points - 1) as f64));
         grid.sort_by(f64::total_cmp);
     }
-    let out = grid
-        .par_iter()
+    let xs: Vec<Vec<f64>> = grid
+        .iter()
         .map(|&ui| {
             let mut u = at.u.to_vec();
             u[i] = ui;
-            let x = at.study.to_x(&u);
-            match at.study.evaluate(&x) {
-                Some((_, m)) => (x[i], m.total, at.delta(m.total)),
-                None => (x[i], f64::NAN, f64::NAN),
-            }
+            at.study.to_x(&u)
+        })
+        .collect();
+    let out = at
+        .study
+        .evaluate_many(&xs)
+        .into_iter()
+        .zip(&xs)
+        .map(|(e, x)| match e {
+            Some((_, m)) => (x[i], m.total, at.delta(m.total)),
+            None => (x[i], f64::NAN, f64::NAN),
         })
         .collect();
     (out, grid.len())

@@ -2,7 +2,6 @@
 //! the variables' bounds, and the residuals' Jacobians by finite differences.
 
 use nalgebra::{DMatrix, DVector};
-use rayon::prelude::*;
 
 use super::{FitStudy, FAILED};
 
@@ -59,30 +58,27 @@ pub struct Polished {
 /// differences of half-width `h[i]`, one-sided at a bound.
 pub(super) fn jacobian(study: &FitStudy, u: &[f64], h: &[f64]) -> Option<DMatrix<f64>> {
     let d = u.len();
-    let to_x = |u: &[f64]| study.to_x(u);
-    let cols: Vec<Option<Vec<f64>>> = (0..d)
-        .into_par_iter()
-        .map(|i| {
-            let (mut up, mut dn) = (u.to_vec(), u.to_vec());
-            let (a, b) = ((u[i] + h[i]).min(1.0), (u[i] - h[i]).max(0.0));
-            up[i] = a;
-            dn[i] = b;
-            let (rp, rm) = rayon::join(
-                || study.weighted_residuals(&to_x(&up)),
-                || study.weighted_residuals(&to_x(&dn)),
-            );
-            let (rp, rm) = (rp?, rm?);
-            Some(rp.iter().zip(&rm).map(|(p, m)| (p - m) / (a - b)).collect())
-        })
-        .collect();
-    let mut cols = cols.into_iter();
-    let first = cols.next()??;
-    let mut j = DMatrix::zeros(first.len(), d);
-    j.set_column(0, &DVector::from_vec(first));
-    for (i, c) in cols.enumerate() {
-        j.set_column(i + 1, &DVector::from_vec(c?));
+    // The 2d points, up and down per variable, as one batch in lanes.
+    let mut xs = Vec::with_capacity(2 * d);
+    let mut spans = Vec::with_capacity(d);
+    for i in 0..d {
+        let (mut up, mut dn) = (u.to_vec(), u.to_vec());
+        let (a, b) = ((u[i] + h[i]).min(1.0), (u[i] - h[i]).max(0.0));
+        up[i] = a;
+        dn[i] = b;
+        xs.push(study.to_x(&up));
+        xs.push(study.to_x(&dn));
+        spans.push(a - b);
     }
-    Some(j)
+    let mut r = study.weighted_residuals_many(&xs).into_iter();
+    let mut j: Option<DMatrix<f64>> = None;
+    for (i, span) in spans.into_iter().enumerate() {
+        let (rp, rm) = (r.next()??, r.next()??);
+        let j = j.get_or_insert_with(|| DMatrix::zeros(rp.len(), d));
+        let col: Vec<f64> = rp.iter().zip(&rm).map(|(p, m)| (p - m) / span).collect();
+        j.set_column(i, &DVector::from_vec(col));
+    }
+    j
 }
 
 /// The damped Gauss–Newton trial from `u` (unit coordinates) over the
@@ -151,32 +147,31 @@ fn forward_jacobian(
     fixed: Option<usize>,
 ) -> Option<DMatrix<f64>> {
     let d = u.len();
-    let cols: Vec<Option<Vec<f64>>> = (0..d)
-        .into_par_iter()
-        .map(|i| {
-            if fixed == Some(i) {
-                return Some(vec![0.0; r.len()]);
-            }
+    // The free variables' points, one batch in lanes.
+    let free: Vec<usize> = (0..d).filter(|&i| fixed != Some(i)).collect();
+    let mut steps = Vec::with_capacity(free.len());
+    let xs: Vec<Vec<f64>> = free
+        .iter()
+        .map(|&i| {
             let mut up = u.to_vec();
             up[i] = if u[i] + STEP <= 1.0 {
                 u[i] + STEP
             } else {
                 u[i] - STEP
             };
-            let x: Vec<f64> = study
-                .variables
-                .iter()
-                .zip(&up)
-                .map(|(v, &ui)| v.value(ui))
-                .collect();
-            let rp = study.weighted_residuals(&x)?;
-            let h = up[i] - u[i];
-            Some(rp.iter().zip(r.iter()).map(|(p, m)| (p - m) / h).collect())
+            steps.push(up[i] - u[i]);
+            study.to_x(&up)
         })
         .collect();
     let mut j = DMatrix::zeros(r.len(), d);
-    for (i, c) in cols.into_iter().enumerate() {
-        j.set_column(i, &DVector::from_vec(c?));
+    for ((&i, h), rp) in free
+        .iter()
+        .zip(steps)
+        .zip(study.weighted_residuals_many(&xs))
+    {
+        let rp = rp?;
+        let col: Vec<f64> = rp.iter().zip(r.iter()).map(|(p, m)| (p - m) / h).collect();
+        j.set_column(i, &DVector::from_vec(col));
     }
     Some(j)
 }

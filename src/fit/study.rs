@@ -331,6 +331,56 @@ impl FitStudy {
             .collect()
     }
 
+    /// Every point's simulations (each trial's), in the CPU lane engine
+    /// ([`super::lanes`]: bit for bit [`FitStudy::traces_at`]'s); None for a
+    /// point with an invalid scenario or a failed simulation.
+    pub fn traces_many(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<Trace>>> {
+        let k = self.trials.len();
+        let mut scenarios = Vec::new();
+        let valid: Vec<bool> = xs
+            .iter()
+            .map(|x| {
+                let s: Option<Vec<Scenario>> = (0..k).map(|i| self.simulated_at(i, x)).collect();
+                s.map(|s| scenarios.extend(s)).is_some()
+            })
+            .collect();
+        let mut traces = super::lanes::traces(&scenarios).into_iter();
+        valid
+            .into_iter()
+            .map(|ok| {
+                // Take all k of a point's traces before asking whether all finished.
+                let group: Vec<Option<Trace>> = if ok {
+                    (0..k).map(|_| traces.next().flatten()).collect()
+                } else {
+                    vec![None]
+                };
+                group.into_iter().collect()
+            })
+            .collect()
+    }
+
+    /// [`FitStudy::evaluate`] of every point, simulated in lanes.
+    pub fn evaluate_many(&self, xs: &[Vec<f64>]) -> Vec<Option<(Vec<Trace>, Misfit)>> {
+        self.traces_many(xs)
+            .into_iter()
+            .zip(xs)
+            .map(|(traces, x)| {
+                let traces = traces?;
+                let misfit = Misfit::of_trials(&self.trials, &traces, &self.offsets_at(x));
+                misfit.total.is_finite().then_some((traces, misfit))
+            })
+            .collect()
+    }
+
+    /// [`FitStudy::weighted_residuals`] of every point, simulated in lanes.
+    pub fn weighted_residuals_many(&self, xs: &[Vec<f64>]) -> Vec<Option<Vec<f64>>> {
+        self.traces_many(xs)
+            .into_iter()
+            .zip(xs)
+            .map(|(traces, x)| self.weigh(&traces?, x))
+            .collect()
+    }
+
     /// The simulations at `x` and their misfit; None when one is invalid
     /// or fails.
     pub fn evaluate(&self, x: &[f64]) -> Option<(Vec<Trace>, Misfit)> {
@@ -341,12 +391,16 @@ impl FitStudy {
 
     /// Residuals at `x`, in the misfit's weighting (`√a_i r_i`), or None.
     pub fn weighted_residuals(&self, x: &[f64]) -> Option<Vec<f64>> {
-        let traces = self.traces_at(x)?;
+        self.weigh(&self.traces_at(x)?, x)
+    }
+
+    /// The weighted residuals of `traces`, the simulations at `x`.
+    fn weigh(&self, traces: &[Trace], x: &[f64]) -> Option<Vec<f64>> {
         let offsets = self.offsets_at(x);
         let out: Vec<f64> = self
             .trials
             .iter()
-            .zip(&traces)
+            .zip(traces)
             .zip(&offsets)
             .flat_map(|((t, tr), &o)| residuals(&t.experiment, tr, o))
             .zip(self.weights())
