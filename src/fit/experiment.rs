@@ -179,6 +179,7 @@ impl Experiment {
         let file = gait::resolve(source, file);
         let layout = gait::layout(source, table)?;
         let (length_unit, px_per_mm, frame) = frame_keys(source, table)?;
+        let raw_px = length_unit == "px" && px_per_mm.is_none();
         // A mapped name no signal of this robot reads, or one in another
         // unit than the study's, is refused (a mapped column the chosen
         // signals do not use is fine: a layout may list the file's columns,
@@ -298,7 +299,6 @@ impl Experiment {
                 notes.extend(note);
                 Ok(x)
             };
-            let raw_px = length_unit == "px" && px_per_mm.is_none();
             if raw_px && kind.is_length() && kind != Kind::Com {
                 return Err(source.error(
                     table,
@@ -450,11 +450,9 @@ impl Trace {
                 .map(|&t| [self.at(t, |k| self.p[k][j - 1][s]) / 1000.0, 0.0])
                 .collect(),
             Kind::Com => {
-                let t = self.com_transform(exp, signal, offset);
-                self.com_path(exp, offset)
-                    .into_iter()
-                    .map(|p| t.apply(p))
-                    .collect()
+                let path = self.com_path(exp, offset);
+                let t = Transform::fit(exp.frame, &path, &signal.values);
+                path.into_iter().map(|p| t.apply(p)).collect()
             }
         }
     }

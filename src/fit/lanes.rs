@@ -103,14 +103,8 @@ fn pack<R: Real>(designs: &[Scenario]) -> Vec<Option<Trace>> {
             for (j, sides) in probe.chains.iter().enumerate() {
                 let mut pair = [[0.0; 2]; 2];
                 for (s, side) in sides.iter().enumerate() {
-                    // As `Snapshot::capture`: a pneumatic muscle's length is its contraction's.
-                    let (m, sp) = match probe.muscles.get(j) {
-                        Some(muscle) => {
-                            let m = p.lm0 * (R::splat(1.0) - muscle[s].chain.eps);
-                            (m, p.ls0.max(side.d - m))
-                        }
-                        None => side.lengths(p),
-                    };
+                    let muscle = probe.muscles.get(j).map(|m| &m[s].chain);
+                    let (m, sp) = side.seen_lengths(p, muscle);
                     pair[0][s] = m.lane(lane);
                     pair[1][s] = sp.lane(lane);
                 }

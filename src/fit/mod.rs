@@ -1,12 +1,12 @@
 //! `pamsnake fit`: the scenario parameters that make the model reproduce a
 //! recorded experiment. A population optimiser (CMA-ES or DE, over the unit
-//! box of the variables' bounds) proposes whole generations, evaluated in
-//! parallel on the f64 reference (trajectories are needed, which the batched
-//! GPU evaluator does not return); bounded Levenberg–Marquardt then polishes
-//! several distinct good points of the search to convergence, and the
-//! residuals' Jacobian at the best gives each parameter's standard error. A
-//! misfit slice across each variable's bounds shows whether the data can see
-//! it at all. Every simulation of a fit runs at a tightened integrator
+//! box of the variables' bounds) proposes whole generations, simulated as
+//! batches in the CPU lane engine ([`lanes`]: trajectories are needed, which
+//! the batched GPU evaluator does not return); bounded Levenberg–Marquardt
+//! then polishes several distinct good points of the search to convergence;
+//! the profile likelihood (or a bootstrap) gives each parameter's interval
+//! beside the linearised standard error, and a misfit slice across each
+//! variable's bounds shows whether the data can see it at all. Every simulation of a fit runs at a tightened integrator
 //! tolerance ([`Settings::tolerance`]): the finite differences need a trace
 //! that is smooth in the parameters. docs/fitting.md says why each choice.
 
@@ -300,6 +300,7 @@ fn assess(
         })
         .collect();
     let best_x = study.to_x(best_u);
+    let start_x = study.start_values();
     let linear_interval = |i: usize| {
         let (x, s) = (best_x[i], sigmas[i]);
         s.is_finite().then_some(Interval {
@@ -375,7 +376,7 @@ fn assess(
             None
         };
         estimates.push(Estimate {
-            start: study.start_values()[i],
+            start: start_x[i],
             value: best_x[i],
             sigma: sigmas[i],
             interval,

@@ -455,7 +455,8 @@ pub fn overlay_figure(
         .signals
         .iter()
         .find(|s| s.kind == Kind::Com)
-        .map(|s| (tr.com_transform(exp, s, offset), s.unit()));
+        .zip(r.transforms[i])
+        .map(|(s, t)| (t, s.unit()));
     let (transform, com_unit) = frame.unwrap_or_else(|| {
         let shift = tr
             .com

@@ -204,7 +204,7 @@ impl FitStudy {
         }
         let names: Vec<&str> = trials.iter().map(|t| t.name.as_str()).collect();
         let variables = variables::parse(source, fit, &base, &start, &names)?;
-        for t in &trials {
+        for (i, t) in trials.iter().enumerate() {
             // A trial's own key that is also fitted would be fitted to
             // nothing in that trial.
             if let Some(o) = t.overrides.iter().find(|o| {
@@ -235,7 +235,7 @@ impl FitStudy {
             let exp = &t.experiment;
             let (olo, ohi) = variables
                 .iter()
-                .find(|v| v.key.is_none() && names[v.trial] == t.name)
+                .find(|v| v.key.is_none() && v.trial == i)
                 .map(|v| (v.lo, v.hi))
                 .unwrap_or((exp.offset, exp.offset));
             let first = exp.t[0] - exp.t_first + olo;
@@ -348,12 +348,11 @@ impl FitStudy {
         valid
             .into_iter()
             .map(|ok| {
+                if !ok {
+                    return None;
+                }
                 // Take all k of a point's traces before asking whether all finished.
-                let group: Vec<Option<Trace>> = if ok {
-                    (0..k).map(|_| traces.next().flatten()).collect()
-                } else {
-                    vec![None]
-                };
+                let group: Vec<Option<Trace>> = (0..k).map(|_| traces.next().flatten()).collect();
                 group.into_iter().collect()
             })
             .collect()
@@ -364,11 +363,7 @@ impl FitStudy {
         self.traces_many(xs)
             .into_iter()
             .zip(xs)
-            .map(|(traces, x)| {
-                let traces = traces?;
-                let misfit = Misfit::of_trials(&self.trials, &traces, &self.offsets_at(x));
-                misfit.total.is_finite().then_some((traces, misfit))
-            })
+            .map(|(traces, x)| self.scored(traces?, x))
             .collect()
     }
 
@@ -384,7 +379,12 @@ impl FitStudy {
     /// The simulations at `x` and their misfit; None when one is invalid
     /// or fails.
     pub fn evaluate(&self, x: &[f64]) -> Option<(Vec<Trace>, Misfit)> {
-        let traces = self.traces_at(x)?;
+        self.scored(self.traces_at(x)?, x)
+    }
+
+    /// `traces`, the simulations at `x`, with their misfit; None where it
+    /// is not finite.
+    fn scored(&self, traces: Vec<Trace>, x: &[f64]) -> Option<(Vec<Trace>, Misfit)> {
         let misfit = Misfit::of_trials(&self.trials, &traces, &self.offsets_at(x));
         misfit.total.is_finite().then_some((traces, misfit))
     }

@@ -184,8 +184,9 @@ pub fn profile(at: &At, i: usize, sigma_u: f64, level: f64) -> Profile {
                 sims += n;
                 if run.misfit.is_finite() {
                     u = end;
-                    points.push((v.value(ui), run.misfit, at.delta(run.misfit)));
-                    if at.delta(run.misfit) > 4.0 * level {
+                    let rise = at.delta(run.misfit);
+                    points.push((v.value(ui), run.misfit, rise));
+                    if rise > 4.0 * level {
                         open = false;
                         break;
                     }

@@ -130,6 +130,26 @@ impl<R: Real> ChainSide<R> {
         (lm, ls)
     }
 
+    /// The lengths `(lm, ls)` a tracker sees, with either actuator: a
+    /// pneumatic muscle (its chain `muscle`) is as long as its contraction
+    /// makes it, `lm0 (1 − ε)`, and its spring spans the rest of the anchors'
+    /// distance (at least ls0); a PD chain's are [`ChainSide::lengths`].
+    /// The trajectory's snapshot and the fit's lanes both read them here.
+    #[inline(always)]
+    pub fn seen_lengths(
+        &self,
+        p: &Params<R>,
+        muscle: Option<&super::pneumatic::PneumaticChain<R>>,
+    ) -> (R, R) {
+        match muscle {
+            Some(m) => {
+                let lm = p.lm0 * (R::splat(1.0) - m.eps);
+                (lm, p.ls0.max(self.d - lm))
+            }
+            None => self.lengths(p),
+        }
+    }
+
     /// Muscle contraction `(lm0 − lm)/lm0` of a contracting chain, 0 otherwise.
     #[inline(always)]
     pub fn contraction(&self, p: &Params<R>) -> R {

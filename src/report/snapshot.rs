@@ -62,14 +62,8 @@ impl Snapshot {
             .map(|(j, sides)| {
                 let mut out = [None; 2];
                 for (idx, side) in sides.iter().enumerate() {
-                    let (lm, ls) = match probe.muscles.get(j) {
-                        // A pneumatic muscle's length is its contraction's.
-                        Some(m) => {
-                            let lm = robot.lm0 * (1.0 - m[idx].chain.eps);
-                            (lm, robot.ls0.max(side.d - lm))
-                        }
-                        None => side.lengths(dynamics.params()),
-                    };
+                    let muscle = probe.muscles.get(j).map(|m| &m[idx].chain);
+                    let (lm, ls) = side.seen_lengths(dynamics.params(), muscle);
                     // Joint j + 1 (1-based) is the tip of link j + 1: joints[j + 1], between links j and j + 1 (0-based).
                     let (a, b) =
                         chain::anchors(robot, SIDES[idx], joint[j + 1], theta[j], theta[j + 1]);
