@@ -370,7 +370,10 @@ fn bins_on_a_grid_heatmap_is_refused() {
     )
     .unwrap();
     let o = pamsnake(&["sweep", s(&p), "--backend", "cpu"]);
-    refused(&o, &["`bins` is for the lhs and sobol samplers"]);
+    refused(
+        &o,
+        &["`bins` is for the lhs, sobol, saltelli and morris samplers"],
+    );
 }
 
 #[test]

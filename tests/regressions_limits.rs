@@ -222,7 +222,7 @@ fn sweep_count_on_a_grid_is_an_error_not_ignored() {
             "--out",
             dir.path().join("r").to_str().unwrap(),
         ],
-        &["`sweep.count` is for the lhs and sobol samplers"],
+        &["`sweep.count` is for the lhs, sobol and saltelli samplers"],
     );
     refused(
         &[
@@ -235,7 +235,7 @@ fn sweep_count_on_a_grid_is_an_error_not_ignored() {
             "--out",
             dir.path().join("r2").to_str().unwrap(),
         ],
-        &["`sweep.count` is for the lhs and sobol samplers"],
+        &["`sweep.count` is for the lhs, sobol and saltelli samplers"],
     );
 }
 

@@ -6,6 +6,7 @@ mod check;
 mod devices;
 pub mod fit;
 pub mod optimize;
+pub mod sensitivity;
 mod simulate;
 pub mod sweep;
 
@@ -36,6 +37,8 @@ pub enum Command {
     Fit(fit::Args),
     /// Merge the shards of a sweep.
     Merge(sweep::MergeArgs),
+    /// Sobol or Morris sensitivity of every metric of a finished sweep.
+    Sensitivity(sensitivity::Args),
     /// Compare a backend with the f64 reference on a random batch.
     Check(check::Args),
     /// Measure design-steps per second per backend.
@@ -65,6 +68,7 @@ pub fn run(cli: Cli) -> ExitCode {
         Command::Sweep(args) => sweep::run_cmd(args),
         Command::Fit(args) => fit::run(args),
         Command::Merge(args) => sweep::merge_cmd(args),
+        Command::Sensitivity(args) => sensitivity::run(args),
         Command::Check(args) => check::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Devices(args) => devices::run(args),

@@ -303,6 +303,9 @@ pub fn execute(
             for f in files {
                 outln!("  {}", f.display());
             }
+            if shard.count == 1 && spec.sampler.is_sensitivity() {
+                super::sensitivity::write(&spec, &dir, &Default::default())?;
+            }
             if shard.count > 1 {
                 outln!(
                     "shard {}/{} done; combine the shards with `pamsnake merge DIR... --out DIR`",
@@ -334,7 +337,11 @@ pub fn merge_cmd(args: MergeArgs) -> anyhow::Result<()> {
     for f in files {
         outln!("  {}", f.display());
     }
-    if !report.duplicates.is_empty() || report.missing_count > 0 {
+    let complete = report.duplicates.is_empty() && report.missing_count == 0;
+    if complete && spec.sampler.is_sensitivity() {
+        super::sensitivity::write(&spec, &args.out, &Default::default())?;
+    }
+    if !complete {
         anyhow::bail!(
             "incomplete merge: {} missing indices (first: {:?}), {} duplicated (first: {:?})",
             report.missing_count,

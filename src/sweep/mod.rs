@@ -9,4 +9,5 @@ pub mod heatmap;
 pub mod merge;
 pub mod runner;
 pub mod sampler;
+pub mod sensitivity;
 pub mod spec;

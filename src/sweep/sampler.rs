@@ -17,6 +17,27 @@ pub enum Sampler {
     /// Owen-scrambled Sobol (sobol_burley), in independently scrambled blocks
     /// of 65 536 points.
     Sobol { count: u64, seed: u64 },
+    /// Saltelli's design for Sobol indices (Saltelli 2002, 2010): `base`
+    /// rows of a scrambled Sobol sequence in 2d dimensions, A its first d
+    /// coordinates and B the others. Each row is the block A, AB_1 … AB_d
+    /// (A with column j from B), then BA_1 … BA_d (B with column j from A)
+    /// when `second_order`, then B: SALib's order.
+    Saltelli {
+        base: u64,
+        dims: usize,
+        seed: u64,
+        second_order: bool,
+    },
+    /// Morris' elementary effects: `trajectories` one-at-a-time paths of
+    /// d + 1 points on a grid of `levels` levels per variable, each
+    /// variable moved once by Δ = levels / (2 (levels − 1)) in a random
+    /// order and direction.
+    Morris {
+        trajectories: u64,
+        dims: usize,
+        levels: u64,
+        seed: u64,
+    },
 }
 
 /// Points per Sobol block (sobol_burley's index limit).
@@ -28,6 +49,27 @@ impl Sampler {
         match self {
             Sampler::Grid { points } => points.iter().product(),
             Sampler::Lhs { count, .. } | Sampler::Sobol { count, .. } => *count,
+            Sampler::Saltelli { base, .. } => base * self.block(),
+            Sampler::Morris { trajectories, .. } => trajectories * self.block(),
+        }
+    }
+
+    /// Designs per Saltelli base row (d + 2, or 2d + 2 with second order)
+    /// or per Morris trajectory (d + 1); 1 for the other samplers.
+    pub fn block(&self) -> u64 {
+        match self {
+            Sampler::Saltelli {
+                dims, second_order, ..
+            } => {
+                let d = *dims as u64;
+                if *second_order {
+                    2 * d + 2
+                } else {
+                    d + 2
+                }
+            }
+            Sampler::Morris { dims, .. } => *dims as u64 + 1,
+            _ => 1,
         }
     }
 
@@ -65,8 +107,96 @@ impl Sampler {
                     .map(|j| sobol_burley::sample(within, j as u32, s) as f64)
                     .collect()
             }
+            Sampler::Saltelli {
+                dims,
+                seed,
+                second_order,
+                ..
+            } => {
+                let d = *dims;
+                let (row, k) = (index / self.block(), (index % self.block()) as usize);
+                let base = Sampler::Sobol {
+                    count: u64::MAX,
+                    seed: *seed,
+                }
+                .point(row, 2 * d);
+                let (a, b) = base.split_at(d);
+                // k = 0: A; 1..=d: AB_k; then BA_{k-d} (second order); last: B.
+                let last = self.block() as usize - 1;
+                match k {
+                    0 => a.to_vec(),
+                    k if k == last => b.to_vec(),
+                    k if k <= d => {
+                        let mut p = a.to_vec();
+                        p[k - 1] = b[k - 1];
+                        p
+                    }
+                    k => {
+                        debug_assert!(*second_order);
+                        let mut p = b.to_vec();
+                        p[k - d - 1] = a[k - d - 1];
+                        p
+                    }
+                }
+            }
+            Sampler::Morris {
+                dims, levels, seed, ..
+            } => {
+                let d = *dims;
+                let (path, step) = (index / self.block(), (index % self.block()) as usize);
+                morris_point(d, *levels, mix(*seed, path), step)
+            }
         }
     }
+
+    /// Whether the sampler's designs come in blocks that a sensitivity
+    /// analysis reads (Saltelli or Morris).
+    pub fn is_sensitivity(&self) -> bool {
+        matches!(self, Sampler::Saltelli { .. } | Sampler::Morris { .. })
+    }
+}
+
+/// Point `step` (0 ≤ step ≤ d) of the Morris trajectory drawn from `key`:
+/// a start on the grid, then the variables moved one by one, in a random
+/// order, each by ±Δ in its own random direction, staying inside [0, 1].
+pub fn morris_point(d: usize, levels: u64, key: u64, step: usize) -> Vec<f64> {
+    let (start, order, up) = morris_path(d, levels, key);
+    let delta = morris_delta(levels);
+    let mut p = start;
+    for &j in &order[..step] {
+        p[j] += if up[j] { delta } else { -delta };
+    }
+    p
+}
+
+/// Δ of a Morris grid with `levels` levels: levels / (2 (levels − 1)), so
+/// that every level has a partner Δ away (Morris 1991 with even levels).
+pub fn morris_delta(levels: u64) -> f64 {
+    levels as f64 / (2.0 * (levels - 1) as f64)
+}
+
+/// A trajectory's start, the order its variables move in, and whether
+/// each moves up.
+pub fn morris_path(d: usize, levels: u64, key: u64) -> (Vec<f64>, Vec<usize>, Vec<bool>) {
+    let mut rng = Rng::new(key);
+    let delta = morris_delta(levels);
+    // Levels i/(levels-1) with a partner Δ above: i < levels/2 (even levels).
+    let low = levels / 2;
+    let mut start = Vec::with_capacity(d);
+    let mut up = Vec::with_capacity(d);
+    for _ in 0..d {
+        let i = ((rng.uniform() * low as f64) as u64).min(low - 1);
+        let x = i as f64 / (levels - 1) as f64;
+        let goes_up = rng.uniform() < 0.5;
+        start.push(if goes_up { x } else { x + delta });
+        up.push(goes_up);
+    }
+    let mut order: Vec<usize> = (0..d).collect();
+    for i in (1..d).rev() {
+        let j = ((rng.uniform() * (i + 1) as f64) as usize).min(i);
+        order.swap(i, j);
+    }
+    (start, order, up)
 }
 
 /// A 64-bit mix of two words (SplitMix64's finaliser).

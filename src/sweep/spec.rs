@@ -69,12 +69,15 @@ pub struct SweepDesign {
 /// Most cells a heatmap may have (its matrix is held in memory).
 const MAX_HEATMAP_CELLS: u64 = 4_000_000;
 
-const SWEEP_KEYS: [&str; 9] = [
+const SWEEP_KEYS: [&str; 12] = [
     "sampler",
     "points",
     "count",
     "seed",
     "chunk",
+    "second_order",
+    "trajectories",
+    "levels",
     "constraints",
     "equality",
     "variables",
@@ -118,6 +121,7 @@ impl SweepSpec {
             Ok(section.whole(k, min)?.unwrap_or(default))
         };
         let derive_h2 = section.boolean("equality", EQUALITY_DEFAULT)?;
+        let mut loaded_warnings: Vec<String> = Vec::new();
         let skip_infeasible =
             section.choice("constraints", &["skip", "evaluate"], "skip")? == "skip";
         let default_points = whole("points", 11, 1)?;
@@ -218,18 +222,35 @@ impl SweepSpec {
             0 => Err(err("count", format!("the {name} sampler needs `count`"))),
             c => Ok(c),
         };
-        let sampler = match section.choice("sampler", &["grid", "lhs", "sobol"], "grid")? {
+        let sampler_name = section.choice(
+            "sampler",
+            &["grid", "lhs", "sobol", "saltelli", "morris"],
+            "grid",
+        )?;
+        for (key, owner) in [
+            ("second_order", "saltelli"),
+            ("trajectories", "morris"),
+            ("levels", "morris"),
+        ] {
+            if section.has(key) && sampler_name != owner {
+                return Err(err(
+                    key,
+                    format!("`sweep.{key}` is for the {owner} sampler, not {sampler_name}: it would be ignored"),
+                ));
+            }
+        }
+        let sampler = match sampler_name {
             "grid" => {
                 if section.has("seed") {
                     return Err(err(
                         "seed",
-                        "`sweep.seed` scrambles the lhs and sobol samplers; a grid has no randomness: it would be ignored".into(),
+                        "`sweep.seed` draws the lhs, sobol, saltelli and morris samplers; a grid has no randomness: it would be ignored".into(),
                     ));
                 }
                 if section.has("count") {
                     return Err(err(
                         "count",
-                        "`sweep.count` is for the lhs and sobol samplers; a grid has `points` per variable (its count is their product)".into(),
+                        "`sweep.count` is for the lhs, sobol and saltelli samplers; a grid has `points` per variable (its count is their product)".into(),
                     ));
                 }
                 if points
@@ -247,7 +268,9 @@ impl SweepSpec {
                 }
                 Sampler::Grid { points }
             }
-            name @ ("lhs" | "sobol") if section.has("points") || own_points.is_some() => {
+            name @ ("lhs" | "sobol" | "saltelli" | "morris")
+                if section.has("points") || own_points.is_some() =>
+            {
                 let whose = own_points.map_or("`sweep.points`".to_string(), |v| {
                     format!("`points` of `{v}`")
                 });
@@ -258,7 +281,12 @@ impl SweepSpec {
                         "variables"
                     },
                     format!(
-                        "{whose} is for the grid sampler; the {name} sampler takes `count` designs"
+                        "{whose} is for the grid sampler; the {name} sampler takes {}",
+                        if name == "morris" {
+                            "`trajectories`"
+                        } else {
+                            "`count` designs"
+                        }
                     ),
                 ));
             }
@@ -266,7 +294,7 @@ impl SweepSpec {
                 count: count("lhs")?,
                 seed,
             },
-            _ => {
+            "sobol" => {
                 if variables.len() > 256 {
                     return Err(err(
                         "variables",
@@ -278,7 +306,82 @@ impl SweepSpec {
                     seed,
                 }
             }
+            "saltelli" => {
+                if variables.len() > 128 {
+                    return Err(err(
+                        "variables",
+                        "the saltelli sampler supports at most 128 variables (its Sobol points have 2 per variable, at most 256)".into(),
+                    ));
+                }
+                let base = count("saltelli")?;
+                let second_order = section.boolean("second_order", false)?;
+                if second_order && variables.len() < 2 {
+                    return Err(err(
+                        "second_order",
+                        "second-order indices need at least two swept variables".into(),
+                    ));
+                }
+                let s = Sampler::Saltelli {
+                    base,
+                    dims: variables.len(),
+                    seed,
+                    second_order,
+                };
+                if base.checked_mul(s.block()).is_none() {
+                    return Err(err(
+                        "count",
+                        format!(
+                            "{base} base rows × {} designs each is more than 2^64 designs",
+                            s.block()
+                        ),
+                    ));
+                }
+                s
+            }
+            _ => {
+                if section.has("count") {
+                    return Err(err(
+                        "count",
+                        "the morris sampler takes `trajectories` (each of d + 1 designs), not `count`".into(),
+                    ));
+                }
+                let trajectories =
+                    match section.whole("trajectories", 2)? {
+                        Some(r) => r,
+                        None => return Err(err(
+                            "trajectories",
+                            "the morris sampler needs `trajectories` (r ≥ 2; 10 to 50 is usual)"
+                                .into(),
+                        )),
+                    };
+                let levels = section.whole("levels", 2)?.unwrap_or(4);
+                if levels % 2 == 1 {
+                    return Err(err(
+                        "levels",
+                        format!("`sweep.levels` must be even (each level needs a partner Δ = p/(2(p−1)) away), not {levels}"),
+                    ));
+                }
+                let s = Sampler::Morris {
+                    trajectories,
+                    dims: variables.len(),
+                    levels,
+                    seed,
+                };
+                if trajectories.checked_mul(s.block()).is_none() {
+                    return Err(err("trajectories", format!("{trajectories} trajectories × {} designs each is more than 2^64 designs", s.block())));
+                }
+                s
+            }
         };
+        if let Sampler::Saltelli { base, .. } = sampler {
+            if !base.is_power_of_two() {
+                let up = base.next_power_of_two();
+                loaded_warnings.push(format!(
+                    "`sweep.count` = {base} base rows: the Sobol points' balance holds for powers of two; {} or {up} gives better-converged indices",
+                    up / 2
+                ));
+            }
+        }
         let mut heatmaps = Vec::new();
         if let Some(item) = sweep.get("heatmap") {
             let tables = item
@@ -290,7 +393,7 @@ impl SweepSpec {
                     return Err(source.error(
                         t,
                         "bins",
-                        "`bins` is for the lhs and sobol samplers; a grid heatmap has a cell per grid point (its `points`)",
+                        "`bins` is for the lhs, sobol, saltelli and morris samplers; a grid heatmap has a cell per grid point (its `points`)",
                     ));
                 }
                 if let Sampler::Grid { points } = &sampler {
@@ -311,10 +414,12 @@ impl SweepSpec {
                 heatmaps.push(h);
             }
         }
+        let mut warnings = loaded.warnings.clone();
+        warnings.extend(loaded_warnings);
         let spec = SweepSpec {
             origin: source.origin.clone(),
             canonical: String::new(),
-            warnings: loaded.warnings.clone(),
+            warnings,
             base,
             scenario: loaded.scenario,
             variables,
@@ -382,6 +487,22 @@ impl SweepSpec {
             )),
             Sampler::Sobol { count, seed } => t.push_str(&format!(
                 "sampler = \"sobol\"\ncount = {count}\nseed = {seed}\n"
+            )),
+            Sampler::Saltelli {
+                base,
+                seed,
+                second_order,
+                ..
+            } => t.push_str(&format!(
+                "sampler = \"saltelli\"\ncount = {base}\nseed = {seed}\nsecond_order = {second_order}\n"
+            )),
+            Sampler::Morris {
+                trajectories,
+                levels,
+                seed,
+                ..
+            } => t.push_str(&format!(
+                "sampler = \"morris\"\ntrajectories = {trajectories}\nlevels = {levels}\nseed = {seed}\n"
             )),
         }
         t.push_str(&format!("equality = {}\n", self.derive_h2));
