@@ -39,6 +39,7 @@ __all__ = [
     "keys",
     "optimize",
     "outcome_columns",
+    "sensitivity",
     "simulate",
     "sweep",
 ]
@@ -430,3 +431,45 @@ def fit(
         doc = json.load(f)
     doc["out"] = d
     return doc
+
+
+def sensitivity(
+    run: PathLike,
+    *,
+    metrics: Optional[list] = None,
+    resamples: int = 1000,
+    max_failed: float = 0.05,
+) -> Dict[str, list]:
+    """Runs ``pamsnake sensitivity RUN [--metrics m,…] [--resamples R]
+    [--max-failed F]`` on the folder of a finished ``saltelli`` or
+    ``morris`` sweep (as :func:`sweep` returns it in ``"out"``) and returns
+    sensitivity.csv as columns, ready for ``pandas.DataFrame``: ``metric``,
+    ``variable`` and, for Sobol indices, ``S1``, ``S1_conf``, ``ST``,
+    ``ST_conf`` (95% bootstrap half widths), ``base_rows``, ``dropped``; for
+    Morris ``mu``, ``mu_star``, ``mu_star_conf``, ``sigma``,
+    ``trajectories``, ``dropped``; and ``note`` (why a metric has no
+    indices: too many failed designs, or no variation). Where second-order
+    indices were sampled, ``"s2"`` holds sensitivity-s2.csv the same way.
+    Bad input raises :class:`ConfigError` with the command's message."""
+    argv = ["sensitivity", os.fspath(run), "--resamples", str(resamples), "--max-failed", str(max_failed)]
+    if metrics:
+        argv += ["--metrics", ",".join(metrics)]
+    r = dict(_native.run_command(argv))
+    d = Path(r["out"])
+
+    text = {"metric", "variable", "variable_1", "variable_2", "note"}
+
+    def columns(path: Path) -> Dict[str, list]:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+            head = list(rows[0].keys()) if rows else []
+        return {
+            k: [r[k] if k in text else (float(r[k]) if r[k] != "" else math.nan) for r in rows]
+            for k in head
+        }
+
+    out: Dict[str, Any] = columns(d / "sensitivity.csv")
+    s2 = d / "sensitivity-s2.csv"
+    if s2.exists():
+        out["s2"] = columns(s2)
+    return out

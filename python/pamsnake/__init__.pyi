@@ -101,3 +101,11 @@ def fit(
     force: bool = False,
     quiet: bool = False,
 ) -> Dict[str, Any]: ...
+
+def sensitivity(
+    run: _Path,
+    *,
+    metrics: Optional[Sequence[str]] = None,
+    resamples: int = 1000,
+    max_failed: float = 0.05,
+) -> Dict[str, Any]: ...

@@ -946,10 +946,16 @@ fn run_command<'py>(py: Python<'py>, argv: Vec<String>) -> PyResult<Bound<'py, P
                     .map_err(|e| command_error(py, &e))?;
                 d.set_item("out", out)?;
             }
+            Command::Sensitivity(args) => {
+                let out = args.dir.clone();
+                on_thread(py, on_signal, move || pamsnake::cli::sensitivity::run(args))?
+                    .map_err(|e| command_error(py, &e))?;
+                d.set_item("out", out)?;
+            }
             _ => {
                 return Err(raise_config(
                     py,
-                    "run_command runs `optimize`, `sweep` or `fit`",
+                    "run_command runs `optimize`, `sweep`, `fit` or `sensitivity`",
                     None,
                     None,
                 ))

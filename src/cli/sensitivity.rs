@@ -84,6 +84,9 @@ fn print(a: &Analysis) {
                     String::new()
                 };
                 outln!("  {}: {}{dropped}", r.metric.name, shown.join(", "));
+                if !r.note.is_empty() {
+                    outln!("    warning: {}", r.note);
+                }
             }
         }
     }

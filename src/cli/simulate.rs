@@ -7,8 +7,9 @@ use anyhow::Context;
 
 use super::{create_file, BadInput};
 use crate::backends::{self, BackendKind, Precision, Request};
-use crate::integration::{simulate, Integrator, Outcome, Schedule, StepRule};
+use crate::integration::{simulate, Integrator, Outcome, SampleGrid, Schedule, StepRule};
 use crate::metrics::METRICS;
+use crate::report::animation::{self, Timing};
 use crate::report::trajectory::{simulate_recording, TrajectoryWriter};
 use crate::report::{json, plot};
 use crate::scenario::Scenario;
@@ -30,6 +31,17 @@ pub struct Args {
     /// SVG of the same name beside it).
     #[arg(long, value_name = "FILE.png", value_parser = png_path)]
     pub plot: Option<PathBuf>,
+    /// Draw the robot in motion to this animated GIF: links, chains
+    /// coloured by state (or pressure), the centre of mass trail, a time
+    /// and speed readout.
+    #[arg(long, value_name = "FILE.gif", value_parser = gif_path)]
+    pub animate: Option<PathBuf>,
+    /// Frames per second of --animate (1 to 50).
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..=50))]
+    pub fps: u32,
+    /// Simulated seconds per second shown by --animate (1 is real time).
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, value_parser = super::seconds("--speedup"))]
+    pub speedup: f64,
     /// Print the metrics as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -62,6 +74,25 @@ fn png_path(s: &str) -> Result<PathBuf, String> {
     }
 }
 
+/// `--animate`'s file: a GIF.
+fn gif_path(s: &str) -> Result<PathBuf, String> {
+    let p = PathBuf::from(s);
+    match p.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("gif") => Ok(p),
+        _ => Err(format!(
+            "--animate draws an animated GIF: name a .gif file, not {s:?}"
+        )),
+    }
+}
+
+fn gcd(a: u64, b: u64) -> u64 {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     let loaded = Scenario::load(args.scenario.as_deref(), &args.set)?;
     for w in &loaded.warnings {
@@ -77,14 +108,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outputs.push(("--plot", p));
         outputs.push(("--plot's SVG", s));
     }
+    if let Some(p) = &args.animate {
+        outputs.push(("--animate", p));
+    }
     crate::store::check_out_files(&outputs).map_err(BadInput)?;
+    if args.animate.is_some() && scenario.sim.integrator != Integrator::Stiff {
+        return Err(BadInput(
+            "--animate draws the stiff integrator's samples (a fixed time grid): leave out `sim.integrator = \"rk4\"`".into(),
+        )
+        .into());
+    }
     for w in cost_warnings(&scenario) {
         errln!("warning: {w}");
     }
     if args.converge {
-        if args.backend != BackendKind::Cpu || args.trajectory.is_some() || args.plot.is_some() {
+        if args.backend != BackendKind::Cpu
+            || args.trajectory.is_some()
+            || args.plot.is_some()
+            || args.animate.is_some()
+        {
             return Err(BadInput(
-                "--converge runs the f64 reference alone: leave out --backend, --trajectory and --plot".into(),
+                "--converge runs the f64 reference alone: leave out --backend, --trajectory, --plot and --animate".into(),
             )
             .into());
         }
@@ -94,9 +138,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         || args.precision == Some(Precision::F32)
         || args.lanes.is_some()
     {
-        if args.trajectory.is_some() || args.plot.is_some() {
+        if args.trajectory.is_some() || args.plot.is_some() || args.animate.is_some() {
             return Err(BadInput(
-                "--trajectory and --plot come from the scalar f64 reference: use --backend cpu without --lanes".into(),
+                "--trajectory, --plot and --animate come from the scalar f64 reference: use --backend cpu without --lanes".into(),
             )
             .into());
         }
@@ -133,10 +177,43 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // Fail before a long simulation, not after it.
         create_file(p)?;
     }
-    let recording = writer.is_some() || args.plot.is_some();
+    if let Some(p) = &args.animate {
+        create_file(p)?;
+    }
+    let recording = writer.is_some() || args.plot.is_some() || args.animate.is_some();
+    let timing = Timing {
+        fps: args.fps,
+        speedup: args.speedup,
+    };
+    let sample_s = scenario.sim.sample_s;
+    // Frames every `frame` samples; the trajectory and the plot every
+    // `args.every`: record at both (their gcd) and pick.
+    let frame = args.animate.as_ref().map(|_| timing.every(sample_s));
+    let every = match frame {
+        Some(f) if writer.is_some() || args.plot.is_some() => gcd(f, args.every),
+        Some(f) => f,
+        None => args.every,
+    };
+    let last = match scenario.sim.integrator {
+        Integrator::Stiff => SampleGrid::new(&scenario.sim).last,
+        Integrator::Rk4 => 0,
+    };
     let mut snaps = Vec::new();
+    let mut frames = Vec::new();
     let mut write_error = None;
-    let outcome = simulate_recording(&scenario, args.every, recording, |snap| {
+    let outcome = simulate_recording(&scenario, every, recording, |snap| {
+        let k = if frame.is_some() {
+            (snap.t / sample_s).round() as u64
+        } else {
+            0
+        };
+        if frame.is_some_and(|f| k.is_multiple_of(f)) {
+            frames.push(snap.clone());
+        }
+        let wanted = frame.is_none() || k.is_multiple_of(args.every) || k == last;
+        if !wanted {
+            return;
+        }
         if let Some(w) = writer.as_mut() {
             if let Err(e) = w.write(&snap) {
                 write_error.get_or_insert(e);
@@ -157,6 +234,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         plot::simulation_figure(p, &snaps)
             .map_err(|e| anyhow::anyhow!("{e}"))
             .with_context(|| format!("cannot draw {}", p.display()))?;
+    }
+    if let Some(p) = &args.animate {
+        animation::write_gif(p, &scenario.model, &frames, timing, sample_s)
+            .map_err(|e| anyhow::anyhow!("{e}"))
+            .with_context(|| format!("cannot draw {}", p.display()))?;
+        errln!(
+            "{}: {} frames at {} fps, ×{:.3} real time",
+            p.display(),
+            frames.len(),
+            args.fps,
+            timing.shown_speedup(sample_s)
+        );
     }
     report(&args, &scenario, &outcome);
     Ok(())

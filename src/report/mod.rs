@@ -1,5 +1,6 @@
 //! What people read: trajectories, metric summaries and JSON, plots.
 
+pub mod animation;
 pub mod evaluations;
 pub mod json;
 pub mod plot;

@@ -63,6 +63,36 @@ pub struct MetricResult {
     pub used: usize,
     pub dropped: usize,
     pub indices: Indices,
+    /// A warning that goes with the indices (a heavy tail), or empty.
+    pub note: String,
+}
+
+/// Where the largest 0.1% of the designs (at least one) carry most of the
+/// variance, variance-based indices describe those few designs, and the
+/// Saltelli and Jansen estimators break down (indices far outside [0, 1]):
+/// say so, with the share.
+fn tail_note(y: &[f64]) -> String {
+    if y.len() < 2 {
+        return String::new();
+    }
+    let mean = y.iter().sum::<f64>() / y.len() as f64;
+    let mut sq: Vec<f64> = y.iter().map(|v| (v - mean).powi(2)).collect();
+    let total: f64 = sq.iter().sum();
+    if !(total > 0.0) {
+        return String::new();
+    }
+    sq.sort_by(|a, b| b.total_cmp(a));
+    let k = (y.len() / 1000).max(1);
+    let share = sq[..k].iter().sum::<f64>() / total;
+    if share > 0.5 {
+        format!(
+            "heavy-tailed: {k} of {} designs carry {:.0}% of the variance; the indices describe those few designs and their estimates are unreliable (analyse the metric's log or ranks, or bound it)",
+            y.len(),
+            100.0 * share
+        )
+    } else {
+        String::new()
+    }
 }
 
 /// The analysis of a sweep.
@@ -244,10 +274,15 @@ pub fn analyse(spec: &SweepSpec, dir: &Path, opts: &Options) -> Result<Analysis,
                     None => Indices::Refused("fewer than 2 usable trajectories".into()),
                 }
             };
+            let used: Vec<f64> = whole
+                .iter()
+                .flat_map(|&r| c.values[r * block..(r + 1) * block].iter().copied())
+                .collect();
             MetricResult {
                 metric,
                 used: whole.len(),
                 dropped,
+                note: tail_note(&used),
                 indices,
             }
         })
