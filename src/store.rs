@@ -260,6 +260,7 @@ pub enum RunKind {
     Search,
     Fit,
     Merge,
+    Simulate,
 }
 
 impl RunKind {
@@ -270,6 +271,7 @@ impl RunKind {
             RunKind::Search => "optimize",
             RunKind::Fit => "fit",
             RunKind::Merge => "merge",
+            RunKind::Simulate => "simulate",
         }
     }
 }
@@ -352,6 +354,7 @@ pub fn run_kind(dir: &Path) -> Option<RunKind> {
     match json("run.json") {
         Some(v) if v["program"] != "pamsnake" => None,
         Some(v) if v["command"] == "fit" => Some(RunKind::Fit),
+        Some(v) if v["command"] == "simulate" => Some(RunKind::Simulate),
         // An optimize's run.json describes the study it ran; a sweep's is
         // written just before its checkpoint.
         Some(v) if v.get("algorithm").is_some() => Some(RunKind::Search),

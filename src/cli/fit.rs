@@ -85,11 +85,39 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     report::profile_figure(&out("profiles.png"), &study, &result)
         .map_err(|e| anyhow::anyhow!("drawing profiles.png: {e}"))?;
     written.push("profiles.png".into());
+    let page = fit_page(&args.out, &text)?;
+    written.push(page);
     outln!("wrote {}/{{{}}}", args.out.display(), written.join(", "));
     if result.worse_than_start {
         return Err(NotImproved(not_improved(&args, &result)).into());
     }
     Ok(())
+}
+
+/// report.html: the summary, the fitted design's animation and every figure.
+fn fit_page(dir: &std::path::Path, summary: &str) -> anyhow::Result<String> {
+    use crate::report::{animation, html};
+    let mut sections = vec![html::Section {
+        heading: "Summary".into(),
+        html: html::pre(summary),
+    }];
+    let fitted = dir.join("fitted.toml");
+    let note = match crate::scenario::Scenario::load(Some(&fitted), &[]) {
+        Ok(l) => {
+            let timing = animation::report_timing(l.scenario.sim.duration);
+            match animation::animate(&dir.join("fitted-design.gif"), &l.scenario, timing) {
+                Ok(_) => "fitted-design.gif (below) is fitted.toml simulated.".to_string(),
+                Err(e) => format!("No animation: {e}"),
+            }
+        }
+        Err(e) => format!("No animation: {e}"),
+    };
+    sections.push(html::Section {
+        heading: "The fitted design".into(),
+        html: format!("<p>{}</p>", html::escape(&note)),
+    });
+    html::write(dir, "pamsnake fit", &sections).map_err(anyhow::Error::msg)?;
+    Ok("report.html".into())
 }
 
 /// The command line that ran the fit, as `fit.json` records it.

@@ -282,6 +282,32 @@ pub fn execute(
             ),
         )?;
     }
+    {
+        use crate::report::{animation, html};
+        let best = &summary.best.candidate.scenario;
+        let gif = dir.join("best-design.gif");
+        let note = match animation::animate(&gif, best, animation::report_timing(best.sim.duration))
+        {
+            Ok(_) => "best-design.gif (below) is the best design simulated.".to_string(),
+            Err(e) => format!("No animation: {e}"),
+        };
+        let sections = [
+            html::Section {
+                heading: "Result".into(),
+                html: html::markdown_table(&table),
+            },
+            html::Section {
+                heading: "The best design".into(),
+                html: format!("<p>{}</p>", html::escape(&note)),
+            },
+        ];
+        html::write(
+            &dir,
+            &format!("pamsnake optimize: {}", study.origin),
+            &sections,
+        )
+        .map_err(BadInput)?;
+    }
     outln!("{table}");
     outln!("outputs in {}", dir.display());
     if !summary.interrupted && !summary.best.fitness.feasible() {

@@ -41,6 +41,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         metrics: args.metrics,
     };
     write(&spec, &args.dir, &opts)?;
+    let page = crate::sweep::page::write(&spec, &args.dir).map_err(BadInput)?;
+    outln!("  {}", page.display());
     Ok(())
 }
 

@@ -21,6 +21,15 @@ pub struct Args {
     /// Override a key, e.g. `--set robot.links=4` (repeatable).
     #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
     pub set: Vec<String>,
+    /// A run folder for everything: trajectory.csv, simulation.png (and
+    /// .svg), animation.gif, metrics.json and report.html (the other file
+    /// options then default into it).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// With --out: write into a folder that holds files pamsnake did not
+    /// write, or another kind of run.
+    #[arg(long)]
+    pub force: bool,
     /// Write the trajectory to this CSV file.
     #[arg(long, value_name = "FILE.csv")]
     pub trajectory: Option<PathBuf>,
@@ -93,8 +102,37 @@ fn gcd(a: u64, b: u64) -> u64 {
     }
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub fn run(mut args: Args) -> anyhow::Result<()> {
     let loaded = Scenario::load(args.scenario.as_deref(), &args.set)?;
+    if args.force && args.out.is_none() {
+        return Err(BadInput("--force is for --out DIR (a run folder)".into()).into());
+    }
+    if let Some(dir) = args.out.clone() {
+        crate::store::check_out_dir(&dir, args.force, crate::store::RunKind::Simulate)
+            .map_err(BadInput)?;
+        if args.backend != BackendKind::Cpu || args.lanes.is_some() || args.converge {
+            return Err(BadInput(
+                "--out records the scalar f64 reference's trajectory, figure and animation: leave out --backend, --lanes and --converge".into(),
+            )
+            .into());
+        }
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| BadInput(format!("cannot create {}: {e}", dir.display())))?;
+        let info = serde_json::json!({
+            "program": "pamsnake",
+            "command": "simulate",
+            "version": env!("CARGO_PKG_VERSION"),
+        });
+        crate::store::write_json(&dir, "run.json", &info).map_err(BadInput)?;
+        args.trajectory
+            .get_or_insert_with(|| dir.join("trajectory.csv"));
+        args.plot.get_or_insert_with(|| dir.join("simulation.png"));
+        if loaded.scenario.sim.integrator == Integrator::Stiff && args.animate.is_none() {
+            args.animate = Some(dir.join("animation.gif"));
+            let t = crate::report::animation::report_timing(loaded.scenario.sim.duration);
+            (args.fps, args.speedup) = (t.fps, t.speedup);
+        }
+    }
     for w in &loaded.warnings {
         errln!("warning: {w}");
     }
@@ -248,7 +286,59 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     report(&args, &scenario, &outcome);
+    if let Some(dir) = &args.out {
+        let text = json::outcome(&outcome).to_string() + "\n";
+        crate::store::write_atomic(dir, "metrics.json", text.as_bytes()).map_err(|e| {
+            BadInput(format!(
+                "cannot write {}: {e}",
+                dir.join("metrics.json").display()
+            ))
+        })?;
+        let page = page(dir, &scenario, &outcome)?;
+        outln!("outputs in {} ({})", dir.display(), page.display());
+    }
     Ok(())
+}
+
+/// report.html of `simulate --out`: the metrics table, the animation and
+/// the figure, the scenario.
+fn page(dir: &std::path::Path, s: &Scenario, o: &Outcome) -> anyhow::Result<PathBuf> {
+    use crate::report::html;
+    let rows: Vec<Vec<String>> = METRICS
+        .iter()
+        .map(|m| {
+            let v = m.in_file_units(&o.metrics);
+            vec![
+                m.name.to_string(),
+                if v.is_finite() {
+                    format!("{v:.6}")
+                } else {
+                    "—".into()
+                },
+                m.unit.to_string(),
+                m.meaning.to_string(),
+            ]
+        })
+        .collect();
+    let st = &o.stats;
+    let sections = [
+        html::Section {
+            heading: format!("Metrics (status {})", o.status.name()),
+            html: html::table(&["metric", "value", "unit", "meaning"], &rows)
+                + &format!(
+                    "<p>{} integrator: {} steps, {} rejected, {} right-hand sides.</p>",
+                    st.integrator.name(),
+                    st.steps,
+                    st.rejected_steps,
+                    st.rhs_evaluations
+                ),
+        },
+        html::Section {
+            heading: "Scenario".into(),
+            html: html::pre(&s.to_toml()),
+        },
+    ];
+    html::write(dir, "pamsnake simulate", &sections).map_err(|e| BadInput(e).into())
 }
 
 /// Warnings about a design's cost before it runs: RK4 beyond its stability

@@ -306,6 +306,10 @@ pub fn execute(
             if shard.count == 1 && spec.sampler.is_sensitivity() {
                 super::sensitivity::write(&spec, &dir, &Default::default())?;
             }
+            if shard.count == 1 {
+                let page = crate::sweep::page::write(&spec, &dir).map_err(BadInput)?;
+                outln!("  {}", page.display());
+            }
             if shard.count > 1 {
                 outln!(
                     "shard {}/{} done; combine the shards with `pamsnake merge DIR... --out DIR`",
@@ -340,6 +344,10 @@ pub fn merge_cmd(args: MergeArgs) -> anyhow::Result<()> {
     let complete = report.duplicates.is_empty() && report.missing_count == 0;
     if complete && spec.sampler.is_sensitivity() {
         super::sensitivity::write(&spec, &args.out, &Default::default())?;
+    }
+    if complete {
+        let page = crate::sweep::page::write(&spec, &args.out).map_err(BadInput)?;
+        outln!("  {}", page.display());
     }
     if !complete {
         anyhow::bail!(

@@ -298,3 +298,35 @@ pub fn write_gif(
     }
     Ok(())
 }
+
+/// Simulates `scenario` on the f64 reference and writes its animation at
+/// `timing`; returns the number of frames. Refuses the rk4 integrator
+/// (its steps are not a time grid).
+pub fn animate(
+    path: &Path,
+    scenario: &crate::scenario::Scenario,
+    timing: Timing,
+) -> Result<usize, PlotError> {
+    if scenario.sim.integrator != crate::integration::Integrator::Stiff {
+        return Err("an animation draws the stiff integrator's samples (a fixed time grid), not rk4's steps".into());
+    }
+    let sample_s = scenario.sim.sample_s;
+    let every = timing.every(sample_s);
+    let mut frames = Vec::new();
+    super::trajectory::simulate_recording(scenario, every, true, |s| {
+        if ((s.t / sample_s).round() as u64).is_multiple_of(every) {
+            frames.push(s);
+        }
+    });
+    write_gif(path, &scenario.model, &frames, timing, sample_s)?;
+    Ok(frames.len())
+}
+
+/// The timing of a report's animation: 10 frames a second, sped up so that
+/// the whole run plays in about 6 s (never slower than real time).
+pub fn report_timing(duration_s: f64) -> Timing {
+    Timing {
+        fps: 10,
+        speedup: (duration_s / 6.0).max(1.0),
+    }
+}

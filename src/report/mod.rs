@@ -2,6 +2,7 @@
 
 pub mod animation;
 pub mod evaluations;
+pub mod html;
 pub mod json;
 pub mod plot;
 pub mod snapshot;

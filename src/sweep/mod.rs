@@ -7,6 +7,7 @@
 pub mod checkpoint;
 pub mod heatmap;
 pub mod merge;
+pub mod page;
 pub mod runner;
 pub mod sampler;
 pub mod sensitivity;
