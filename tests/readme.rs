@@ -72,7 +72,10 @@ fn arguments(line: &str, dir: &str) -> Vec<String> {
                 "DIR" => dir.to_string(),
                 "F.csv" => format!("{dir}/t.csv"),
                 "F.png" => format!("{dir}/f.png"),
-                "N" | "T" | "S" | "K" => "2".to_string(),
+                "F.gif" => format!("{dir}/a.gif"),
+                "N" | "T" | "S" | "K" | "R" | "X" => "2".to_string(),
+                "F" => "0.1".to_string(),
+                "M," => "mean_vt".to_string(),
                 "I/N" => "0/2".to_string(),
                 t => t.to_string(),
             }
