@@ -190,7 +190,11 @@ fn the_shipped_example_runs_and_writes_everything() {
     // The page embeds the summary, the fitted design's animation and the figures.
     let page = std::fs::read_to_string(out.path().join("report.html")).unwrap();
     assert!(page.contains("fitted-design.gif (below) is fitted.toml simulated."));
-    assert_eq!(page.matches("src=\"data:image/").count(), 3, "gif, fit.png, profiles.png");
+    assert_eq!(
+        page.matches("src=\"data:image/").count(),
+        3,
+        "gif, fit.png, profiles.png"
+    );
     // fit.json says what the summary says, for programs.
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.path().join("fit.json")).unwrap())
