@@ -316,6 +316,31 @@ fn assess(
     } else {
         Vec::new()
     };
+    // The profiles' level per variable: the sandwich over the curvature variance.
+    let level_of = |i: usize| {
+        linear.as_ref().map_or(1.0, |l| {
+            let r = (l.sandwich[i] / l.curvature[i]).powi(2);
+            if r.is_finite() && r > 0.0 {
+                r
+            } else {
+                1.0
+            }
+        })
+    };
+    // Every variable's walks at once (each is independent of the others),
+    // so that the cores stay busy however long each walk is.
+    let mut profiles: Vec<Option<uncertainty::Profile>> =
+        if study.settings.uncertainty == Method::Profile {
+            (0..d)
+                .into_par_iter()
+                .map(|i| {
+                    let su = linear.as_ref().map_or(f64::INFINITY, |l| l.sandwich[i]);
+                    Some(uncertainty::profile(&at, i, su, level_of(i)))
+                })
+                .collect()
+        } else {
+            (0..d).map(|_| None).collect()
+        };
     let mut lower = Vec::new();
     let mut estimates = Vec::new();
     for (i, v) in vars.iter().enumerate() {
@@ -328,16 +353,8 @@ fn assess(
             Method::Linear => linear_interval(i),
             Method::Bootstrap => uncertainty::percentiles(&refits, i, best_x[i]),
             Method::Profile => {
-                level = linear.as_ref().map_or(1.0, |l| {
-                    let r = (l.sandwich[i] / l.curvature[i]).powi(2);
-                    if r.is_finite() && r > 0.0 {
-                        r
-                    } else {
-                        1.0
-                    }
-                });
-                let su = linear.as_ref().map_or(f64::INFINITY, |l| l.sandwich[i]);
-                let p = uncertainty::profile(&at, i, su, level);
+                level = level_of(i);
+                let p = profiles[i].take().expect("profiled above");
                 sims += p.simulations;
                 if let Some((x, m)) = p.below {
                     lower.push((i, x, m));

@@ -146,34 +146,51 @@ fn forward_jacobian(
     r: &DVector<f64>,
     fixed: Option<usize>,
 ) -> Option<DMatrix<f64>> {
-    let d = u.len();
-    // The free variables' points, one batch in lanes.
-    let free: Vec<usize> = (0..d).filter(|&i| fixed != Some(i)).collect();
-    let mut steps = Vec::with_capacity(free.len());
-    let xs: Vec<Vec<f64>> = free
-        .iter()
-        .map(|&i| {
-            let mut up = u.to_vec();
-            up[i] = if u[i] + STEP <= 1.0 {
-                u[i] + STEP
-            } else {
-                u[i] - STEP
-            };
-            steps.push(up[i] - u[i]);
-            study.to_x(&up)
-        })
-        .collect();
-    let mut j = DMatrix::zeros(r.len(), d);
-    for ((&i, h), rp) in free
-        .iter()
-        .zip(steps)
-        .zip(study.weighted_residuals_many(&xs))
-    {
-        let rp = rp?;
-        let col: Vec<f64> = rp.iter().zip(r.iter()).map(|(p, m)| (p - m) / h).collect();
-        j.set_column(i, &DVector::from_vec(col));
+    let points = JacobianPoints::at(study, u, fixed);
+    let results = study.weighted_residuals_many(&points.xs);
+    points.assemble(r, results)
+}
+
+/// The points of a forward-difference Jacobian at `u`: each free variable
+/// moved by [`STEP`] (backward at the upper bound), in file units.
+struct JacobianPoints {
+    free: Vec<usize>,
+    steps: Vec<f64>,
+    xs: Vec<Vec<f64>>,
+    d: usize,
+}
+
+impl JacobianPoints {
+    fn at(study: &FitStudy, u: &[f64], fixed: Option<usize>) -> Self {
+        let d = u.len();
+        let free: Vec<usize> = (0..d).filter(|&i| fixed != Some(i)).collect();
+        let mut steps = Vec::with_capacity(free.len());
+        let xs = free
+            .iter()
+            .map(|&i| {
+                let mut up = u.to_vec();
+                up[i] = if u[i] + STEP <= 1.0 {
+                    u[i] + STEP
+                } else {
+                    u[i] - STEP
+                };
+                steps.push(up[i] - u[i]);
+                study.to_x(&up)
+            })
+            .collect();
+        JacobianPoints { free, steps, xs, d }
     }
-    Some(j)
+
+    /// The Jacobian from the points' residuals and those at `u`, `r`.
+    fn assemble(&self, r: &DVector<f64>, results: Vec<Option<Vec<f64>>>) -> Option<DMatrix<f64>> {
+        let mut j = DMatrix::zeros(r.len(), self.d);
+        for ((&i, h), rp) in self.free.iter().zip(&self.steps).zip(results) {
+            let rp = rp?;
+            let col: Vec<f64> = rp.iter().zip(r.iter()).map(|(p, m)| (p - m) / h).collect();
+            j.set_column(i, &DVector::from_vec(col));
+        }
+        Some(j)
+    }
 }
 
 /// Bounded Levenberg–Marquardt from `u0` (unit coordinates) for at most
@@ -216,11 +233,20 @@ pub(super) fn polish(
     let mut f = r.norm_squared();
     let dof = (r.len() as f64 - d as f64).max(1.0);
     let mut lambda = 1e-3;
+    // The Jacobian at an accepted trial, simulated with the trial itself in
+    // one lane batch (the same points and bits as `forward_jacobian` there).
+    let mut next: Option<DMatrix<f64>> = None;
     for it in 0..iterations {
-        let Some(j) = forward_jacobian(study, &u, &r, fixed) else {
-            return done(u, f, it, Stop::Failed, sims);
+        let j = match next.take() {
+            Some(j) => j,
+            None => {
+                let Some(j) = forward_jacobian(study, &u, &r, fixed) else {
+                    return done(u, f, it, Stop::Failed, sims);
+                };
+                sims += d - usize::from(fixed.is_some());
+                j
+            }
         };
-        sims += d - usize::from(fixed.is_some());
         let a = j.transpose() * &j;
         let g = j.transpose() * &r;
         // Variables held at a bound: the descent direction −g points out.
@@ -249,12 +275,21 @@ pub(super) fn polish(
             let Some(trial) = damped_step(&a, &g, &u, &free, lambda) else {
                 break;
             };
-            sims += 1;
-            if let Some(rt) = study.weighted_residuals(&to_x(&trial)) {
+            // With another iteration to come, the trial's Jacobian points
+            // ride in the same batch: used if the trial is accepted.
+            let points = (it + 1 < iterations).then(|| JacobianPoints::at(study, &trial, fixed));
+            let mut xs = vec![to_x(&trial)];
+            xs.extend(points.iter().flat_map(|p| p.xs.iter().cloned()));
+            sims += xs.len();
+            let mut results = study.weighted_residuals_many(&xs);
+            let rest = results.split_off(1);
+            if let Some(rt) = results.pop().flatten() {
                 let ft: f64 = rt.iter().map(|v| v * v).sum();
                 if ft < f {
                     let small = f - ft < enough;
-                    (u, r, f) = (trial, DVector::from_vec(rt), ft);
+                    let rt = DVector::from_vec(rt);
+                    next = points.and_then(|p| p.assemble(&rt, rest));
+                    (u, r, f) = (trial, rt, ft);
                     if small {
                         // The step gained less than Δχ² = 0.01: the misfit's
                         // floor is rough on that scale (docs/fitting.md), and
