@@ -75,3 +75,17 @@ pub fn err(args: fmt::Arguments) {
         std::process::exit(1);
     }
 }
+
+/// A word as a POSIX shell reads it back: as it is where it is plain,
+/// in single quotes otherwise.
+pub fn shell_quote(word: &str) -> String {
+    let plain = !word.is_empty()
+        && word
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-./=:,+@%".contains(c));
+    if plain {
+        word.to_string()
+    } else {
+        format!("'{}'", word.replace('\'', "'\\''"))
+    }
+}

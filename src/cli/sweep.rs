@@ -52,19 +52,6 @@ pub struct MergeArgs {
     pub force: bool,
 }
 
-/// A word as a POSIX shell reads it back.
-pub(crate) fn shell_quote(word: &str) -> String {
-    let plain = !word.is_empty()
-        && word
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || "_-./=:,+@%".contains(c));
-    if plain {
-        word.to_string()
-    } else {
-        format!("'{}'", word.replace('\'', "'\\''"))
-    }
-}
-
 /// The command line that continues this run exactly: this process's own
 /// arguments, with `--out DIR` and `--resume` added where missing.
 pub(crate) fn resume_command(dir: &std::path::Path) -> String {
@@ -86,7 +73,7 @@ pub(crate) fn resume_command(dir: &std::path::Path) -> String {
     }
     words
         .iter()
-        .map(|w| shell_quote(w))
+        .map(|w| crate::console::shell_quote(w))
         .collect::<Vec<_>>()
         .join(" ")
 }

@@ -144,13 +144,8 @@ fn command_line() -> String {
         .map(|(i, a)| {
             if i == 0 {
                 "pamsnake".to_string()
-            } else if a
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || "-_./=,:+".contains(c))
-            {
-                a
             } else {
-                format!("'{}'", a.replace('\'', "'\\''"))
+                crate::console::shell_quote(&a)
             }
         })
         .collect::<Vec<_>>()
