@@ -98,6 +98,7 @@ fn what_the_animation_cannot_draw_is_refused() {
         "come from the scalar f64 reference",
     );
     refused(&["--animate", g, "--fps", "0"], "--fps");
+    refused(&["--fps", "10"], "--fps and --speedup time the animation");
     refused(
         &["--animate", g, "--speedup", "-1"],
         "--speedup must be a finite number of seconds > 0",

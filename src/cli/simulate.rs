@@ -45,12 +45,14 @@ pub struct Args {
     /// and speed readout.
     #[arg(long, value_name = "FILE.gif", value_parser = gif_path)]
     pub animate: Option<PathBuf>,
-    /// Frames per second of --animate (1 to 50).
-    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..=50))]
-    pub fps: u32,
-    /// Simulated seconds per second shown by --animate (1 is real time).
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, value_parser = super::seconds("--speedup"))]
-    pub speedup: f64,
+    /// Frames per second of --animate (1 to 50; default 20, or 10 for
+    /// --out's animation).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=50))]
+    pub fps: Option<u32>,
+    /// Simulated seconds per second shown by --animate (default 1, real
+    /// time; --out's animation plays the run in about 6 s).
+    #[arg(long, allow_hyphen_values = true, value_parser = super::seconds("--speedup"))]
+    pub speedup: Option<f64>,
     /// Print the metrics as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -130,8 +132,15 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
         if loaded.scenario.sim.integrator == Integrator::Stiff && args.animate.is_none() {
             args.animate = Some(dir.join("animation.gif"));
             let t = crate::report::animation::report_timing(loaded.scenario.sim.duration);
-            (args.fps, args.speedup) = (t.fps, t.speedup);
+            args.fps.get_or_insert(t.fps);
+            args.speedup.get_or_insert(t.speedup);
         }
+    }
+    if args.animate.is_none() && (args.fps.is_some() || args.speedup.is_some()) {
+        return Err(BadInput(
+            "--fps and --speedup time the animation: add --animate FILE.gif (or --out DIR)".into(),
+        )
+        .into());
     }
     for w in &loaded.warnings {
         errln!("warning: {w}");
@@ -220,8 +229,8 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
     }
     let recording = writer.is_some() || args.plot.is_some() || args.animate.is_some();
     let timing = Timing {
-        fps: args.fps,
-        speedup: args.speedup,
+        fps: args.fps.unwrap_or(20),
+        speedup: args.speedup.unwrap_or(1.0),
     };
     let sample_s = scenario.sim.sample_s;
     // Frames every `frame` samples; the trajectory and the plot every
@@ -281,7 +290,7 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
             "{}: {} frames at {} fps, ×{:.3} real time",
             p.display(),
             frames.len(),
-            args.fps,
+            timing.fps,
             timing.shown_speedup(sample_s)
         );
     }
