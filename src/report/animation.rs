@@ -12,7 +12,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use super::plot::PlotError;
 use super::Snapshot;
 use crate::model::chain::{self, SIDES};
-use crate::model::kinematics::{joints, link_angles};
+use crate::model::kinematics::{joints, link_angles, right};
 use crate::model::{Actuator, ChainState, Model};
 
 /// Frame timing: `fps` frames a second, each `speedup` × its display time
@@ -81,8 +81,9 @@ fn pose(model: &Model, s: &Snapshot) -> Pose {
     let links = (0..robot.links)
         .map(|i| {
             let (a, b) = (joint[i], joint[i + 1]);
-            // The side normal: the link's right (body +x) direction.
-            let r = [theta[i].cos() * robot.w, theta[i].sin() * robot.w];
+            // Half the width along the link's right (body +x) direction.
+            let side = right(theta[i].sin(), theta[i].cos());
+            let r = [side[0] * robot.w, side[1] * robot.w];
             [
                 [a[0] + r[0], a[1] + r[1]],
                 [b[0] + r[0], b[1] + r[1]],

@@ -54,6 +54,17 @@ impl Sampler {
         }
     }
 
+    /// The sampler's name in sweep files.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Sampler::Grid { .. } => "grid",
+            Sampler::Lhs { .. } => "lhs",
+            Sampler::Sobol { .. } => "sobol",
+            Sampler::Saltelli { .. } => "saltelli",
+            Sampler::Morris { .. } => "morris",
+        }
+    }
+
     /// Designs per Saltelli base row (d + 2, or 2d + 2 with second order)
     /// or per Morris trajectory (d + 1); 1 for the other samplers.
     pub fn block(&self) -> u64 {

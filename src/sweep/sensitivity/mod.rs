@@ -107,15 +107,10 @@ pub struct Analysis {
     pub not_applicable: Vec<&'static str>,
 }
 
-/// One metric's values by index: NaN for a design that did not end ok
-/// or has no value of the metric.
-struct Column {
-    values: Vec<f64>,
-}
-
-/// Reads every design's metric values from `results` (rows in any order:
+/// Reads every metric's values by design index (NaN for a design that
+/// did not end ok or has no value of the metric) from `results` (rows in any order:
 /// they are placed by their index); fails on a missing or duplicated index.
-fn read(results: &Path, count: u64, metrics: &[&'static Metric]) -> Result<Vec<Column>, String> {
+fn read(results: &Path, count: u64, metrics: &[&'static Metric]) -> Result<Vec<Vec<f64>>, String> {
     let n = usize::try_from(count).map_err(|_| "the sweep is too large to analyse".to_string())?;
     let what = |e: csv::Error| format!("cannot read {}: {e}", results.display());
     let mut r = csv::Reader::from_path(results).map_err(what)?;
@@ -133,12 +128,7 @@ fn read(results: &Path, count: u64, metrics: &[&'static Metric]) -> Result<Vec<C
         .iter()
         .map(|m| col(m.column))
         .collect::<Result<_, _>>()?;
-    let mut out: Vec<Column> = metrics
-        .iter()
-        .map(|_| Column {
-            values: vec![f64::NAN; n],
-        })
-        .collect();
+    let mut out: Vec<Vec<f64>> = metrics.iter().map(|_| vec![f64::NAN; n]).collect();
     let mut seen = vec![false; n];
     for (line, rec) in r.records().enumerate() {
         let rec = rec.map_err(what)?;
@@ -154,7 +144,7 @@ fn read(results: &Path, count: u64, metrics: &[&'static Metric]) -> Result<Vec<C
         let ok = rec.get(cs) == Some("ok");
         for (c, &k) in out.iter_mut().zip(&cols) {
             let text = rec.get(k).unwrap_or("");
-            c.values[index] = if !ok || text.is_empty() {
+            c[index] = if !ok || text.is_empty() {
                 f64::NAN
             } else {
                 text.parse::<f64>()
@@ -176,19 +166,15 @@ fn read(results: &Path, count: u64, metrics: &[&'static Metric]) -> Result<Vec<C
 /// Analyses the finished sweep in `dir` (its results.csv).
 pub fn analyse(spec: &SweepSpec, dir: &Path, opts: &Options) -> Result<Analysis, String> {
     let (method, rows, block, seed) = match spec.sampler {
-        Sampler::Saltelli { base, seed, .. } => ("saltelli", base, spec.sampler.block(), seed),
+        Sampler::Saltelli { base, seed, .. } => (spec.sampler.name(), base, spec.sampler.block(), seed),
         Sampler::Morris {
             trajectories, seed, ..
-        } => ("morris", trajectories, spec.sampler.block(), seed),
+        } => (spec.sampler.name(), trajectories, spec.sampler.block(), seed),
         _ => {
             return Err(format!(
                 "{} is not a sensitivity sweep: its sampler is {}; use `sampler = \"saltelli\"` (Sobol indices) or `\"morris\"` (elementary effects)",
                 dir.display(),
-                match spec.sampler {
-                    Sampler::Grid { .. } => "grid",
-                    Sampler::Lhs { .. } => "lhs",
-                    _ => "sobol",
-                }
+                spec.sampler.name()
             ))
         }
     };
@@ -212,12 +198,12 @@ pub fn analyse(spec: &SweepSpec, dir: &Path, opts: &Options) -> Result<Analysis,
     let rows = rows as usize;
     let block = block as usize;
     let mut not_applicable = Vec::new();
-    let jobs: Vec<(usize, &'static Metric, &Column)> = metrics
+    let jobs: Vec<(usize, &'static Metric, &Vec<f64>)> = metrics
         .iter()
         .zip(&columns)
         .enumerate()
         .filter_map(|(i, (m, c))| {
-            if c.values.iter().any(|v| v.is_finite()) {
+            if c.iter().any(|v| v.is_finite()) {
                 Some((i, *m, c))
             } else {
                 not_applicable.push(m.name);
@@ -229,9 +215,14 @@ pub fn analyse(spec: &SweepSpec, dir: &Path, opts: &Options) -> Result<Analysis,
         .par_iter()
         .map(|&(i, metric, c)| {
             let whole: Vec<usize> = (0..rows)
-                .filter(|&r| c.values[r * block..(r + 1) * block].iter().all(|v| v.is_finite()))
+                .filter(|&r| c[r * block..(r + 1) * block].iter().all(|v| v.is_finite()))
                 .collect();
             let dropped = rows - whole.len();
+            // The usable rows' values, in block order.
+            let y: Vec<f64> = whole
+                .iter()
+                .flat_map(|&r| c[r * block..(r + 1) * block].iter().copied())
+                .collect();
             let boot = mix(seed ^ 0x5E45_171F, i as u64);
             let indices = if dropped as f64 > opts.max_failed * rows as f64 {
                 Indices::Refused(format!(
@@ -240,10 +231,6 @@ pub fn analyse(spec: &SweepSpec, dir: &Path, opts: &Options) -> Result<Analysis,
                     100.0 * opts.max_failed
                 ))
             } else if method == "saltelli" {
-                let y: Vec<f64> = whole
-                    .iter()
-                    .flat_map(|&r| c.values[r * block..(r + 1) * block].iter().copied())
-                    .collect();
                 let second = block == 2 * d + 2;
                 match estimators::sobol(&y, d, second, opts.resamples, boot) {
                     Some(s) => Indices::Sobol(s),
@@ -256,14 +243,15 @@ pub fn analyse(spec: &SweepSpec, dir: &Path, opts: &Options) -> Result<Analysis,
                 let delta = morris_delta(levels);
                 let paths: Vec<Trajectory> = whole
                     .iter()
-                    .map(|&r| {
+                    .zip(y.chunks(block))
+                    .map(|(&r, y)| {
                         let (_, order, up) = morris_path(d, levels, mix(seed, r as u64));
                         let mut moved_at = vec![0; d];
                         for (step, &j) in order.iter().enumerate() {
                             moved_at[j] = step;
                         }
                         Trajectory {
-                            y: &c.values[r * block..(r + 1) * block],
+                            y,
                             moved_at,
                             delta: up.iter().map(|&u| if u { delta } else { -delta }).collect(),
                         }
@@ -274,15 +262,11 @@ pub fn analyse(spec: &SweepSpec, dir: &Path, opts: &Options) -> Result<Analysis,
                     None => Indices::Refused("fewer than 2 usable trajectories".into()),
                 }
             };
-            let used: Vec<f64> = whole
-                .iter()
-                .flat_map(|&r| c.values[r * block..(r + 1) * block].iter().copied())
-                .collect();
             MetricResult {
                 metric,
                 used: whole.len(),
                 dropped,
-                note: tail_note(&used),
+                note: tail_note(&y),
                 indices,
             }
         })
