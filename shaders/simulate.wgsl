@@ -1,6 +1,6 @@
 // One invocation simulates one design: the model of docs/model.md §1–§6
-// with the stiff integrator (Kværnø's ESDIRK 3(2), simplified Newton, steps
-// landing on the sample grid) and the trapezoidal time means. The twin of
+// with the stiff integrator (Kværnø's ESDIRK 3(2), simplified Newton, samples
+// from the steps' dense output) and the trapezoidal time means. The twin of
 // the f64 CPU reference: every function here is named after its Rust twin
 // and comes in the same order (a `twin:` line names it); symbols are the
 // Rust ones (`Params` fields, `damping` K, `stiffness` P, `w` W).
@@ -29,6 +29,8 @@ const MAX_SQUARE: u32 = MAX_DOFS * MAX_DOFS;
 // What `evaluate` computes.
 const MODE_LINEARISE: u32 = 1u;  // dy = f(t, ys), the probe, K into `damping` and P into `stiffness`
 const MODE_NET_FORCE: u32 = 2u;  // `mass` and `rhs` = Q − b only: no solve, no body observations
+const MODE_PROBE: u32 = 3u;
+const PROBES_PER_ATTEMPT: u32 = 4u;  // an attempt is at least 3 net forces and a linearisation      // the probe and body observations: no solve (samples inside a step)
 
 // One design, SI. twin: `Params` (src/model/params.rs) and the stiff
 // integrator's `Control`; host twin `DesignF32`/`DesignF64` in
@@ -100,6 +102,7 @@ var<private> y1: array<Real, MAX_STATE>;     // the step's result
 var<private> base: array<Real, MAX_STATE>;   // y + h Σ a_ij F_j
 var<private> weight: array<Real, MAX_STATE>; // 1 / (atol·scale + rtol·|y|)
 var<private> u: array<array<Real, MAX_STATE>, 4>;  // stage derivatives F_i
+var<private> mid: array<Real, MAX_STATE>;    // the stage value Y_2, for the dense output
 var<private> sin_t: array<Real, MAX_LINKS>;
 var<private> cos_t: array<Real, MAX_LINKS>;
 var<private> omega_t: array<Real, MAX_LINKS>;  // θ̇i
@@ -862,6 +865,7 @@ fn evaluate(t: Real, mode: u32) -> bool {
     p_vt = pv.y * r_cos(mean_heading) - pv.x * r_sin(mean_heading);
     p_vn2 = p_vn2 / Real(nl);
     p_saturated = p_saturated / Real(nl - 1u);
+    if (mode == MODE_PROBE) { return true; }
 
     // solve_accelerations: M q̈ = Q − b with (x, y) eliminated first (their
     // block is N m I₂), then Cholesky on the N×N Schur complement.
@@ -1086,6 +1090,7 @@ fn stiff_attempt(t: Real, h: Real) -> vec3<Real> {
         }
         converged = converged && done;
         for (var c = 0u; c < dim; c++) { u[i][c] = (ys[c] - base[c]) * inv_hg; }
+        if (i == 1u) { for (var c = 0u; c < dim; c++) { mid[c] = ys[c]; } }
         if (i == 2u) { for (var c = 0u; c < dim; c++) { y1[c] = ys[c]; } }
     }
     var sum: Real = 0.0;
@@ -1101,6 +1106,38 @@ fn stiff_attempt(t: Real, h: Real) -> vec3<Real> {
 // at grid point k.
 fn stiff_sample(tk: Real, k: u32) {
     if (k >= d.first) { accumulate(tk); }
+}
+
+// twin: `Dense::at` — the step's dense output, the quadratic through the
+// stage values y_n (θ = 0), Y_2 (θ = c_2) and y_{n+1} (θ = 1).
+fn dense_output(theta: Real, y0: Real, ym: Real, y1v: Real) -> Real {
+    let a = (ym - y1v) * DENSE_INV_C2M1;
+    let b = (ym - y0) * DENSE_INV_C2;
+    return y1v + (theta - 1.0) * (a + (theta - DENSE_C2) * (a - b));
+}
+
+// twin: `Stiff::sample_step` — the grid points inside the accepted step
+// from t to t1, each from the dense output with its probe evaluated there.
+// Returns the probes evaluated (they count against the dispatch's budget).
+fn stiff_sample_step(t: Real, t1: Real) -> u32 {
+    let dim = state_len();
+    let span = t1 - t;
+    var probes = 0u;
+    loop {
+        let tk = Real(st.k) * d.sample_s;
+        if (st.k > d.last || !(tk <= t1)) { break; }
+        // Points before the first sample are not evaluated.
+        if (st.k >= d.first) {
+            let theta = (tk - t) / span;
+            for (var c = 0u; c < dim; c++) { ys[c] = dense_output(theta, y[c], mid[c], y1[c]); }
+            evaluate(tk, MODE_PROBE);
+            st.rhs += 1u;
+            probes += 1u;
+            stiff_sample(tk, st.k);
+        }
+        st.k += 1u;
+    }
+    return probes;
 }
 
 // Whether loops still run: a loop the compiler cannot fold must run
@@ -1143,12 +1180,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (st.status == STATUS_RUNNING && fresh) { stiff_sample(t, 0u); }
     // A grid with no point after t = 0 is done at the start.
     if (st.status == STATUS_RUNNING && st.k > d.last) { st.status = STATUS_DONE; }
+    // The dispatch's budget, in step attempts; PROBES_PER_ATTEMPT samples'
+    // probes count as one (llvmpipe's loop limiter counts every iteration).
     var attempts = 0u;
+    var probes = 0u;
     loop {
-        if (st.status != STATUS_RUNNING || attempts >= slice.attempts) { break; }
+        if (st.status != STATUS_RUNNING || attempts * PROBES_PER_ATTEMPT + probes >= slice.attempts * PROBES_PER_ATTEMPT) { break; }
         if (st.steps + st.rejected >= d.max_steps) { st.status = STATUS_STEP_LIMIT; st.at = t; break; }
         attempts += 1u;
-        let t_land = Real(st.k) * d.sample_s;
+        // Only the last step is cut, to end on the grid's last point (f64);
+        // f32 steps land on every grid point (LAND_EVERY_SAMPLE).
+        var t_land = Real(d.last) * d.sample_s;
+        if (LAND_EVERY_SAMPLE) { t_land = Real(st.k) * d.sample_s; }
         let lands = 1.1 * h >= t_land - t;
         var h_try = h;
         if (lands) { h_try = t_land - t; }
@@ -1161,24 +1204,25 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (!ok) { st.status = STATUS_DIVERGED; st.at = t; }
         var moved = false;
         if (accept) {
-            for (var c = 0u; c < dim; c++) { ys[c] = y1[c]; }
-            let ok1 = linearise(t1);
-            st.rhs += 1u;
-            if (!ok1) { st.status = STATUS_DIVERGED; st.at = t1; }
-            moved = ok1;
-            if (moved) {
-                for (var c = 0u; c < dim; c++) { y[c] = y1[c]; f[c] = dy[c]; }
-                keep_linearisation();
-                if (lands) {
-                    stiff_sample(t1, st.k);
-                    st.k += 1u;
+            st.steps += 1u;
+            probes += stiff_sample_step(t, t1);
+            if (st.k > d.last) {
+                st.status = STATUS_DONE;
+                moved = true;
+            } else {
+                for (var c = 0u; c < dim; c++) { ys[c] = y1[c]; }
+                let ok1 = linearise(t1);
+                st.rhs += 1u;
+                if (!ok1) { st.status = STATUS_DIVERGED; st.at = t1; }
+                moved = ok1;
+                if (moved) {
+                    for (var c = 0u; c < dim; c++) { y[c] = y1[c]; f[c] = dy[c]; }
+                    keep_linearisation();
                 }
             }
         }
-        if (moved) { t = t1; st.steps += 1u; }
+        if (moved) { t = t1; }
         if (ok && !accept) { st.rejected += 1u; }
-        let done = moved && lands && st.k > d.last;
-        if (done) { st.status = STATUS_DONE; }
         // The error test's proposal; a step cut short to land keeps h.
         var err = res.x;
         if (!(err <= REAL_BIG)) { err = 1e30; }

@@ -68,10 +68,12 @@ fn json_has_exactly_the_documented_keys() {
         v["rejected_steps"].as_u64().unwrap(),
         v["rhs_evaluations"].as_u64().unwrap(),
     );
-    // Steps land on every 1 ms sample: at least 500 in 0.5 s.
-    assert!(steps >= 500, "steps {steps}");
+    // Steps are set by the tolerance, not by the 1 ms samples (fewer than
+    // the 500 of 0.5 s); each sample after the settling time's 0.1 s has
+    // its probe, a right-hand side of its own.
+    assert!(steps > 0 && steps < 500, "steps {steps}");
     assert!(
-        rhs > steps + rejected,
+        rhs > steps + rejected + 400,
         "rhs {rhs}, steps {steps}, rejected {rejected}"
     );
 }

@@ -33,10 +33,13 @@ fn isotropic_tangential_friction_gives_no_net_speed_at_two_links() {
     );
     // By symmetry the forward speed is zero. What the stiff integrator
     // leaves is its own error, which shrinks with the tolerance (measured:
-    // −2.2e-8, 3.3e-10 and −5.3e-12 m/s at rtol = atol = 1e-6, 1e-8, 1e-10):
-    // within 1e-4 of the moving design's speed at the default tolerance, and
-    // at rounding level at a tight one.
-    for (tol, bound) in [(1e-6, 1e-4 * moving.metrics.mean_vt), (1e-10, 1e-10)] {
+    // −1.8e-7 m/s at the default rtol = atol = 2e-7, 1.9e-4 of the moving
+    // design's speed; −7.4e-11 m/s at 1e-9): within 1e-3 of the moving
+    // design's speed at the default tolerance, and at rounding level at a
+    // tight one. (While steps were cut to land on every 1-ms sample the
+    // default run was more accurate than its tolerance asked: −2.2e-8 m/s.)
+    let default = SimSettings::default().rtol;
+    for (tol, bound) in [(default, 1e-3 * moving.metrics.mean_vt), (1e-10, 1e-10)] {
         let o = simulate(
             &m,
             &SimSettings {

@@ -85,7 +85,9 @@ fn samples_of_the_sine_drive_the_robot_as_the_sine_does() {
         );
         assert!(a.status.is_ok() && b.status.is_ok());
         // The interpolant is exact to rounding; what remains is the adaptive
-        // integrator choosing other steps, so the bound is 10× its rtol (1e-6).
+        // integrator choosing other steps, so the bound is 1e-5, about 50×
+        // its rtol (2e-7); speeds relative to at least 1e-3 mm/s, as in
+        // tests/accuracy.rs (the module's slip_rms is ~1e-5 mm/s).
         let names = pamsnake::metrics::METRICS.map(|m| m.name);
         for (name, (x, y)) in names
             .iter()
@@ -95,7 +97,9 @@ fn samples_of_the_sine_drive_the_robot_as_the_sine_does() {
             let rel = if x.is_nan() && y.is_nan() {
                 0.0
             } else {
-                (x - y).abs() / x.abs().max(1e-12)
+                let unit = pamsnake::metrics::metric(name).map(|m| m.unit);
+                let floor = if unit == Some("mm/s") { 1e-6 } else { 1e-12 };
+                (x - y).abs() / x.abs().max(floor)
             };
             assert!(
                 rel < 1e-5,

@@ -70,11 +70,10 @@ fn a_sweep_writes_rows_and_heatmaps() {
         .all(|(i, row)| row[0] == i.to_string()));
     let skipped = rows.iter().filter(|r| &r[status] == "skipped").count();
     assert_eq!(skipped, 11, "h1 = 75 mm puts h2 = 40.7 mm above h1/2");
-    // Every other design ran to the end with the stiff default, stepping
-    // at least once per 1 ms sample over 0.4 s.
+    // Every other design ran to the end with the stiff default.
     for row in rows.iter().filter(|r| &r[status] != "skipped") {
         assert_eq!((&row[status], &row[integrator]), ("ok", "stiff"));
-        assert!(row[steps].parse::<u64>().unwrap() >= 400);
+        assert!(row[steps].parse::<u64>().unwrap() > 0);
     }
     for row in rows.iter().filter(|r| &r[status] == "skipped") {
         assert!(row[integrator].is_empty() && row[steps].is_empty());

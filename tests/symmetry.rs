@@ -73,13 +73,13 @@ fn mirrored_start_and_gait_give_the_mirrored_trajectory() {
 /// angle (+1e-7 rad), which the mirror turns into a backward one, so the Newton
 /// matrices, the converged stages and at times the accepted steps differ.
 /// Measured, as the worst difference over the run relative to each
-/// component's largest magnitude: 2.7e-9, 6.1e-6 (N = 3) and 2.4e-6
-/// at the default rtol = atol = 1e-6 for N = 2, 3, 5, and 8.8e-14, 1.3e-12 and
-/// 1.8e-10 at 1e-10; a broken mirror (a sign in one chain or one friction
+/// component's largest magnitude: 1.8e-6, 1.0e-5 (N = 3) and 4.2e-6
+/// at the default rtol = atol = 2e-7 for N = 2, 3, 5, and 6.2e-10, 3.3e-9 and
+/// 8.6e-10 at 1e-10 (the samples come from the steps' dense output); a broken mirror (a sign in one chain or one friction
 /// side) is an O(1) difference.
 #[test]
 fn the_stiff_integrator_keeps_the_mirror_symmetry() {
-    for (tol, bound) in [(1e-6, 3e-5), (1e-10, 1e-8)] {
+    for (tol, bound) in [(SimSettings::default().rtol, 3e-5), (1e-10, 1e-8)] {
         for links in [2, 3, 5] {
             let model = model(links);
             let n = links + 2;

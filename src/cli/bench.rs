@@ -63,6 +63,11 @@ struct Row {
     measured_duration_s: f64,
     /// Accepted steps over the batch.
     steps: u64,
+    /// Accepted steps and right-hand sides (linearisations, Newton's net
+    /// forces, the samples' probes) per design (the stiff integrator's
+    /// cost drivers; for RK4, of the measured run).
+    steps_per_design: f64,
+    rhs_per_design: f64,
     wall_s: f64,
     /// On-CPU seconds of the process (CPU backend; None on a GPU).
     cpu_s: Option<f64>,
@@ -224,6 +229,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 let wall = t.elapsed().as_secs_f64();
                 let cpu_s = (!gpu).then(|| cpu_seconds() - cpu0);
                 let steps: u64 = out.iter().map(|o| o.stats.steps).sum();
+                let rhs: u64 = out.iter().map(|o| o.stats.rhs_evaluations).sum();
                 let per_s = |seconds: f64| match integrator {
                     Integrator::Stiff => args.batch as f64 / seconds,
                     Integrator::Rk4 => steps as f64 / seconds / whole_steps,
@@ -241,6 +247,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     batch: args.batch,
                     measured_duration_s: duration,
                     steps,
+                    steps_per_design: steps as f64 / args.batch as f64,
+                    rhs_per_design: rhs as f64 / args.batch as f64,
                     wall_s: wall,
                     cpu_s,
                     design_steps_per_s: steps as f64 / wall,
@@ -258,8 +266,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         .map(|u| format!(", lane use {:.0}%", 100.0 * u))
                         .unwrap_or_default();
                     outln!(
-                        "N={:<2} {:<5} {:<9} {:<4} {} {:<40} {:>10.3e} designs/s{per_cpu} {:>10.3e} design-steps/s ({} designs × {} s, {:.2e} steps, {:.2} s{lane_use})",
-                        row.links, row.integrator, row.actuator, row.backend, row.precision, row.device, row.designs_per_s, row.design_steps_per_s, row.batch, row.measured_duration_s, row.steps as f64, row.wall_s
+                        "N={:<2} {:<5} {:<9} {:<4} {} {:<40} {:>10.3e} designs/s{per_cpu} {:>10.3e} design-steps/s {:>7.0} steps/design {:>7.0} rhs/design ({} designs × {} s, {:.2} s{lane_use})",
+                        row.links, row.integrator, row.actuator, row.backend, row.precision, row.device, row.designs_per_s, row.design_steps_per_s, row.steps_per_design, row.rhs_per_design, row.batch, row.measured_duration_s, row.wall_s
                     );
                 }
                 rows.push(row);

@@ -12,4 +12,4 @@ pub use outcome::{Outcome, Stats, Status};
 pub use rk4::{over_budget, simulate, simulate_rk4, Rk4};
 pub use schedule::{fast_mode, Schedule, RK4_STABILITY_LIMIT};
 pub use settings::{Integrator, SampleGrid, SimSettings, StepRule};
-pub use stiff::{simulate_stiff, Stiff, Tableau};
+pub use stiff::{simulate_stiff, Dense, Stiff, Tableau};

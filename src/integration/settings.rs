@@ -43,10 +43,10 @@ pub enum StepRule {
 pub struct SimSettings {
     /// The integrator (default stiff).
     pub integrator: Integrator,
-    /// Relative tolerance of the stiff integrator (default 1e-6).
+    /// Relative tolerance of the stiff integrator (default 2e-7).
     pub rtol: f64,
     /// Absolute tolerance of the stiff integrator, in units of each
-    /// component's scale (default 1e-6): h1 for x and y, 1 rad for angles,
+    /// component's scale (default 2e-7): h1 for x and y, 1 rad for angles,
     /// h1 per second for ẋ and ẏ, 1 rad/s for angle rates.
     pub atol: f64,
     /// Sample spacing of the metrics' grid (s, default 1e-3).
@@ -69,8 +69,8 @@ impl Default for SimSettings {
     fn default() -> Self {
         Self {
             integrator: Integrator::Stiff,
-            rtol: 1e-6,
-            atol: 1e-6,
+            rtol: 2e-7,
+            atol: 2e-7,
             sample_s: 1e-3,
             max_steps: 10_000_000,
             dt: StepRule::Auto,

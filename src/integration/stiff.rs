@@ -32,13 +32,18 @@
 //! 98 000 at N = 8 (4 s), and 88 000 for the module at ε = 0.1 µm/s. Newton
 //! iterates to the kink; this method takes 4 150, 5 400 and 7 050 steps.
 //!
-//! Steps end on every point of the sample grid of §6 (the controller's step
-//! is cut short to land there), so each sample is a step's end state and its
-//! probe is the next step's first stage (the method is first-same-as-last):
-//! samples cost no extra right-hand side. (Cubic Hermite dense output was
-//! tried first: its derivative terms carry the stiff components' large
-//! accelerations into the interpolant, and sampled velocities came out
-//! wrong by far more than the tolerance.)
+//! Steps are set by the error test alone, not by the sample grid of §6:
+//! the grid's points inside an accepted step are read from the step's
+//! dense output, the quadratic through its stage values `y_n` (θ = 0),
+//! `Y_2` (θ = c_2 = 2γ) and `y_{n+1} = Y_4` (θ = 1), and the dynamics are
+//! evaluated there for the sample's probe ([`Dense`]). Only the last step
+//! is cut to end on the grid's last point. The interpolant uses stage
+//! values only, no derivatives: a derivative of a stiff component (a
+//! velocity within a few ε of sticking, a muscle's pressure) is its tiny
+//! state error times its large eigenvalue, so the cubic Hermite through
+//! f(y_n) and f(y_{n+1}) that was tried first sampled velocities wrong by
+//! far more than the tolerance; the stage values carry the errors the
+//! step's own test bounds, no more (docs/model.md §5).
 //!
 //! Everything here is generic over [`Real`]: each lane is one design with
 //! its own time, step, error test and samples; control flow asks masks.
@@ -64,6 +69,39 @@ pub struct Tableau {
     pub c: [f64; 4],
     /// `a_ij` for j < i (the diagonal is γ).
     pub a: [[f64; 4]; 4],
+}
+
+/// The step's dense output, the quadratic through the stage values at
+/// θ = 0, c_2 and 1, in Newton form from θ = 1 (so θ = 1 gives `y_{n+1}`
+/// exactly): with `a = (Y_2 − y_{n+1})/(c_2 − 1)` and `b = (Y_2 − y_n)/c_2`,
+/// `y(θ) = y_{n+1} + (θ − 1)(a + (θ − c_2)(a − b))`. Its error is of the
+/// order of the embedded solution's, which the step's error test bounds.
+#[derive(Clone, Copy, Debug)]
+pub struct Dense {
+    pub c2: f64,
+    /// 1/(c_2 − 1) and 1/c_2.
+    pub inv_c2m1: f64,
+    pub inv_c2: f64,
+}
+
+impl Dense {
+    pub fn of(tab: &Tableau) -> Self {
+        let c2 = tab.c[1];
+        Dense {
+            c2,
+            inv_c2m1: 1.0 / (c2 - 1.0),
+            inv_c2: 1.0 / c2,
+        }
+    }
+
+    /// `y(θ)` of one component from `y_n`, `Y_2` and `y_{n+1}`.
+    /// Twin: `dense_output` in shaders/simulate.wgsl.
+    #[inline(always)]
+    pub fn at<R: Real>(&self, theta: R, y0: R, mid: R, y1: R) -> R {
+        let a = (mid - y1) * R::splat(self.inv_c2m1);
+        let b = (mid - y0) * R::splat(self.inv_c2);
+        y1 + (theta - R::splat(1.0)) * (a + (theta - R::splat(self.c2)) * (a - b))
+    }
 }
 
 impl Tableau {
@@ -113,6 +151,12 @@ pub const ANGLE_STEP_F32: f64 = 1e-6;
 /// f64's [`crate::model::dynamics::PRESSURE_STEP`] (1e-7) is below f32's
 /// resolution.
 pub const PRESSURE_STEP_F32: f64 = 1e-4;
+/// The f32 kernel's steps land on every point of the sample grid, as all
+/// steps did before the dense output: at f32's tolerance floor (1e-5) free
+/// steps grow until the dense output's error is beyond f32's check
+/// tolerances (work 7.5e-3, a pneumatic design's slip_rms 0.13 against the
+/// reference); a sample on a step's end is that step's state exactly.
+pub const F32_LANDS_ON_EVERY_SAMPLE: bool = true;
 /// The first step (s); the controller takes it from there.
 pub const FIRST_STEP: f64 = 1e-5;
 /// A step shorter than this fraction of `max(t, 1 s)` cannot move time
@@ -197,7 +241,7 @@ struct Lanes<R: Real> {
     rhs: R,
     /// Whether the last attempt was accepted (the step may grow).
     grew: R::Mask,
-    /// The next grid point a step lands on.
+    /// The next grid point to sample.
     k: R,
     /// Lanes whose new state `(t_next, y1)` — a fresh start at rest, or an
     /// accepted step — is linearised (and sampled) at the next
@@ -205,8 +249,6 @@ struct Lanes<R: Real> {
     pending: R::Mask,
     /// Lanes started since their last step: their state is t = 0, at rest.
     fresh: R::Mask,
-    /// Pending lanes whose step landed on the grid point k.
-    landed: R::Mask,
     t_next: R,
 }
 
@@ -244,6 +286,11 @@ pub struct Stiff<R: Real> {
     base: Vec<R>,
     /// The stage derivatives F_i.
     u: [Vec<R>; 4],
+    /// The accepted step's stage value Y_2, for its dense output.
+    mid: Vec<R>,
+    /// The state at a sample inside a step (the dense output).
+    yk: Vec<R>,
+    dense: Dense,
     /// `1 / (atol·scale + rtol·|y|)` per component.
     weight: Vec<R>,
     /// M, K and P at `y` (the linearisation point), full n×n.
@@ -282,7 +329,6 @@ impl<R: Real> Stiff<R> {
                 k: one,
                 pending: R::Mask::splat(false),
                 fresh: R::Mask::splat(false),
-                landed: R::Mask::splat(false),
                 t_next: z,
             },
             tab: Tableau::kvaerno3(),
@@ -297,6 +343,9 @@ impl<R: Real> Stiff<R> {
             base: Vec::new(),
             weight: Vec::new(),
             u: std::array::from_fn(|_| Vec::new()),
+            mid: Vec::new(),
+            yk: Vec::new(),
+            dense: Dense::of(&Tableau::kvaerno3()),
             mass: vec![z; n * n],
             damping: vec![z; n * n],
             stiffness: vec![z; n * n],
@@ -335,6 +384,8 @@ impl<R: Real> Stiff<R> {
             &mut self.fs,
             &mut self.base,
             &mut self.weight,
+            &mut self.mid,
+            &mut self.yk,
         ] {
             *v = vec![z; states];
         }
@@ -467,14 +518,29 @@ impl<R: Real> Stiff<R> {
             mut k,
             pending,
             fresh,
-            landed,
             t_next,
         } = self.lanes;
         let pending = pending & code.le(R::splat(RUNNING));
         if pending.any() {
-            // The linearisation at the new state, whose probe is its sample.
-            let ok = self.dynamics.linearise(t_next, &self.y1, &mut self.f1);
-            self.evaluations += 1;
+            // An accepted step from t to t_next: its grid points, from its
+            // dense output; then the lanes past the grid's end are done.
+            let stepped = pending & !fresh;
+            steps += sel(stepped, one, z);
+            if stepped.any() {
+                rhs += self.sample_step(t, t_next, stepped, &mut k, from_start, observe);
+                let done = stepped & k.gt(ctl.last);
+                code = sel(done, R::splat(DONE), code);
+                t = sel(done, t_next, t);
+            }
+            // The linearisation at the new state of the lanes that go on
+            // (at a fresh start, its probe is the sample at t = 0).
+            let pending = pending & code.le(R::splat(RUNNING));
+            let ok = if pending.any() {
+                self.evaluations += 1;
+                self.dynamics.linearise(t_next, &self.y1, &mut self.f1)
+            } else {
+                R::Mask::splat(true)
+            };
             rhs += sel(pending, one, z);
             let broke = pending & !ok;
             code = sel(broke, R::splat(DIVERGED), code);
@@ -486,27 +552,26 @@ impl<R: Real> Stiff<R> {
             }
             self.keep_linearisation(moved);
             t = sel(moved, t_next, t);
-            steps += sel(moved & !fresh, one, z);
-            // A fresh lane is at grid point 0; a step that landed, at k.
-            let sampled = moved & (fresh | landed);
-            if sampled.any() {
-                self.sample_at(t, sampled, sel(fresh, z, k), from_start, observe);
+            let started = moved & fresh;
+            if started.any() {
+                let y = std::mem::take(&mut self.y);
+                self.sample_at(t, &y, started, z, from_start, observe);
+                self.y = y;
+                // A grid with no point after t = 0 is done at the start.
+                let done = started & k.gt(ctl.last);
+                code = sel(done, R::splat(DONE), code);
             }
-            k += sel(sampled & !fresh, one, z);
-            // A grid with no point after t = 0 is done at the start.
-            let done = sampled & k.gt(ctl.last);
-            code = sel(done, R::splat(DONE), code);
         }
         let running = code.le(R::splat(RUNNING));
         let limit = running & (steps + rejected).ge(ctl.max_steps);
         code = sel(limit, R::splat(STEP_LIMIT), code);
         at = sel(limit, t, at);
         let running = running & !limit;
-        let (mut pending, mut landed, mut t_next) =
-            (R::Mask::splat(false), R::Mask::splat(false), t_next);
+        let (mut pending, mut t_next) = (R::Mask::splat(false), t_next);
         if running.any() {
-            let t_land = k * ctl.sample_s;
-            // Stretch a step by up to 10% rather than leave a sliver before t_k.
+            // Only the last step is cut, to end on the grid's last point;
+            // stretched by up to 10% rather than leave a sliver before it.
+            let t_land = ctl.last * ctl.sample_s;
             let lands = (R::splat(1.1) * h).ge(t_land - t);
             let h_try = sel(lands, t_land - t, h);
             let Attempt {
@@ -525,7 +590,7 @@ impl<R: Real> Stiff<R> {
             // The accepted state (in y1) is taken up by the next call.
             pending = accept;
             t_next = sel(accept, t1, t_next);
-            landed = accept & lands;
+            let landed = accept & lands;
             // Next step: the error test's proposal (err = NaN or ∞ shrinks
             // most); a step cut short to land on the grid does not shrink h.
             let err = sel(err.finite(), err, R::splat(1e30));
@@ -554,7 +619,6 @@ impl<R: Real> Stiff<R> {
             k,
             pending,
             fresh: R::Mask::splat(false),
-            landed,
             t_next,
         };
     }
@@ -715,6 +779,9 @@ impl<R: Real> Stiff<R> {
             for c in 0..states {
                 self.u[i][c] = (self.ys[c] - self.base[c]) * inv_hg;
             }
+            if i == 1 {
+                self.mid.copy_from_slice(&self.ys);
+            }
             if i == 2 {
                 self.y1.copy_from_slice(&self.ys);
             }
@@ -734,6 +801,52 @@ impl<R: Real> Stiff<R> {
         }
     }
 
+    /// Samples the grid points inside the accepted step from `t` to `t1`
+    /// in `lanes`, from k on: each from the step's dense output, with the
+    /// dynamics' probe evaluated there. Returns each lane's evaluations.
+    #[inline(always)]
+    fn sample_step(
+        &mut self,
+        t: R,
+        t1: R,
+        lanes: R::Mask,
+        k: &mut R,
+        from_start: bool,
+        observe: &mut impl FnMut(R, &[R], &Dynamics<R>, R::Mask),
+    ) -> R {
+        let (z, one) = (R::zero(), R::splat(1.0));
+        let ctl = self.ctl;
+        let span = t1 - t;
+        let mut used = z;
+        let mut yk = std::mem::take(&mut self.yk);
+        loop {
+            let tk = *k * ctl.sample_s;
+            let due = lanes & tk.le(t1) & k.le(ctl.last);
+            if !due.any() {
+                break;
+            }
+            // Points before the first sample are seen only by `observe`.
+            let seen = if from_start {
+                due
+            } else {
+                due & k.ge(ctl.first)
+            };
+            if seen.any() {
+                let theta = (tk - t) / span;
+                for (c, out) in yk.iter_mut().enumerate() {
+                    *out = self.dense.at(theta, self.y[c], self.mid[c], self.y1[c]);
+                }
+                self.dynamics.probe_at(tk, &yk);
+                self.evaluations += 1;
+                used += R::select(seen, one, z);
+                self.sample_at(tk, &yk, seen, *k, from_start, observe);
+            }
+            *k += R::select(due, one, z);
+        }
+        self.yk = yk;
+        used
+    }
+
     /// Adds the probe of the last evaluation, at `(t_k, y)` on grid point
     /// k, to the metrics in the lanes at or past the first sample, and shows
     /// it to `observe` there (or, with `from_start`, at every grid point).
@@ -741,6 +854,7 @@ impl<R: Real> Stiff<R> {
     fn sample_at(
         &mut self,
         tk: R,
+        y: &[R],
         lanes: R::Mask,
         k: R,
         from_start: bool,
@@ -754,12 +868,12 @@ impl<R: Real> Stiff<R> {
             tk,
             &p,
             &self.dynamics.probe,
-            [&self.y[3..2 + links], &self.y[n + 3..n + 2 + links]],
+            [&y[3..2 + links], &y[n + 3..n + 2 + links]],
             take,
         );
         let shown = if from_start { lanes } else { take };
         if shown.any() {
-            observe(tk, &self.y, &self.dynamics, shown);
+            observe(tk, y, &self.dynamics, shown);
         }
     }
 }

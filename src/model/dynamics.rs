@@ -110,6 +110,7 @@ enum Mode {
     Derivative,
     Linearise,
     NetForce,
+    Probe,
 }
 
 /// The model of one design (or one pack of designs with the same link
@@ -305,8 +306,16 @@ impl<R: Real> Dynamics<R> {
         (&self.rhs, &self.mass)
     }
 
+    /// Fills `self.probe` at `(t, y)` without solving for q̈: the stiff
+    /// integrator's samples inside a step.
+    #[inline(always)]
+    pub fn probe_at(&mut self, t: R, y: &[R]) {
+        self.evaluate(t, y, &mut [], Mode::Probe);
+    }
+
     /// The one evaluation behind [`Dynamics::derivative`],
-    /// [`Dynamics::linearise`] and [`Dynamics::net_force`]. Not inlined
+    /// [`Dynamics::linearise`], [`Dynamics::net_force`] and
+    /// [`Dynamics::probe_at`]. Not inlined
     /// into the integrators: it is compiled once per width, for that
     /// width's instruction set ([`Real::vectorised`]), which keeps the
     /// integrators' own inlined code, and the build, small.
@@ -342,6 +351,9 @@ impl<R: Real> Dynamics<R> {
             return R::Mask::splat(true);
         }
         self.observe_body(q);
+        if mode == Mode::Probe {
+            return R::Mask::splat(true);
+        }
         dy[..n].copy_from_slice(qd);
         let ok = self.solve_accelerations();
         dy[n..2 * n].copy_from_slice(&self.rhs);

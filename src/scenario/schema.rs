@@ -255,7 +255,7 @@ pub static KEYS: &[KeySpec] = &[
         "sim",
         "rtol",
         Real,
-        "relative tolerance of the stiff integrator, in (0, 1) (default 1e-6)",
+        "relative tolerance of the stiff integrator, in (0, 1) (default 2e-7)",
         |s, x| s.sim.rtol = x,
         |s| s.sim.rtol
     ),
@@ -263,7 +263,7 @@ pub static KEYS: &[KeySpec] = &[
         "sim",
         "atol",
         Real,
-        "absolute tolerance of the stiff integrator in units of each component's scale (h1 for x, y; 1 rad for angles; per second for rates), in (0, 1) (default 1e-6)",
+        "absolute tolerance of the stiff integrator in units of each component's scale (h1 for x, y; 1 rad for angles; per second for rates), in (0, 1) (default 2e-7)",
         |s, x| s.sim.atol = x,
         |s| s.sim.atol
     ),
