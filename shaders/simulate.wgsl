@@ -29,8 +29,10 @@ const MAX_SQUARE: u32 = MAX_DOFS * MAX_DOFS;
 // What `evaluate` computes.
 const MODE_LINEARISE: u32 = 1u;  // dy = f(t, ys), the probe, K into `damping` and P into `stiffness`
 const MODE_NET_FORCE: u32 = 2u;  // `mass` and `rhs` = Q − b only: no solve, no body observations
-const MODE_PROBE: u32 = 3u;
-const PROBES_PER_ATTEMPT: u32 = 4u;  // an attempt is at least 3 net forces and a linearisation      // the probe and body observations: no solve (samples inside a step)
+const MODE_PROBE: u32 = 3u;      // the probe and body observations: no solve (samples inside a step)
+// Samples' probes per step attempt in a dispatch's budget: an attempt is at
+// least 3 net forces and a linearisation.
+const PROBES_PER_ATTEMPT: u32 = 4u;
 
 // One design, SI. twin: `Params` (src/model/params.rs) and the stiff
 // integrator's `Control`; host twin `DesignF32`/`DesignF64` in

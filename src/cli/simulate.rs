@@ -76,23 +76,25 @@ pub struct Args {
 /// `--plot`'s file: a PNG (the SVG beside it takes the same name), refused
 /// before anything is simulated or written.
 fn png_path(s: &str) -> Result<PathBuf, String> {
-    let p = PathBuf::from(s);
-    match p.extension().and_then(|e| e.to_str()) {
-        Some(e) if e.eq_ignore_ascii_case("png") => Ok(p),
-        _ => Err(format!(
-            "--plot draws a PNG (and an SVG of the same name beside it): name a .png file, not {s:?}"
-        )),
-    }
+    with_extension(
+        s,
+        "png",
+        "--plot draws a PNG (and an SVG of the same name beside it)",
+    )
 }
 
 /// `--animate`'s file: a GIF.
 fn gif_path(s: &str) -> Result<PathBuf, String> {
+    with_extension(s, "gif", "--animate draws an animated GIF")
+}
+
+/// `s` as a path if it ends in `.ext` (any case), else what `draws` and
+/// which file to name.
+fn with_extension(s: &str, ext: &str, draws: &str) -> Result<PathBuf, String> {
     let p = PathBuf::from(s);
     match p.extension().and_then(|e| e.to_str()) {
-        Some(e) if e.eq_ignore_ascii_case("gif") => Ok(p),
-        _ => Err(format!(
-            "--animate draws an animated GIF: name a .gif file, not {s:?}"
-        )),
+        Some(e) if e.eq_ignore_ascii_case(ext) => Ok(p),
+        _ => Err(format!("{draws}: name a .{ext} file, not {s:?}")),
     }
 }
 

@@ -151,12 +151,6 @@ pub const ANGLE_STEP_F32: f64 = 1e-6;
 /// f64's [`crate::model::dynamics::PRESSURE_STEP`] (1e-7) is below f32's
 /// resolution.
 pub const PRESSURE_STEP_F32: f64 = 1e-4;
-/// The f32 kernel's steps land on every point of the sample grid, as all
-/// steps did before the dense output: at f32's tolerance floor (1e-5) free
-/// steps grow until the dense output's error is beyond f32's check
-/// tolerances (work 7.5e-3, a pneumatic design's slip_rms 0.13 against the
-/// reference); a sample on a step's end is that step's state exactly.
-pub const F32_LANDS_ON_EVERY_SAMPLE: bool = true;
 /// The first step (s); the controller takes it from there.
 pub const FIRST_STEP: f64 = 1e-5;
 /// A step shorter than this fraction of `max(t, 1 s)` cannot move time
@@ -312,6 +306,7 @@ impl<R: Real> Stiff<R> {
         let n = links + 2;
         let z = R::zero();
         let one = R::splat(1.0);
+        let tab = Tableau::kvaerno3();
         let mut stiff = Self {
             dynamics: Dynamics::with_params(p, links),
             ctl,
@@ -331,7 +326,7 @@ impl<R: Real> Stiff<R> {
                 fresh: R::Mask::splat(false),
                 t_next: z,
             },
-            tab: Tableau::kvaerno3(),
+            tab,
             n,
             scale: Vec::new(),
             y: Vec::new(),
@@ -345,7 +340,7 @@ impl<R: Real> Stiff<R> {
             u: std::array::from_fn(|_| Vec::new()),
             mid: Vec::new(),
             yk: Vec::new(),
-            dense: Dense::of(&Tableau::kvaerno3()),
+            dense: Dense::of(&tab),
             mass: vec![z; n * n],
             damping: vec![z; n * n],
             stiffness: vec![z; n * n],

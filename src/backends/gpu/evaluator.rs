@@ -30,14 +30,17 @@ struct SliceGpu {
 
 /// Step attempts per dispatch on llvmpipe, by link bucket. llvmpipe
 /// silently stops executing a shader's loops after about 65 535 iterations
-/// per invocation (gallivm's loop limiter); measured with `cargo run
-/// --release --example llvmpipe_loop_limit`, a dispatch finishes at most 58,
-/// 28, 10 and 2 stiff step attempts at N = 2, 4, 8, 16 (34, 13, 3 and none
-/// while the kernel summed M, K and P link by link), so these stay near 40%
-/// of that (one attempt at N = 16). A dispatch cut short anyway is
-/// caught by the canary: an error, which `auto` turns into a rerun on the
-/// CPU.
-pub const LLVMPIPE_SLICE_ATTEMPTS: [(usize, u32); 4] = [(2, 23), (4, 11), (8, 4), (16, 1)];
+/// per invocation (gallivm's loop limiter), and it runs a SIMD group's
+/// invocations as one vector program, so diverging designs add up their
+/// paths' iterations. Measured with `cargo run --release --example
+/// llvmpipe_loop_limit` (eight slightly different designs, 4 s, sampling
+/// from 1 s, the samples read from the steps' dense output), a dispatch
+/// finishes at most 36 / 19 (PD / pneumatic), 18 / 13, 14 / 13, 5 / 5 and
+/// 1 / 1 attempts at N = 2, 3, 4, 8, 16 (one PD design alone over 0.2 s:
+/// 58, 28 at N = 4, 10, 2), so these stay near 40% of the lowest (one
+/// attempt at N = 16). A dispatch cut short anyway is caught by the canary:
+/// an error, which `auto` turns into a rerun on the CPU.
+pub const LLVMPIPE_SLICE_ATTEMPTS: [(usize, u32); 4] = [(2, 8), (4, 5), (8, 2), (16, 1)];
 
 /// Step attempts per dispatch on hardware GPUs.
 pub const SLICE_ATTEMPTS: u32 = 64;

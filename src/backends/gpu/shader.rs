@@ -40,7 +40,6 @@ pub fn shared_constants(precision: Precision, max_links: usize) -> String {
         Precision::F32 => ANGLE_STEP_F32,
     };
     let (sin_step, cos_step) = crate::model::dynamics::step_sin_cos(angle_step);
-    // f32's steps land on every sample (F32_LANDS_ON_EVERY_SAMPLE).
     let (pressure_step, tiny) = match precision {
         Precision::F64 => (crate::model::dynamics::PRESSURE_STEP, f64::MIN_POSITIVE),
         Precision::F32 => (PRESSURE_STEP_F32, f32::MIN_POSITIVE as f64),
@@ -57,9 +56,9 @@ pub fn shared_constants(precision: Precision, max_links: usize) -> String {
          const STATUS_FAULT: u32 = {fault}u;\n\
          const GAMMA: Real = {gamma};\n\
          const DENSE_C2: Real = {dense_c2};\n\
-         const LAND_EVERY_SAMPLE: bool = {land_every};\n\
          const DENSE_INV_C2M1: Real = {dense_inv_c2m1};\n\
          const DENSE_INV_C2: Real = {dense_inv_c2};\n\
+         const LAND_EVERY_SAMPLE: bool = {land_every};\n\
          var<private> tab_c: array<Real, 4> = {c};\n\
          var<private> tab_a: array<array<Real, 4>, 4> = array<array<Real, 4>, 4>({a});\n\
          const NEWTON_ITERATIONS: u32 = {iters}u;\n\
@@ -90,9 +89,15 @@ pub fn shared_constants(precision: Precision, max_links: usize) -> String {
         fault = code::FAULT,
         gamma = real(tab.gamma),
         dense_c2 = real(dense.c2),
-        land_every = precision == Precision::F32 && F32_LANDS_ON_EVERY_SAMPLE,
         dense_inv_c2m1 = real(dense.inv_c2m1),
         dense_inv_c2 = real(dense.inv_c2),
+        // The f32 kernel's steps land on every point of the sample grid, as
+        // all steps did before the dense output: at f32's tolerance floor
+        // (1e-5) free steps grow until the dense output's error is beyond
+        // f32's check tolerances (work 7.5e-3, a pneumatic design's slip_rms
+        // 0.13 against the reference); a sample on a step's end is that
+        // step's state exactly. The CPU has no f32 path to twin.
+        land_every = precision == Precision::F32,
         c = row(&tab.c),
         a = tab.a.iter().map(row).collect::<Vec<_>>().join(", "),
         iters = NEWTON_ITERATIONS,
