@@ -35,8 +35,8 @@ struct SliceGpu {
 /// paths' iterations. Measured with `cargo run --release --example
 /// llvmpipe_loop_limit` (eight slightly different designs, 4 s, sampling
 /// from 1 s, the samples read from the steps' dense output), a dispatch
-/// finishes at most 36 / 19 (PD / pneumatic), 18 / 13, 14 / 13, 5 / 5 and
-/// 1 / 1 attempts at N = 2, 3, 4, 8, 16 (one PD design alone over 0.2 s:
+/// finishes at most 36 / 19 (PD / pneumatic), 18 / 13, 14 / 13 and 5 / 5
+/// attempts at N = 2, 3, 4, 8, and 1 / 1 at N = 16 over 0.4 s (one PD design alone over 0.2 s:
 /// 58, 28 at N = 4, 10, 2), so these stay near 40% of the lowest (one
 /// attempt at N = 16). A dispatch cut short anyway is caught by the canary:
 /// an error, which `auto` turns into a rerun on the CPU.
